@@ -1,0 +1,28 @@
+# Thin entry points. `make demo` runs the main job, `make test` builds and runs the tests.
+BUILD ?= build
+JOBS  ?= $(shell nproc 2>/dev/null || echo 2)
+CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
+
+.PHONY: all demo test configure clean
+
+all: configure
+	cmake --build $(BUILD) -j $(JOBS)
+
+configure:
+	cmake -S . -B $(BUILD) $(CMAKE_FLAGS)
+
+test:
+	bash .ci/install-deps test
+	cmake -S . -B $(BUILD) $(CMAKE_FLAGS)
+	cmake --build $(BUILD) -j $(JOBS)
+	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+
+demo:
+	bash .ci/install-deps demo
+	cmake -S . -B $(BUILD) $(CMAKE_FLAGS)
+	cmake --build $(BUILD) -j $(JOBS) --target roll_axis_experiment pgnn_cli
+	$(BUILD)/examples/roll_axis_experiment --out out/roll_axis
+	bash examples/emps_example.sh $(BUILD)/examples/pgnn out/emps
+
+clean:
+	rm -rf $(BUILD) out

@@ -1,0 +1,13 @@
+# Benchmarks: every tests/benchmarks/bench_*.cpp. They print figures and assert no speed.
+find_package(benchmark QUIET)
+file(GLOB PGNN_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+foreach(src IN LISTS PGNN_BENCH_SOURCES)
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE pgnn::pgnn pgnn_warnings)
+  target_compile_options(${name} PRIVATE -O3 -march=native)
+  if(benchmark_FOUND)
+    target_link_libraries(${name} PRIVATE benchmark::benchmark)
+    target_compile_definitions(${name} PRIVATE PGNN_HAVE_GBENCH=1)
+  endif()
+endforeach()

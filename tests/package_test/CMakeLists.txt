@@ -1,0 +1,5 @@
+cmake_minimum_required(VERSION 3.16)
+project(pgnn_downstream LANGUAGES CXX)
+find_package(pgnn CONFIG REQUIRED)
+add_executable(downstream_app main.cpp)
+target_link_libraries(downstream_app PRIVATE pgnn::pgnn)
