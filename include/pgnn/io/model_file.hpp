@@ -1,0 +1,272 @@
+#pragma once
+// The model file: a trained feedforward as human-readable JSON. A round trip is bit-exact (numbers
+// are written as shortest round-trip decimals). Loading validates every field and names the file,
+// the field and what was expected.
+//
+// {"format": "pgnn-model", "format_version": 1, "pgnn_version": ..., "method": ...,
+//  "sample_time": Ts, "lambda": ..., "op_subspace": "regressor|tangent",
+//  "physical_model": {"kind": ..., "constants": {...}, "effects": [{"name": ..., "parameters": {...}}]},
+//  "zeta": {"names": [...], "values": [...]},
+//  "network": null | {"inputs": 4, "hidden": [30, 30], "activation": "tanh", "output_bias": false,
+//              "layers": [{"weights": [n_l * n_{l-1}, column-major], "bias": [n_l]}], "output": [n_L]},
+//  "standardization": {"mean": [4], "scale": [4]},
+//  "envelope": {"q": [lo, hi], "qd": [lo, hi], "qdd": [lo, hi]},
+//  "provenance": {"data_file": ..., "data_hash": ..., "options": ..., "pgnn_version": ...}}
+#include <cmath>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "../feedforward/pgnn_feedforward.hpp"
+#include "../version.hpp"
+#include "atomic_file.hpp"
+#include "json.hpp"
+
+namespace pgnn {
+
+inline constexpr int kModelFormatVersion = 1;
+
+// FNV-1a 64-bit hash, hex: identifies the data a model was trained on.
+inline std::string fnv1a_hex(const std::string& bytes) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 0x100000001b3ull;
+  }
+  static const char* d = "0123456789abcdef";
+  std::string s(16, '0');
+  for (int i = 15; i >= 0; --i, h >>= 4) s[std::size_t(i)] = d[h & 15];
+  return s;
+}
+
+namespace detail {
+template <class Derived>
+json::Value to_array(const Eigen::DenseBase<Derived>& v) {
+  json::Value a = json::Value::array();
+  for (Index i = 0; i < v.size(); ++i) a.push_back(static_cast<double>(v.derived().data()[i]));
+  return a;
+}
+inline json::Value strings(const std::vector<std::string>& v) {
+  json::Value a = json::Value::array();
+  for (const auto& s : v) a.push_back(s);
+  return a;
+}
+}  // namespace detail
+
+template <class Base>
+json::Value model_to_json(const PgnnFeedforward<Base>& ff) {
+  using json::Value;
+  Value j = Value::object();
+  j["format"] = "pgnn-model";
+  j["format_version"] = kModelFormatVersion;
+  j["pgnn_version"] = kVersion;
+  j["method"] = ff.method;
+  j["scalar"] = sizeof(typename Base::Scalar) == sizeof(float) ? "float" : "double";
+  j["sample_time"] = static_cast<double>(ff.sample_time);
+  j["lambda"] = static_cast<double>(ff.lambda);
+  j["op_subspace"] = op_subspace_name(ff.subspace);
+  Value pm = Value::object();
+  pm["kind"] = Base::kKind;
+  Value c = Value::object();
+  for (const auto& kv : ff.model.base.constants()) c[kv.first] = kv.second;
+  pm["constants"] = c;
+  Value eff = Value::array();
+  for (const auto& e : ff.model.effects) {
+    Value ej = Value::object();
+    ej["name"] = e.name();
+    Value pj = Value::object();
+    const auto names = effect_parameter_names(e.kind);
+    for (std::size_t i = 0; i < names.size(); ++i) pj[names[i]] = static_cast<double>(e.p[i]);
+    ej["parameters"] = pj;
+    eff.push_back(ej);
+  }
+  pm["effects"] = eff;
+  j["physical_model"] = pm;
+  Value z = Value::object();
+  z["names"] = detail::strings(ff.model.parameter_names());
+  z["values"] = detail::to_array(ff.zeta);
+  j["zeta"] = z;
+  if (ff.has_network()) {
+    Value n = Value::object();
+    n["inputs"] = ff.net.inputs();
+    Value h = Value::array();
+    for (int w : ff.net.hidden()) h.push_back(w);
+    n["hidden"] = h;
+    n["activation"] = "tanh";
+    n["output_bias"] = false;
+    Value layers = Value::array();
+    for (int l = 1; l <= ff.net.num_layers(); ++l) {
+      Value L = Value::object();
+      L["weights"] = detail::to_array(ff.net.W(l));
+      L["bias"] = detail::to_array(ff.net.b(l));
+      layers.push_back(L);
+    }
+    n["layers"] = layers;
+    n["output"] = detail::to_array(ff.net.w_out());
+    j["network"] = n;
+  } else {
+    j["network"] = Value();
+  }
+  Value st = Value::object();
+  st["mean"] = detail::to_array(ff.standardizer.mean);
+  st["scale"] = detail::to_array(ff.standardizer.scale);
+  j["standardization"] = st;
+  Value env = Value::object();
+  const char* en[3] = {"q", "qd", "qdd"};
+  for (int i = 0; i < 3; ++i) {
+    Value r = Value::array();
+    r.push_back(static_cast<double>(ff.envelope.lo[i]));
+    r.push_back(static_cast<double>(ff.envelope.hi[i]));
+    env[en[i]] = r;
+  }
+  j["envelope"] = env;
+  Value pv = Value::object();
+  pv["data_file"] = ff.provenance.data_file;
+  pv["data_hash"] = ff.provenance.data_hash;
+  pv["options"] = ff.provenance.options;
+  pv["pgnn_version"] = ff.provenance.version.empty() ? std::string(kVersion) : ff.provenance.version;
+  j["provenance"] = pv;
+  return j;
+}
+
+template <class Base>
+void save_model(const PgnnFeedforward<Base>& ff, const std::string& path) {
+  write_file_atomic(path, json::dump(model_to_json(ff)) + "\n");
+}
+
+// The physical model kind stored in a model file (to choose the Base type before loading).
+inline std::string model_kind(const json::Value& j) { return j.at("physical_model").at("kind").as_string(); }
+inline std::string peek_model_kind(const std::string& path) { return model_kind(json::parse_file(path)); }
+
+template <class Base>
+PgnnFeedforward<Base> model_from_json(const json::Value& j, std::optional<double> expected_sample_time = std::nullopt,
+                                      double sample_time_rel_tol = 1e-6) {
+  using S = typename Base::Scalar;
+  if (!j.is_object()) j.fail("expected a pgnn model object");
+  if (j.at("format").as_string() != "pgnn-model") j.at("format").fail("expected \"pgnn-model\"");
+  const int ver = j.at("format_version").as_int();
+  if (ver != kModelFormatVersion)
+    j.at("format_version").fail("expected format version " + std::to_string(kModelFormatVersion) + ", got " + std::to_string(ver));
+  auto finite = [](const json::Value& v) {
+    const double x = v.as_number();
+    if (!std::isfinite(static_cast<double>(static_cast<S>(x)))) v.fail("expected a number representable in the model's scalar type");
+    return static_cast<S>(x);
+  };
+  PgnnFeedforward<Base> ff;
+  ff.method = j.at("method").as_string();
+  if (ff.method != "physical" && ff.method != "pgnn-ls" && ff.method != "pgnn-op")
+    j.at("method").fail("expected \"physical\", \"pgnn-ls\" or \"pgnn-op\"");
+  ff.sample_time = finite(j.at("sample_time"));
+  if (!(ff.sample_time > S(0))) j.at("sample_time").fail("expected a positive sample time in seconds");
+  if (expected_sample_time) {
+    const double ts = static_cast<double>(ff.sample_time);
+    if (std::abs(ts - *expected_sample_time) > sample_time_rel_tol * *expected_sample_time)
+      j.at("sample_time").fail("the model was trained at Ts = " + json::detail::format_number(ts) + " s, but the controller runs at Ts = " +
+                               json::detail::format_number(*expected_sample_time) + " s");
+  }
+  ff.lambda = finite(j.at("lambda"));
+  if (!(ff.lambda >= S(0))) j.at("lambda").fail("expected lambda >= 0");
+  const std::string sub = j.at("op_subspace").as_string();
+  if (sub == "regressor") ff.subspace = OpSubspace::regressor;
+  else if (sub == "tangent") ff.subspace = OpSubspace::tangent;
+  else j.at("op_subspace").fail("expected \"regressor\" or \"tangent\"");
+
+  const json::Value& pm = j.at("physical_model");
+  const std::string kind = pm.at("kind").as_string();
+  if (kind != Base::kKind) pm.at("kind").fail("expected physical model \"" + std::string(Base::kKind) + "\", got \"" + kind + "\"");
+  const json::Value& consts = pm.at("constants");
+  for (const auto& name : Base::constant_names()) ff.model.base.set_constant(name, static_cast<double>(finite(consts.at(name))));
+  for (const auto& e : pm.at("effects").as_array()) {
+    Effect<S> ef;
+    const json::Value& nm = e.at("name");
+    try {
+      ef.kind = effect_kind_from_name(nm.as_string());
+    } catch (const Error& err) {
+      nm.fail(err.what());
+    }
+    const auto pn = effect_parameter_names(ef.kind);
+    for (std::size_t i = 0; i < pn.size(); ++i) ef.p[i] = finite(e.at("parameters").at(pn[i]));
+    try {
+      ef.validate("effect");
+    } catch (const Error& err) {
+      e.fail(err.what());
+    }
+    ff.model.effects.push_back(ef);
+  }
+  const json::Value& z = j.at("zeta");
+  const auto& names = z.at("names").as_array();
+  const std::vector<std::string> want = ff.model.parameter_names();
+  if (names.size() != want.size())
+    z.at("names").fail("expected " + std::to_string(want.size()) + " parameter names for this physical model, got " + std::to_string(names.size()));
+  for (std::size_t i = 0; i < want.size(); ++i)
+    if (names[i].as_string() != want[i]) names[i].fail("expected parameter \"" + want[i] + "\"");
+  const auto zv = z.at("values").as_number_array(want.size());
+  ff.zeta.resize(Index(want.size()));
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    ff.zeta(Index(i)) = static_cast<S>(zv[i]);
+    if (!std::isfinite(static_cast<double>(ff.zeta(Index(i))))) z.at("values").at(i).fail("expected a finite number");
+  }
+
+  const json::Value& n = j.at("network");
+  if (!n.is_null()) {
+    const int inputs = n.at("inputs").as_int(kPhysicsGuidedInputs, kPhysicsGuidedInputs);
+    std::vector<int> hidden;
+    for (const auto& h : n.at("hidden").as_array()) hidden.push_back(h.as_int(1, 4096));
+    if (hidden.size() > 64) n.at("hidden").fail("expected at most 64 hidden layers");
+    if (n.at("activation").as_string() != "tanh") n.at("activation").fail("expected \"tanh\"");
+    if (n.at("output_bias").as_bool()) n.at("output_bias").fail("expected false (the output layer has no bias)");
+    ff.net = Mlp<S>(inputs, hidden);
+    const auto& layers = n.at("layers").as_array();
+    if (layers.size() != hidden.size())
+      n.at("layers").fail("expected " + std::to_string(hidden.size()) + " layers (one per hidden width), got " + std::to_string(layers.size()));
+    VectorX<S>& p = ff.net.params();
+    auto copy = [&](const json::Value& v, std::size_t count, Index off) {
+      const auto a = v.as_number_array(count);
+      for (std::size_t i = 0; i < count; ++i) {
+        p(off + Index(i)) = static_cast<S>(a[i]);
+        if (!std::isfinite(static_cast<double>(p(off + Index(i))))) v.at(i).fail("expected a finite number");
+      }
+    };
+    for (int l = 1; l <= ff.net.num_layers(); ++l) {
+      const json::Value& L = layers[std::size_t(l - 1)];
+      copy(L.at("weights"), std::size_t(ff.net.width(l)) * std::size_t(ff.net.width(l - 1)), ff.net.weight_offset(l));
+      copy(L.at("bias"), std::size_t(ff.net.width(l)), ff.net.bias_offset(l));
+    }
+    copy(n.at("output"), std::size_t(ff.net.width(ff.net.num_layers())), ff.net.output_offset());
+  }
+  const json::Value& st = j.at("standardization");
+  const auto mean = st.at("mean").as_number_array(kPhysicsGuidedInputs);
+  const auto scale = st.at("scale").as_number_array(kPhysicsGuidedInputs);
+  ff.standardizer.mean.resize(kPhysicsGuidedInputs);
+  ff.standardizer.scale.resize(kPhysicsGuidedInputs);
+  for (int i = 0; i < kPhysicsGuidedInputs; ++i) {
+    ff.standardizer.mean(i) = static_cast<S>(mean[std::size_t(i)]);
+    ff.standardizer.scale(i) = static_cast<S>(scale[std::size_t(i)]);
+    if (!(ff.standardizer.scale(i) > S(0)) || !std::isfinite(static_cast<double>(ff.standardizer.scale(i))))
+      st.at("scale").at(std::size_t(i)).fail("expected a positive finite scale");
+  }
+  const json::Value& env = j.at("envelope");
+  const char* en[3] = {"q", "qd", "qdd"};
+  for (int i = 0; i < 3; ++i) {
+    const auto r = env.at(en[i]).as_number_array(2);
+    ff.envelope.lo[i] = static_cast<S>(r[0]);
+    ff.envelope.hi[i] = static_cast<S>(r[1]);
+    if (!(r[0] <= r[1])) env.at(en[i]).fail("expected [low, high] with low <= high");
+  }
+  const json::Value& pv = j.at("provenance");
+  ff.provenance.data_file = pv.at("data_file").as_string();
+  ff.provenance.data_hash = pv.at("data_hash").as_string();
+  ff.provenance.options = pv.at("options").as_string();
+  ff.provenance.version = pv.at("pgnn_version").as_string();
+  return ff;
+}
+
+// Loads and validates a model file; with expected_sample_time, a model trained at another sample
+// time is rejected.
+template <class Base>
+PgnnFeedforward<Base> load_model(const std::string& path, std::optional<double> expected_sample_time = std::nullopt) {
+  return model_from_json<Base>(json::parse_file(path), expected_sample_time);
+}
+
+}  // namespace pgnn

@@ -1,0 +1,163 @@
+#pragma once
+// A base physical model plus named effect terms. This is the model type the rest of pgnn uses.
+//
+// Parameter vector zeta = [base linear (Base::kLinear) | effect amplitudes | base nonlinear].
+// f_M is linear in the first two blocks given the last one.
+//
+// The base-model concept (see README "Adding a physical model"):
+//   using Scalar; static constexpr int kLinear, kNonlinear, kStructuralNullity; static constexpr const char* kKind;
+//   LinearRow   row(q, qd, qdd, zn) const noexcept;            // 1 x kLinear
+//   RowJacobian row_jacobian(q, qd, qdd, zn) const noexcept;   // kLinear x kNonlinear, d row / d zn
+//   static const char* parameter_name(int); static bool nonnegative(int);
+//   constants(), set_constant(name, v), constant_names(), combinations(zeta)
+#include <string>
+#include <vector>
+
+#include "../error.hpp"
+#include "../types.hpp"
+#include "effects.hpp"
+
+namespace pgnn {
+
+template <class Base>
+class AugmentedModel {
+public:
+  using Scalar = typename Base::Scalar;
+  using S = Scalar;
+  using BaseModel = Base;
+  static constexpr int kBaseLinear = Base::kLinear;
+  static constexpr int kNonlinear = Base::kNonlinear;
+
+  struct State {
+    std::vector<EffectState<S>> effects;
+  };
+
+  Base base{};
+  std::vector<Effect<S>> effects;
+
+  AugmentedModel() = default;
+  explicit AugmentedModel(const Base& b, std::vector<Effect<S>> e = {}) : base(b), effects(std::move(e)) {}
+
+  int num_effect_columns() const noexcept {
+    int n = 0;
+    for (const auto& e : effects) n += e.columns();
+    return n;
+  }
+  int num_linear() const noexcept { return kBaseLinear + num_effect_columns(); }
+  int num_nonlinear() const noexcept { return kNonlinear; }
+  int num_params() const noexcept { return num_linear() + kNonlinear; }
+  const char* kind() const noexcept { return Base::kKind; }
+
+  std::string parameter_name(int i) const {
+    if (i < kBaseLinear) return Base::parameter_name(i);
+    if constexpr (kNonlinear > 0) {
+      if (i >= num_linear()) return Base::parameter_name(kBaseLinear + (i - num_linear()));
+    }
+    int c = kBaseLinear;
+    for (const auto& e : effects) {
+      const auto amp = effect_amplitude_names(e.kind);
+      for (int j = 0; j < e.columns(); ++j, ++c)
+        if (c == i) return e.name() + "." + amp[static_cast<std::size_t>(j)];
+    }
+    return "?";
+  }
+  std::vector<std::string> parameter_names() const {
+    std::vector<std::string> n;
+    for (int i = 0; i < num_params(); ++i) n.push_back(parameter_name(i));
+    return n;
+  }
+  // Only the base model's physical parameters are sign-constrained; effect amplitudes are free.
+  bool nonnegative(int i) const noexcept {
+    if (i < kBaseLinear) return Base::nonnegative(i);
+    if constexpr (kNonlinear > 0) {
+      if (i >= num_linear()) return Base::nonnegative(kBaseLinear + (i - num_linear()));
+    }
+    return false;
+  }
+
+  void add_effect(const Effect<S>& e) {
+    e.validate("add_effect");
+    effects.push_back(e);
+  }
+
+  State make_state() const { return State{std::vector<EffectState<S>>(effects.size())}; }
+  void reset(State& st) const noexcept {
+    for (auto& e : st.effects) e = EffectState<S>{};
+  }
+
+  // Effect columns of a whole time-ordered record: N x num_effect_columns.
+  MatrixX<S> effect_columns(const Motion<S>& m) const {
+    MatrixX<S> E(m.size(), num_effect_columns());
+    State st = make_state();
+    S buf[kMaxEffectColumns];
+    for (Index k = 0; k < m.size(); ++k) {
+      int c = 0;
+      for (std::size_t j = 0; j < effects.size(); ++j) {
+        effects[j].eval(m.q(k), m.qd(k), m.qdd(k), st.effects[j], buf);
+        for (int i = 0; i < effects[j].columns(); ++i) E(k, c++) = buf[i];
+      }
+    }
+    return E;
+  }
+
+  // Linear regressor X(zn): N x num_linear, so that f_M = X zeta_l.
+  MatrixX<S> regressor(const Motion<S>& m, const Eigen::Ref<const VectorX<S>>& zn) const {
+    check_zn(zn);
+    MatrixX<S> X(m.size(), num_linear());
+    const typename Base::NonlinearVec znf = zn;
+    for (Index k = 0; k < m.size(); ++k) X.row(k).template head<kBaseLinear>() = base.row(m.q(k), m.qd(k), m.qdd(k), znf);
+    if (num_effect_columns() > 0) X.rightCols(num_effect_columns()) = effect_columns(m);
+    return X;
+  }
+
+  // d f_M / d zeta over the record: N x num_params.
+  MatrixX<S> jacobian(const Motion<S>& m, const Eigen::Ref<const VectorX<S>>& zeta) const {
+    check_zeta(zeta);
+    const int nl = num_linear();
+    MatrixX<S> J(m.size(), num_params());
+    J.leftCols(nl) = regressor(m, zeta.tail(kNonlinear));
+    if (kNonlinear > 0) {
+      const typename Base::NonlinearVec znf = zeta.tail(kNonlinear);
+      const Eigen::Matrix<S, kBaseLinear, 1> zl = zeta.template head<kBaseLinear>();
+      for (Index k = 0; k < m.size(); ++k)
+        J.row(k).tail(kNonlinear) = (zl.transpose() * base.row_jacobian(m.q(k), m.qd(k), m.qdd(k), znf)).eval();
+    }
+    return J;
+  }
+
+  VectorX<S> evaluate(const Motion<S>& m, const Eigen::Ref<const VectorX<S>>& zeta) const {
+    check_zeta(zeta);
+    return regressor(m, zeta.tail(kNonlinear)) * zeta.head(num_linear());
+  }
+
+  // One sample in time order; the real-time path. No allocation, no throw.
+  S eval(S q, S qd, S qdd, const S* zeta, State& st) const noexcept {
+    const int nl = num_linear();
+    typename Base::NonlinearVec zn;
+    for (int i = 0; i < kNonlinear; ++i) zn(i) = zeta[nl + i];
+    const auto r = base.row(q, qd, qdd, zn);
+    S f = S(0);
+    for (int i = 0; i < kBaseLinear; ++i) f += r(i) * zeta[i];
+    int c = kBaseLinear;
+    S buf[kMaxEffectColumns];
+    for (std::size_t j = 0; j < effects.size(); ++j) {
+      effects[j].eval(q, qd, qdd, st.effects[j], buf);
+      for (int i = 0; i < effects[j].columns(); ++i) f += buf[i] * zeta[c++];
+    }
+    return f;
+  }
+
+private:
+  void check_zn(const Eigen::Ref<const VectorX<S>>& zn) const {
+    if (zn.size() != kNonlinear)
+      PGNN_THROW("physical model '" + std::string(Base::kKind) + "': expected " + std::to_string(kNonlinear) +
+                  " nonlinear parameters, got " + std::to_string(zn.size()));
+  }
+  void check_zeta(const Eigen::Ref<const VectorX<S>>& zeta) const {
+    if (zeta.size() != num_params())
+      PGNN_THROW("physical model '" + std::string(Base::kKind) + "': expected " + std::to_string(num_params()) +
+                  " parameters, got " + std::to_string(zeta.size()));
+  }
+};
+
+}  // namespace pgnn

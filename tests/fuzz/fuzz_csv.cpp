@@ -1,0 +1,45 @@
+// libFuzzer target for pgnn::csv: reading must either succeed or throw pgnn::Error, and a table
+// that was read must satisfy the documented guarantees.
+#include <pgnn/io/csv.hpp>
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <string_view>
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  if (size == 0) return 0;
+  // The first byte picks the options, the rest is the file: ',' ';' or a tab selects that
+  // separator with default limits; any other byte a separator and max_abs = 1e6.
+  pgnn::csv::Options options;
+  const char first = static_cast<char>(data[0]);
+  if (first == ',' || first == ';' || first == '\t') {
+    options.separator = first;
+  } else {
+    const char separators[] = {',', ';', '\t'};
+    options.separator = separators[data[0] % 3];
+    options.max_abs = 1e6;
+  }
+  const std::string_view text(reinterpret_cast<const char*>(data + 1), size - 1);
+  pgnn::csv::Table table;
+  try {
+    table = pgnn::csv::read(text, "fuzz.csv", options);
+  } catch (const pgnn::Error&) {
+    return 0;
+  }
+  if (table.names.empty() || table.columns.size() != table.names.size() || table.rows() == 0) std::abort();
+  for (std::size_t i = 0; i < table.columns.size(); ++i) {
+    if (table.columns[i].size() != table.rows()) std::abort();
+    if (table.names[i].empty() || &table.column(table.names[i]) != &table.columns[i]) std::abort();
+    for (double x : table.columns[i]) {
+      if (!std::isfinite(x) || std::fabs(x) > options.max_abs) std::abort();
+    }
+    try {
+      const double dt = pgnn::csv::check_uniform_time(table.columns[i], table.source, table.names[i]);
+      if (!(dt > 0.0)) std::abort();
+    } catch (const pgnn::Error&) {
+    }
+  }
+  return 0;
+}

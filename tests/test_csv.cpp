@@ -1,0 +1,208 @@
+#include <pgnn/io/csv.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <clocale>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+using Catch::Matchers::Contains;
+namespace csv = pgnn::csv;
+
+namespace {
+
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const pgnn::Error& e) {
+    return e.what();
+  }
+  FAIL("expected a pgnn::Error");
+  return "";
+}
+
+std::string read_error(const std::string& text, const csv::Options& options = {}) {
+  return error_of([&] { csv::read(text, "log.csv", options); });
+}
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    static int counter = 0;
+    path = fs::temp_directory_path() /
+           ("pgnn-test-csv-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("csv reads a numeric log", "[csv]") {
+  const auto t = csv::read("t,q_ref,u\n0,1.5,-2\n0.01,1e-3,+3\n0.02,-0.5,4E2\n", "log.csv");
+  CHECK(t.source == "log.csv");
+  CHECK(t.names == std::vector<std::string>{"t", "q_ref", "u"});
+  CHECK(t.rows() == 3);
+  CHECK(t.has("q_ref"));
+  CHECK_FALSE(t.has("q"));
+  CHECK(t.column("t") == std::vector<double>{0.0, 0.01, 0.02});
+  CHECK(t.column("q_ref") == std::vector<double>{1.5, 1e-3, -0.5});
+  CHECK(t.column("u") == std::vector<double>{-2.0, 3.0, 400.0});
+  CHECK_THAT(error_of([&] { t.column("x"); }), Contains("log.csv: no column 'x' (columns are: t, q_ref, u)"));
+}
+
+TEST_CASE("csv tolerates CRLF, BOM, missing or extra trailing newlines, whitespace, quoted names", "[csv]") {
+  const std::vector<double> expected{1.0, 3.0};
+  for (const std::string text : {"t,u\n1,2\n3,4", "t,u\r\n1,2\r\n3,4\r\n", "\xEF\xBB\xBFt,u\n1,2\n3,4\n",
+                                 "t,u\n1,2\n3,4\n\n\r\n  \n", " t , u \n 1 ,\t2\n3 , 4 \n", "\"t\",\"u\"\n1,2\n3,4\n",
+                                 " \"t\" ,u\n1,2\n3,4\n"}) {
+    INFO(text);
+    const auto t = csv::read(text, "log.csv");
+    CHECK(t.names == std::vector<std::string>{"t", "u"});
+    CHECK(t.column("t") == expected);
+    CHECK(t.column("u") == std::vector<double>{2.0, 4.0});
+  }
+  csv::Options semicolon;
+  semicolon.separator = ';';
+  CHECK(csv::read("t;u\n1;2\n3;4\n", "log.csv", semicolon).column("t") == expected);
+  csv::Options tab;
+  tab.separator = '\t';
+  const auto t = csv::read("t\tmy u\n1\t 2\n3\t4\n", "log.csv", tab);
+  CHECK(t.column("my u") == std::vector<double>{2.0, 4.0});
+  // Locale-independent: a German C locale does not change the decimal point.
+  if (std::setlocale(LC_ALL, "de_DE.UTF-8") != nullptr) {
+    CHECK(csv::read("t;u\n0.5;2\n", "log.csv", semicolon).column("t")[0] == 0.5);
+    std::setlocale(LC_ALL, "C");
+  }
+  CHECK(csv::read("x\n1\n", "one.csv").rows() == 1);
+}
+
+TEST_CASE("csv structural errors name file and line", "[csv]") {
+  CHECK_THAT(read_error(""), Contains("log.csv: empty file (expected a header line with column names)"));
+  CHECK_THAT(read_error("\xEF\xBB\xBF\r\n\n  \n"), Contains("log.csv: empty file"));
+  CHECK_THAT(read_error("t,u\n"), Contains("log.csv: no data rows (only the header line)"));
+  CHECK_THAT(read_error("t,u"), Contains("log.csv: no data rows"));
+  CHECK_THAT(read_error("\nt,u\n1,2\n"), Contains("log.csv:1: expected a header line with column names, got an empty line"));
+  CHECK_THAT(read_error("t,u\n1,2\n\n3,4\n"), Contains("log.csv:3: expected a row of numbers, got an empty line"));
+  CHECK_THAT(read_error("t,u,u\n1,2,3\n"), Contains("log.csv:1:3: duplicated column name 'u' (also column 2)"));
+  CHECK_THAT(read_error("t,\"u\",u\n1,2,3\n"), Contains("log.csv:1:3: duplicated column name 'u' (also column 2)"));
+  CHECK_THAT(read_error("t,,u\n1,2,3\n"), Contains("log.csv:1:2: empty column name (column 2)"));
+  CHECK_THAT(read_error("t,u,\n1,2,3\n"), Contains("log.csv:1:3: empty column name (column 3)"));
+  CHECK_THAT(read_error("t,\"\"\n1,2\n"), Contains("log.csv:1:2: empty column name"));
+  CHECK_THAT(read_error("t,\"u\n1,2\n"), Contains("log.csv:1:2: expected a closing '\"' in column name '\"u'"));
+  CHECK_THAT(read_error("t,\"a\"b\"\n1,2\n"), Contains("log.csv:1:2: expected a column name without '\"' inside"));
+  CHECK_THAT(read_error("t,q_ref,q,u\n0,1,2,3\n0,1,2\n"),
+             Contains("log.csv:3: expected 4 fields (t, q_ref, q, u), got 3"));
+  CHECK_THAT(read_error("t,u\n0,1\n0,1,2\n"), Contains("log.csv:3: expected 2 fields (t, u), got 3"));
+  CHECK_THAT(read_error("t,u\r\n0,1\r\n0\r\n"), Contains("log.csv:3: expected 2 fields (t, u), got 1"));
+  csv::Options bad;
+  bad.separator = ' ';
+  CHECK_THAT(read_error("t u\n1 2\n", bad), Contains("separator must be"));
+  bad = {};
+  bad.max_abs = 0.0;
+  CHECK_THAT(read_error("t\n1\n", bad), Contains("max_abs must be positive"));
+}
+
+TEST_CASE("csv value errors name file, line, field index and column name", "[csv]") {
+  std::string text = "t,q,u\n";
+  for (int i = 0; i < 15; ++i) text += std::to_string(i) + ",0,0\n";  // lines 2..16
+  CHECK_THAT(read_error(text + "15,0,abc\n"), Contains("log.csv:17:3: column 'u': expected a number, got 'abc'"));
+  CHECK_THAT(read_error("t,u\n1,\n"), Contains("log.csv:2:2: column 'u': expected a number, got an empty field"));
+  CHECK_THAT(read_error("t,u\n1,  \n"), Contains("log.csv:2:2: column 'u': expected a number, got an empty field"));
+  CHECK_THAT(read_error("t,u\n1,1.5x\n"), Contains("log.csv:2:2: column 'u': expected a number, got '1.5x'"));
+  CHECK_THAT(read_error("t,u\n1,1 2\n"), Contains("expected a number, got '1 2'"));
+  CHECK_THAT(read_error("t,u\n1,0x10\n"), Contains("expected a number, got '0x10'"));
+  CHECK_THAT(read_error("t,u\n1,1e\n"), Contains("expected a number, got '1e'"));
+  CHECK_THAT(read_error("t,u\n1,+-1\n"), Contains("expected a number, got '+-1'"));
+  CHECK_THAT(read_error("t,u\n1,\"2\"\n"), Contains("expected a number, got '\"2\"'"));
+  CHECK_THAT(read_error("t,u\n1,1,5\n"), Contains("log.csv:2: expected 2 fields (t, u), got 3"));
+  for (const std::string v : {"NaN", "nan", "-nan", "inf", "-inf", "+inf", "Infinity", "INF"}) {
+    INFO(v);
+    CHECK_THAT(read_error("t,u\n0,1\n1," + v + "\n"),
+               Contains("log.csv:3:2: column 'u': expected a finite number, got '" + v + "'"));
+  }
+  CHECK_THAT(read_error("t,u\n0,1e400\n"), Contains("log.csv:2:2: column 'u': expected a number within +-1e+100, got '1e400'"));
+  CHECK_THAT(read_error("t,u\n0,1e-400\n"), Contains("log.csv:2:2: column 'u': expected a number within"));
+  CHECK_THAT(read_error("t,u\n0,-2e100\n"),
+             Contains("log.csv:2:2: column 'u': expected a number within +-1e+100 (csv::Options::max_abs), got '-2e100'"));
+  CHECK_NOTHROW(csv::read("t,u\n0,1e100\n", "log.csv"));
+  csv::Options tight;
+  tight.max_abs = 10.0;
+  CHECK_THAT(read_error("t,u\n0,11\n", tight), Contains("expected a number within +-10 (csv::Options::max_abs), got '11'"));
+  csv::Options loose;
+  loose.max_abs = std::numeric_limits<double>::infinity();
+  CHECK(csv::read("t,u\n0,1e300\n", "log.csv", loose).column("u")[0] == 1e300);
+}
+
+TEST_CASE("csv files", "[csv]") {
+  TempDir dir;
+  const std::string path = (dir.path / "log.csv").string();
+  std::ofstream(path, std::ios::binary) << "t,u\r\n0,1\r\n0.5,2\r\nx,3\r\n";
+  CHECK_THAT(error_of([&] { csv::read_file(path); }), Contains(path + ":4:1: column 't': expected a number, got 'x'"));
+  std::ofstream(path, std::ios::binary) << "t,u\n0,1\n0.5,2\n";
+  CHECK(csv::read_file(path).source == path);
+  CHECK(csv::read_file(path).column("u") == std::vector<double>{1.0, 2.0});
+
+  const std::string empty = (dir.path / "empty.csv").string();
+  std::ofstream{empty};
+  CHECK_THAT(error_of([&] { csv::read_file(empty); }), Contains(empty + ": empty file"));
+  const std::string missing = (dir.path / "missing.csv").string();
+  CHECK_THAT(error_of([&] { csv::read_file(missing); }), Contains(missing + ": cannot open file: No such file or directory"));
+  CHECK_THAT(error_of([&] { csv::read_file(dir.path.string()); }), Contains(": cannot read file: is a directory"));
+  if (::geteuid() != 0) {  // root reads anything
+    const std::string locked = (dir.path / "locked.csv").string();
+    std::ofstream(locked) << "t\n1\n";
+    fs::permissions(locked, fs::perms::none);
+    CHECK_THAT(error_of([&] { csv::read_file(locked); }), Contains(locked + ": cannot open file: Permission denied"));
+  }
+  csv::Options small;
+  small.max_file_bytes = 10;
+  CHECK_THAT(error_of([&] { csv::read_file(path, small); }), Contains(path + ": file is too large"));
+}
+
+TEST_CASE("check_uniform_time", "[csv]") {
+  std::vector<double> t;
+  for (int i = 0; i < 100; ++i) t.push_back(i * 0.001);
+  CHECK(csv::check_uniform_time(t, "log.csv", "t") == Approx(0.001).epsilon(1e-12));
+  // Jitter within tolerance passes.
+  std::vector<double> jitter = t;
+  jitter[50] += 0.000005;
+  CHECK(csv::check_uniform_time(jitter, "log.csv", "t") == Approx(0.001).epsilon(1e-9));
+
+  std::vector<double> dup = t;
+  dup[5] = dup[4];
+  CHECK_THAT(error_of([&] { csv::check_uniform_time(dup, "log.csv", "t"); }),
+             Contains("log.csv: column 't': duplicated time 0.004 at data row 6 (line 7)"));
+  std::vector<double> back = t;
+  back[10] = 0.0005;
+  CHECK_THAT(error_of([&] { csv::check_uniform_time(back, "log.csv", "t"); }),
+             Contains("log.csv: column 't': time goes backwards at data row 11 (line 12): 0.0005 after 0.009"));
+  std::vector<double> gap = t;
+  for (std::size_t i = 30; i < gap.size(); ++i) gap[i] += 0.0005;
+  CHECK_THAT(error_of([&] { csv::check_uniform_time(gap, "log.csv", "t"); }),
+             Contains("log.csv: column 't': non-uniform sampling at data row 31 (line 32): step 0.0015"));
+  CHECK_THAT(error_of([&] { csv::check_uniform_time(gap, "log.csv", "t"); }), Contains("by 50% (tolerance 1%)"));
+  CHECK_NOTHROW(csv::check_uniform_time(gap, "log.csv", "t", 0.6));
+  CHECK_THAT(error_of([&] { csv::check_uniform_time({1.0}, "log.csv", "t"); }),
+             Contains("log.csv: column 't': expected at least 2 samples to determine the sample time, got 1"));
+  CHECK_THAT(error_of([&] { csv::check_uniform_time({}, "log.csv", "t"); }), Contains("got 0"));
+  CHECK_THAT(error_of([&] { csv::check_uniform_time({0.0, std::nan(""), 2.0}, "log.csv", "t"); }),
+             Contains("expected a finite time at data row 2 (line 3), got nan"));
+  CHECK_THAT(error_of([&] { csv::check_uniform_time({0.0, 1.0}, "log.csv", "t", -1.0); }), Contains("rel_tol must be >= 0"));
+  // Even number of steps: median is the mean of the middle two.
+  CHECK(csv::check_uniform_time({0.0, 1.0, 2.0, 3.005, 4.01}, "log.csv", "t") == Approx(1.0025));
+
+  // End to end: line numbers in the message match the file.
+  const auto table = csv::read("time,u\n0,0\n0.1,0\n0.2,0\n0.2,0\n", "run.csv");
+  CHECK_THAT(error_of([&] { csv::check_uniform_time(table.column("time"), table.source, "time"); }),
+             Contains("run.csv: column 'time': duplicated time 0.2 at data row 4 (line 5)"));
+}

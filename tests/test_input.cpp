@@ -1,0 +1,83 @@
+// Physics-guided input: relay semantics, derivatives, streaming equals batch, standardisation.
+#include <catch2/catch.hpp>
+
+#include <pgnn/input/derivatives.hpp>
+#include <pgnn/input/physics_guided_input.hpp>
+#include <pgnn/input/standardizer.hpp>
+
+using namespace pgnn;
+
+TEMPLATE_TEST_CASE("Relay starts at 0, holds at zero velocity and follows sign changes", "[input][relay]", double, float) {
+  using S = TestType;
+  Relay<S> r;
+  CHECK(r.value() == S(0));
+  CHECK(r(S(0)) == S(0));  // starts at 0 and holds it
+  CHECK(r(S(0.5)) == S(1));
+  CHECK(r(S(0)) == S(1));  // hold
+  CHECK(r(S(-1e-30)) == S(-1));
+  CHECK(r(S(0)) == S(-1));
+  CHECK(r(S(2)) == S(1));
+  r.reset();
+  CHECK(r(S(0)) == S(0));
+  VectorX<S> v(6);
+  v << S(0), S(-1), S(0), S(0), S(3), S(0);
+  VectorX<S> want(6);
+  want << S(0), S(-1), S(-1), S(-1), S(1), S(1);
+  CHECK(relay_of(v) == want);
+}
+
+TEMPLATE_TEST_CASE("Central differences are exact for quadratics in the interior", "[input][derivatives]", double, float) {
+  using S = TestType;
+  const S Ts = S(0.01);
+  VectorX<S> q(50);
+  for (Index k = 0; k < 50; ++k) {
+    const S t = Ts * S(k);
+    q(k) = S(1) + S(2) * t + S(3) * t * t;
+  }
+  const Motion<S> m = central_differences(q, Ts);
+  for (Index k = 1; k < 49; ++k) {
+    CHECK(double(m.qd(k)) == Approx(2.0 + 6.0 * double(Ts) * double(k)).epsilon(1e-4));
+    CHECK(double(m.qdd(k)) == Approx(6.0).epsilon(std::is_same<S, float>::value ? 2e-2 : 1e-6));
+  }
+  CHECK_THROWS_WITH(central_differences(VectorX<S>(VectorX<S>::Zero(1)), Ts), Catch::Contains("at least 2"));
+  CHECK_THROWS_WITH(central_differences(q, S(0)), Catch::Contains("sample time"));
+}
+
+TEMPLATE_TEST_CASE("Streaming derivatives and T equal the batch ones on the same reference", "[input][streaming]", double, float) {
+  using S = TestType;
+  const S Ts = S(0.002);
+  const Index n = 400;
+  VectorX<S> q(n);
+  for (Index k = 0; k < n; ++k) q(k) = S(0.5) * std::sin(S(3) * Ts * S(k)) + (k > 200 ? S(0.1) : S(0));
+  const Motion<S> batch = central_differences(q, Ts);
+  const MatrixX<S> Tb = physics_guided_input(batch);
+  StreamingDifferences<S> sd(Ts);
+  PhysicsGuidedInput<S> pgi;
+  Index k = 0;
+  auto check = [&](const typename StreamingDifferences<S>::Sample& s) {
+    REQUIRE(s.valid);
+    S t[4];
+    pgi(s.q, s.qd, s.qdd, t);
+    for (int i = 0; i < 4; ++i) CHECK(t[i] == Tb(i, k));
+    ++k;
+  };
+  CHECK_FALSE(sd.push(q(0)).valid);
+  for (Index j = 1; j < n; ++j) check(sd.push(q(j)));
+  check(sd.flush());
+  CHECK(k == n);
+}
+
+TEST_CASE("Standardizer maps training statistics to zero mean and unit scale", "[input]") {
+  MatrixX<double> X(2, 4);
+  X << 1, 2, 3, 4, 5, 5, 5, 5;
+  const auto s = Standardizer<double>::fit(X);
+  const MatrixX<double> Y = s.apply(X);
+  CHECK(Y.row(0).mean() == Approx(0).margin(1e-15));
+  CHECK(std::sqrt(Y.row(0).squaredNorm() / 4) == Approx(1));
+  CHECK(s.scale(1) == 1.0);  // constant feature keeps scale 1
+  double out[2];
+  const double x[2] = {3, 5};
+  s.apply_one(x, out);
+  CHECK(out[0] == Y(0, 2));
+  CHECK(out[1] == Y(1, 2));
+}

@@ -1,0 +1,88 @@
+// MLP: analytic backpropagation against central finite differences, Glorot initialisation,
+// run-time-sized vs compile-time-sized evaluation, float and double.
+#include <catch2/catch.hpp>
+
+#include <pgnn/nn/fixed_mlp.hpp>
+#include <pgnn/nn/mlp.hpp>
+
+using namespace pgnn;
+
+namespace {
+template <class S>
+MatrixX<S> random_inputs(int in, Index B, std::uint64_t seed) {
+  SplitMix64 r(seed);
+  MatrixX<S> X(in, B);
+  for (Index i = 0; i < X.size(); ++i) X.data()[i] = S(2 * r.uniform() - 1);
+  return X;
+}
+}  // namespace
+
+TEMPLATE_TEST_CASE("MLP backpropagation matches central finite differences", "[mlp][gradient]", double, float) {
+  using S = TestType;
+  Mlp<S> net(4, {7, 5});
+  net.init_glorot(3);
+  // Non-zero biases so every parameter group is exercised.
+  SplitMix64 r(11);
+  for (Index i = 0; i < net.num_params(); ++i) net.params()(i) += S(0.1 * (2 * r.uniform() - 1));
+  const MatrixX<S> X = random_inputs<S>(4, 9, 5);
+  const RowVectorX<S> w = random_inputs<S>(1, 9, 6);  // loss = w . y
+  typename Mlp<S>::Workspace ws;
+  RowVectorX<S> y;
+  net.forward(X, y, ws);
+  VectorX<S> grad(net.num_params());
+  net.backward(X, w, ws, grad);
+  // Finite differences in double precision on a double copy of the network.
+  Mlp<double> nd(4, {7, 5});
+  nd.params() = net.params().template cast<double>();
+  const MatrixX<double> Xd = X.template cast<double>();
+  const RowVectorX<double> wd = w.template cast<double>();
+  double max_rel = 0;
+  for (Index i = 0; i < net.num_params(); ++i) {
+    const double h = 1e-6;
+    Mlp<double> a = nd, b = nd;
+    a.params()(i) += h;
+    b.params()(i) -= h;
+    const double fd = (a.predict(Xd).dot(wd) - b.predict(Xd).dot(wd)) / (2 * h);
+    const double err = std::abs(fd - double(grad(i))) / (1.0 + std::abs(fd));
+    max_rel = std::max(max_rel, err);
+  }
+  INFO("max relative gradient error " << max_rel);
+  CHECK(max_rel < (std::is_same<S, double>::value ? 1e-8 : 1e-4));
+}
+
+TEST_CASE("Glorot initialisation is seeded and bounded", "[mlp]") {
+  Mlpd a(4, {30, 30}), b(4, {30, 30}), c(4, {30, 30});
+  a.init_glorot(7);
+  b.init_glorot(7);
+  c.init_glorot(8);
+  CHECK(a.params() == b.params());
+  CHECK(a.params() != c.params());
+  CHECK(a.num_params() == 4 * 30 + 30 + 30 * 30 + 30 + 30);
+  const double lim1 = std::sqrt(6.0 / 34.0);
+  CHECK(a.W(1).cwiseAbs().maxCoeff() <= lim1);
+  CHECK(a.b(1).isZero());
+  CHECK(a.W(2).cwiseAbs().maxCoeff() <= std::sqrt(6.0 / 60.0));
+}
+
+TEMPLATE_TEST_CASE("Fixed-size, one-sample and batch networks agree to rounding", "[mlp][realtime]", double, float) {
+  using S = TestType;
+  Mlp<S> net(4, {30, 30});
+  net.init_glorot(42);
+  SplitMix64 r(1);
+  for (Index i = 0; i < net.num_params(); ++i) net.params()(i) += S(0.05 * (2 * r.uniform() - 1));
+  FixedMlp<S, 4, 30, 30> fixed(net);
+  MlpEvaluator<S> ev(net);
+  const MatrixX<S> X = random_inputs<S>(4, 50, 2);
+  const RowVectorX<S> batch = net.predict(X);
+  for (Index k = 0; k < X.cols(); ++k) {
+    const VectorX<S> x = X.col(k);
+    // Batch (matrix-matrix) and one-sample (matrix-vector) products sum in different orders.
+    const double tol = std::is_same<S, double>::value ? 1e-12 : 1e-5;
+    CHECK(double(ev(x.data())) == Approx(double(batch(k))).epsilon(tol).margin(tol));
+    CHECK(double(fixed(x.data())) == Approx(double(batch(k))).epsilon(tol).margin(tol));
+  }
+  Mlp<S> other(4, {30, 20});
+  using Fixed = FixedMlp<S, 4, 30, 30>;
+  CHECK_THROWS_WITH(Fixed(other), Catch::Contains("architecture mismatch"));
+  CHECK(FixedMlp<S, 4, 30, 30>::kNumParams == net.num_params());
+}

@@ -1,0 +1,142 @@
+// PGNN objective J = sum eps^2 + lambda ||U1^T g||^2: gradients of every parameter group
+// (network weights and biases, zeta_l, zeta_n, the OP term) against central finite
+// differences, and the minibatch estimator's scaling (B = N gives the exact J and gradient).
+#include <catch2/catch.hpp>
+
+#include <pgnn/input/physics_guided_input.hpp>
+#include <pgnn/models/roll_axis_model.hpp>
+#include <pgnn/op/op_regularizer.hpp>
+#include <pgnn/train/pgnn_objective.hpp>
+
+using namespace pgnn;
+
+namespace {
+struct Fixture {
+  AugmentedModel<RollAxisModeld> model;
+  Motion<double> m;
+  VectorX<double> u;
+  MatrixX<double> T;
+  std::vector<Index> idx;
+  Mlpd net{4, {6, 5}};
+  VectorX<double> zeta0;
+  OpBasis<double> basis;
+
+  explicit Fixture(bool effects) {
+    model.base.phi = 0.3;
+    if (effects) {
+      Effect<double> e;
+      e.kind = EffectKind::hysteresis;
+      e.p = {0.05, 0, 0};
+      model.add_effect(e);
+    }
+    const Index n = 60;
+    m = Motion<double>{VectorX<double>(n), VectorX<double>(n), VectorX<double>(n)};
+    u.resize(n);
+    for (Index k = 0; k < n; ++k) {
+      const double t = 0.05 * double(k);
+      m.q(k) = 0.8 * std::sin(t) + 0.1 * std::sin(3.1 * t);
+      m.qd(k) = 0.8 * std::cos(t) + 0.31 * std::cos(3.1 * t);
+      m.qdd(k) = -0.8 * std::sin(t) - 0.961 * std::sin(3.1 * t);
+      u(k) = std::sin(1.7 * t) + 0.3 * std::cos(0.4 * t);
+    }
+    T = physics_guided_input(m);
+    for (Index k = 0; k < n; k += 1) if (k % 5 != 0) idx.push_back(k);
+    net.init_glorot(5);
+    SplitMix64 r(9);
+    for (Index i = 0; i < net.num_params(); ++i) net.params()(i) += 0.1 * (2 * r.uniform() - 1);
+    zeta0.resize(model.num_params());
+    if (effects) zeta0 << 2.0, 0.5, 0.3, 0.2, 0.11, -0.07;
+    else zeta0 << 2.0, 0.5, 0.3, 0.11, -0.07;
+    const MatrixX<double> X = model.regressor(m, zeta0.tail(2));
+    MatrixX<double> Xt(Index(idx.size()), X.cols());
+    for (std::size_t k = 0; k < idx.size(); ++k) Xt.row(Index(k)) = X.row(idx[k]);
+    basis = OpBasis<double>::from_columns(Xt);
+  }
+};
+
+double max_fd_error(PgnnObjective<RollAxisModeld>& obj, const VectorX<double>& th, const VectorX<double>& g, Index from, Index to) {
+  double worst = 0;
+  for (Index i = from; i < to; ++i) {
+    const double h = 1e-6 * std::max(1.0, std::abs(th(i)));
+    VectorX<double> a = th, b = th;
+    a(i) += h;
+    b(i) -= h;
+    const double fd = (obj.loss(a) - obj.loss(b)) / (2 * h);
+    worst = std::max(worst, std::abs(fd - g(i)) / (1.0 + std::abs(fd)));
+  }
+  return worst;
+}
+}  // namespace
+
+TEST_CASE("Objective gradient matches finite differences for every parameter group", "[objective][gradient]") {
+  for (bool effects : {false, true}) {
+    for (double lambda : {0.0, 0.1, 2.0}) {
+      Fixture fx(effects);
+      VectorX<double> zscale = VectorX<double>::Constant(fx.model.num_params(), 0.7);
+      PgnnObjective<RollAxisModeld> obj(fx.model, fx.m, fx.u, fx.T, fx.idx, fx.net, fx.zeta0, zscale, lambda, &fx.basis, true);
+      VectorX<double> th = obj.initial_theta(fx.net);
+      th.tail(fx.model.num_params()) << VectorX<double>::Constant(fx.model.num_params(), 0.05);
+      for (bool exact : {false, true}) {
+        obj.refresh_cache(th);
+        VectorX<double> g;
+        const double J = obj.gradient(th, obj.all_positions(), g, exact);
+        CHECK(J == Approx(obj.loss(th)).epsilon(1e-12));
+        const Mlpd& net = fx.net;
+        const Index w1 = net.weight_offset(1), b1 = net.bias_offset(1), w2 = net.weight_offset(2), b2 = net.bias_offset(2);
+        const Index wo = net.output_offset(), nn = net.num_params(), p = fx.model.num_params();
+        const double e_w1 = max_fd_error(obj, th, g, w1, b1), e_b1 = max_fd_error(obj, th, g, b1, w2);
+        const double e_w2 = max_fd_error(obj, th, g, w2, b2), e_b2 = max_fd_error(obj, th, g, b2, wo);
+        const double e_wo = max_fd_error(obj, th, g, wo, nn);
+        const double e_zl = max_fd_error(obj, th, g, nn, nn + p - 2), e_zn = max_fd_error(obj, th, g, nn + p - 2, nn + p);
+        INFO("effects " << effects << " lambda " << lambda << " exact " << exact << ": W1 " << e_w1 << " b1 " << e_b1 << " W2 "
+                        << e_w2 << " b2 " << e_b2 << " w_out " << e_wo << " zeta_l " << e_zl << " zeta_n " << e_zn);
+        const double tol = 1e-6;
+        CHECK(e_w1 < tol);
+        CHECK(e_b1 < tol);
+        CHECK(e_w2 < tol);
+        CHECK(e_b2 < tol);
+        CHECK(e_wo < tol);
+        CHECK(e_zl < tol);
+        CHECK(e_zn < tol);
+      }
+    }
+  }
+}
+
+TEST_CASE("Minibatch estimate scales to J and its mean over a partition is the full gradient of J_LS", "[objective]") {
+  Fixture fx(false);
+  VectorX<double> zscale = VectorX<double>::Ones(fx.model.num_params());
+  PgnnObjective<RollAxisModeld> obj(fx.model, fx.m, fx.u, fx.T, fx.idx, fx.net, fx.zeta0, zscale, 0.0, nullptr, true);
+  const VectorX<double> th = obj.initial_theta(fx.net);
+  VectorX<double> gfull, gsum = VectorX<double>::Zero(obj.num_params()), gb;
+  const double Jfull = obj.gradient(th, obj.all_positions(), gfull);
+  // Partition into 4 batches of equal size: the average of the estimates is exact.
+  const std::vector<Index> all = obj.all_positions();
+  const std::size_t B = all.size() / 4;
+  REQUIRE(all.size() % 4 == 0);
+  double Jsum = 0;
+  for (std::size_t b = 0; b < 4; ++b) {
+    std::vector<Index> pos(all.begin() + long(b * B), all.begin() + long((b + 1) * B));
+    Jsum += obj.gradient(th, pos, gb);
+    gsum += gb;
+  }
+  CHECK(Jsum / 4 == Approx(Jfull).epsilon(1e-12));
+  CHECK((gsum / 4 - gfull).norm() <= 1e-10 * (1 + gfull.norm()));
+}
+
+TEST_CASE("Cached OP estimator with B = N equals the exact regularizer gradient", "[objective][op]") {
+  Fixture fx(false);
+  VectorX<double> zscale = VectorX<double>::Ones(fx.model.num_params());
+  PgnnObjective<RollAxisModeld> obj(fx.model, fx.m, fx.u, fx.T, fx.idx, fx.net, fx.zeta0, zscale, 0.1, &fx.basis, true);
+  VectorX<double> th = obj.initial_theta(fx.net);
+  obj.refresh_cache(th);
+  VectorX<double> ge, gc;
+  const double Je = obj.gradient(th, obj.all_positions(), ge, true);
+  th(0) += 0.01;  // move once so the cache must update from fresh outputs
+  obj.gradient(th, obj.all_positions(), gc, false);
+  const double Jc = obj.gradient(th, obj.all_positions(), gc, false);
+  const double Je2 = obj.gradient(th, obj.all_positions(), ge, true);
+  CHECK(Je != Je2);
+  CHECK(Jc == Approx(Je2).epsilon(1e-12));
+  CHECK((gc - ge).norm() <= 1e-10 * (1 + ge.norm()));
+}

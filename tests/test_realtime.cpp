@@ -1,0 +1,212 @@
+// Real-time feedforward: no heap allocation (counting global operator new and Eigen's
+// EIGEN_RUNTIME_NO_MALLOC), streaming equals batch, reset reproduces, faults give the last valid
+// output, the envelope flag and fade, saturation, lock-free parameter swap, float and double.
+#define EIGEN_RUNTIME_NO_MALLOC
+#include <atomic>
+#include <cstdlib>
+#include <new>
+#include <thread>
+
+#include <catch2/catch.hpp>
+
+#include <pgnn/input/derivatives.hpp>
+#include <pgnn/models/roll_axis_model.hpp>
+#include <pgnn/nn/random.hpp>
+#include <pgnn/realtime/realtime_feedforward.hpp>
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"  // the replaced pairs below do match
+#endif
+
+namespace {
+std::atomic<long> g_news{0};
+}
+void* operator new(std::size_t n) {
+  ++g_news;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+  ++g_news;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new(std::size_t n, std::align_val_t a) {
+  ++g_news;
+  if (void* p = std::aligned_alloc(std::size_t(a), (n + std::size_t(a) - 1) / std::size_t(a) * std::size_t(a))) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace pgnn;
+
+namespace {
+template <class S>
+PgnnFeedforward<RollAxisModel<S>> make_ff(bool with_effects = true) {
+  PgnnFeedforward<RollAxisModel<S>> ff;
+  ff.model.base.phi = S(0.3);
+  if (with_effects) {
+    Effect<S> h;
+    h.kind = EffectKind::hysteresis;
+    h.p = {S(0.05), S(0), S(0)};
+    ff.model.add_effect(h);
+    Effect<S> c;
+    c.kind = EffectKind::one_sided_spring;
+    c.p = {S(-0.5), S(-1), S(0)};
+    ff.model.add_effect(c);
+  }
+  ff.zeta.resize(ff.model.num_params());
+  if (with_effects) ff.zeta << S(10), S(2), S(2.5), S(0.3), S(2.0), S(0.022), S(-0.013);
+  else ff.zeta << S(10), S(2), S(2.5), S(0.022), S(-0.013);
+  ff.net = Mlp<S>(4, {30, 30});
+  ff.net.init_glorot(9);
+  ff.standardizer.mean << S(0.1), S(0), S(0), S(0);
+  ff.standardizer.scale << S(0.5), S(0.3), S(1.2), S(1);
+  ff.sample_time = S(0.002);
+  ff.envelope.lo[0] = S(-1);
+  ff.envelope.hi[0] = S(1);
+  ff.envelope.lo[1] = S(-0.5);
+  ff.envelope.hi[1] = S(0.5);
+  ff.envelope.lo[2] = S(-2);
+  ff.envelope.hi[2] = S(2);
+  return ff;
+}
+template <class S>
+VectorX<S> reference(Index n, S /*Ts*/) {
+  VectorX<S> q(n);
+  // Starts and ends at rest, as the edge convention of the derivatives assumes.
+  for (Index k = 0; k < n; ++k) q(k) = S(0.4) * (S(1) - std::cos(S(6.283185307179586) * S(k) / S(n - 1)));
+  return q;
+}
+}  // namespace
+
+TEMPLATE_TEST_CASE("Real-time evaluation never allocates", "[realtime][alloc]", double, float) {
+  using S = TestType;
+  const auto ff = make_ff<S>();
+  RealtimeFeedforward<RollAxisModel<S>> rt(ff);
+  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
+  const VectorX<S> q = reference<S>(2000, S(0.002));
+  S sink = 0;
+  const long before = g_news.load();
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (Index k = 0; k < q.size(); ++k) {
+    sink += rt.step_position(q(k));
+    sink += rtf.step(q(k), S(0.1), S(0.2));
+    sink += rt.step(std::numeric_limits<S>::quiet_NaN(), S(0), S(0));  // fault path too
+  }
+  rt.reset();
+  rtf.reset();
+  Eigen::internal::set_is_malloc_allowed(true);
+  CHECK(g_news.load() == before);
+  CHECK(std::isfinite(double(sink)));
+}
+
+TEMPLATE_TEST_CASE("Streaming real-time output equals the batch feedforward", "[realtime][streaming]", double, float) {
+  using S = TestType;
+  const auto ff = make_ff<S>();
+  const S Ts = ff.sample_time;
+  const VectorX<S> q = reference<S>(1500, Ts);
+  const Motion<S> m = central_differences(q, Ts);
+  const auto batch = ff.evaluate(m);
+  RealtimeFeedforward<RollAxisModel<S>> rt(ff);
+  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
+  const double tol = std::is_same<S, double>::value ? 1e-11 : 2e-4;
+  double worst = 0, worst_fixed = 0;
+  rt.step_position(q(0));
+  for (Index k = 0; k < q.size(); ++k) {
+    const S f = k + 1 < q.size() ? rt.step_position(q(k + 1)) : rt.step_position(q(k));
+    worst = std::max(worst, std::abs(double(f - batch.f(k))));
+    const S f2 = rtf.step(m.q(k), m.qd(k), m.qdd(k));
+    worst_fixed = std::max(worst_fixed, std::abs(double(f2 - batch.f(k))));
+  }
+  INFO("max |streaming - batch| = " << worst << ", fixed-size: " << worst_fixed);
+  CHECK(worst < tol);
+  CHECK(worst_fixed < tol);
+}
+
+TEST_CASE("reset() reproduces the same outputs; faults hold the last valid output", "[realtime]") {
+  const auto ff = make_ff<double>();
+  RealtimeFeedforward<RollAxisModeld> rt(ff);
+  const VectorX<double> q = reference<double>(500, 0.002);
+  std::vector<double> a, b;
+  for (Index k = 0; k < q.size(); ++k) a.push_back(rt.step_position(q(k)));
+  rt.reset();
+  for (Index k = 0; k < q.size(); ++k) b.push_back(rt.step_position(q(k)));
+  CHECK(a == b);
+  const double last = rt.status().f;
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  CHECK(rt.step(nan, 0, 0) == last);
+  CHECK(rt.status().fault);
+  CHECK(rt.step(0, inf, 0) == last);
+  CHECK(rt.step(0, 0, 1e9) == last);  // exploding acceleration
+  CHECK(rt.status().faults == 3);
+  CHECK(rt.step_position(nan) == last);
+  // A fault does not advance the state: the next valid sample continues as if it never came.
+  RealtimeFeedforward<RollAxisModeld> clean(ff);
+  for (Index k = 0; k < q.size(); ++k) clean.step_position(q(k));
+  CHECK(rt.step(0.1, 0.2, 0.3) == clean.step(0.1, 0.2, 0.3));
+  CHECK_FALSE(rt.status().fault);
+}
+
+TEST_CASE("Envelope flag, network fade-out and output saturation", "[realtime][envelope]") {
+  const auto ff = make_ff<double>(false);
+  RealtimeOptions<double> o;
+  o.fade_outside_envelope = true;
+  o.fade_time = 0.01;  // 5 samples at 2 ms
+  RealtimeFeedforward<RollAxisModeld> rt(ff, o);
+  rt.step(0.2, 0.1, 0.1);
+  CHECK_FALSE(rt.status().outside_envelope);
+  CHECK(rt.status().nn_weight == 1.0);
+  for (int i = 0; i < 10; ++i) rt.step(1.5, 0.1, 0.1);  // q beyond the envelope
+  CHECK(rt.status().outside_envelope);
+  CHECK(rt.status().nn_weight == 0.0);
+  CHECK(rt.status().f == Approx(rt.status().f_M));  // physical model only
+  for (int i = 0; i < 10; ++i) rt.step(0.2, 0.1, 0.1);
+  CHECK(rt.status().nn_weight == 1.0);
+  RealtimeOptions<double> s;
+  s.saturate = true;
+  s.u_min = -1;
+  s.u_max = 1;
+  RealtimeFeedforward<RollAxisModeld> sat(ff, s);
+  CHECK(sat.step(0, 0.4, 1.9) == 1.0);
+  CHECK(sat.status().saturated);
+}
+
+TEST_CASE("Parameters swap in from another thread without locks", "[realtime][publish]") {
+  auto ff = make_ff<double>();
+  RealtimeFeedforward<RollAxisModeld> rt(ff);
+  const double f0 = rt.step(0.1, 0.1, 0.1);
+  auto ff2 = ff;
+  ff2.zeta(2) += 1.0;  // more viscous friction: f grows by qd = 0.1
+  ff2.net.params() *= 0.5;
+  REQUIRE(rt.publish(ff2));
+  RealtimeFeedforward<RollAxisModeld> ref(ff2);
+  ref.step(0.1, 0.1, 0.1);
+  const double f1 = rt.step(0.1, 0.1, 0.1);
+  CHECK(f1 != f0);
+  CHECK(f1 == ref.step(0.1, 0.1, 0.1));
+  auto bad = ff;
+  bad.net = Mlpd(4, {10});
+  CHECK_FALSE(rt.publish(bad));
+  // Concurrent writer: the reader always sees one of the published parameter sets, whole.
+  std::atomic<bool> stop{false};
+  std::thread writer([&] {
+    for (int i = 0; i < 2000 && !stop; ++i) rt.publish(i % 2 ? ff : ff2);
+  });
+  RealtimeFeedforward<RollAxisModeld> a(ff), b(ff2);
+  const double fa = a.step(0.1, 0.1, 0.1), fb = b.step(0.1, 0.1, 0.1);
+  bool ok = true;
+  for (int i = 0; i < 20000; ++i) {
+    rt.reset();
+    const double f = rt.step(0.1, 0.1, 0.1);
+    ok = ok && (f == fa || f == fb);
+  }
+  stop = true;
+  writer.join();
+  CHECK(ok);
+}
