@@ -19,3 +19,14 @@ endforeach()
 add_test(NAME package_downstream
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DWORK_DIR=${PROJECT_BINARY_DIR}/package_test
           -DCXX=${CMAKE_CXX_COMPILER} -P ${CMAKE_CURRENT_SOURCE_DIR}/package_test/run.cmake)
+
+# The real-time headers compile and run without exceptions.
+add_executable(test_realtime_noexcept noexcept/realtime_noexcept.cpp)
+target_link_libraries(test_realtime_noexcept PRIVATE pgnn::pgnn pgnn_warnings)
+target_compile_options(test_realtime_noexcept PRIVATE -fno-exceptions)
+add_test(NAME test_realtime_noexcept COMMAND test_realtime_noexcept)
+
+# Tests that run the command-line tool need it built first.
+if(TARGET pgnn_cli AND TARGET test_cli)
+  add_dependencies(test_cli pgnn_cli)
+endif()

@@ -75,9 +75,9 @@ TEST_CASE("Standardizer maps training statistics to zero mean and unit scale", "
   CHECK(Y.row(0).mean() == Approx(0).margin(1e-15));
   CHECK(std::sqrt(Y.row(0).squaredNorm() / 4) == Approx(1));
   CHECK(s.scale(1) == 1.0);  // constant feature keeps scale 1
-  double out[2];
-  const double x[2] = {3, 5};
+  VectorX<double> out(2);
+  const VectorX<double> x = X.col(2);
   s.apply_one(x, out);
-  CHECK(out[0] == Y(0, 2));
-  CHECK(out[1] == Y(1, 2));
+  CHECK(out(0) == Y(0, 2));
+  CHECK(out(1) == Y(1, 2));
 }

@@ -216,6 +216,8 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, std::optional<double
     if (hidden.size() > 64) n.at("hidden").fail("expected at most 64 hidden layers");
     if (n.at("activation").as_string() != "tanh") n.at("activation").fail("expected \"tanh\"");
     if (n.at("output_bias").as_bool()) n.at("output_bias").fail("expected false (the output layer has no bias)");
+    if (Mlp<S>::count_params(inputs, hidden) > Index(50000000))
+      n.at("hidden").fail("expected a network of at most 50 million parameters");
     ff.net = Mlp<S>(inputs, hidden);
     const auto& layers = n.at("layers").as_array();
     if (layers.size() != hidden.size())

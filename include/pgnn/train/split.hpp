@@ -51,9 +51,10 @@ inline Split make_split(Index n, const SplitOptions& o) {
     const Index nt = Index(std::llround(o.train * double(len)));
     const Index nv = Index(std::llround(o.validation * double(len)));
     const Index e1 = a + nt, e2 = a + nt + nv;
+    // One gap of `guard` samples at each boundary, taken from the part before it.
     emit(a, std::max(a, e1 - (o.validation + o.test > 0 ? guard : 0)), s.train);
-    if (nv > 0) emit(std::min(e1 + guard, e2), std::max(std::min(e1 + guard, e2), e2 - (o.test > 0 ? guard : 0)), s.validation);
-    if (o.test > 0) emit(std::min(e2 + guard, b), b, s.test);
+    if (nv > 0) emit(e1, std::max(e1, e2 - (o.test > 0 ? guard : 0)), s.validation);
+    if (o.test > 0) emit(std::min(e2, b), b, s.test);
   };
   switch (o.method) {
     case SplitMethod::block: cut(0, n); break;

@@ -191,6 +191,7 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
   long train_cnt = 0;
   res.stop_reason = "max_iterations";
   obj.refresh_cache(theta);
+  const double explode = 1e6 * (static_cast<double>(u.squaredNorm()) / double(u.size()) + 1e-300);
   long it = 0;
   for (it = 1; it <= opt.max_iterations; ++it) {
     for (Index b = 0; b < B; ++b) {
@@ -201,8 +202,10 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
       batch[std::size_t(b)] = perm[cursor++];
     }
     const S Jb = obj.gradient(theta, batch, grad, opt.op_exact);
-    if (!std::isfinite(static_cast<double>(Jb)) || !grad.allFinite()) {
-      res.stop_reason = "diverged: non-finite loss or gradient at iteration " + std::to_string(it) +
+    // A loss a million times that of predicting zero has exploded, even while still finite.
+    if (!std::isfinite(static_cast<double>(Jb)) || !grad.allFinite() || static_cast<double>(Jb) / double(ntr) > explode) {
+      res.stop_reason = "diverged: " + std::string(std::isfinite(static_cast<double>(Jb)) ? "exploding" : "non-finite") +
+                        " loss at iteration " + std::to_string(it) +
                         "; the best parameters were restored. Lower the learning rate or check the data scaling.";
       break;
     }
