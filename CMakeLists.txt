@@ -30,6 +30,12 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   if(PGNN_NATIVE)
     target_compile_options(pgnn_warnings INTERFACE -march=native)
   endif()
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC 12 reports false -Wmaybe-uninitialized inside its own AVX-512 intrinsics when they are
+    # inlined with -march=native (GCC PR 105593); the headers silence it locally, but inlining
+    # into the caller's frame escapes that.
+    target_compile_options(pgnn_warnings INTERFACE $<$<BOOL:${PGNN_NATIVE}>:-Wno-maybe-uninitialized -Wno-uninitialized>)
+  endif()
   if(PGNN_SANITIZE)
     target_compile_options(pgnn_warnings INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
     target_link_options(pgnn_warnings INTERFACE -fsanitize=address,undefined)

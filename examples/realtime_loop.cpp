@@ -43,7 +43,7 @@ int run(const std::string& path, double seconds, double rate) {
   const double lo = double(ff.envelope.lo[0]), hi = double(ff.envelope.hi[0]);
   const double mid = 0.5 * (lo + hi), amp = 0.4 * (hi - lo);
   const long n = long(seconds * rate);
-  std::vector<double> compute(std::size_t(n)), period(std::size_t(n)), f(std::size_t(n));
+  std::vector<double> compute(static_cast<std::size_t>(n)), period(static_cast<std::size_t>(n)), f(static_cast<std::size_t>(n));
   unsigned long outside = 0;
   timespec next;
   clock_gettime(CLOCK_MONOTONIC, &next);

@@ -69,6 +69,7 @@ double max_fd_error(PgnnObjective<RollAxisModeld>& obj, const VectorX<double>& t
 }  // namespace
 
 TEST_CASE("Objective gradient matches finite differences for every parameter group", "[objective][gradient]") {
+  double worst[7] = {0, 0, 0, 0, 0, 0, 0};
   for (bool effects : {false, true}) {
     for (double lambda : {0.0, 0.1, 2.0}) {
       Fixture fx(effects);
@@ -90,6 +91,8 @@ TEST_CASE("Objective gradient matches finite differences for every parameter gro
         const double e_zl = max_fd_error(obj, th, g, nn, nn + p - 2), e_zn = max_fd_error(obj, th, g, nn + p - 2, nn + p);
         INFO("effects " << effects << " lambda " << lambda << " exact " << exact << ": W1 " << e_w1 << " b1 " << e_b1 << " W2 "
                         << e_w2 << " b2 " << e_b2 << " w_out " << e_wo << " zeta_l " << e_zl << " zeta_n " << e_zn);
+        const double errs[7] = {e_w1, e_b1, e_w2, e_b2, e_wo, e_zl, e_zn};
+        for (int i = 0; i < 7; ++i) worst[i] = std::max(worst[i], errs[i]);
         const double tol = 1e-6;
         CHECK(e_w1 < tol);
         CHECK(e_b1 < tol);
@@ -101,6 +104,9 @@ TEST_CASE("Objective gradient matches finite differences for every parameter gro
       }
     }
   }
+  WARN("max relative gradient error vs central differences: W1 " << worst[0] << ", b1 " << worst[1] << ", W2 " << worst[2]
+                                                                 << ", b2 " << worst[3] << ", w_out " << worst[4] << ", zeta_l "
+                                                                 << worst[5] << ", zeta_n " << worst[6]);
 }
 
 TEST_CASE("Minibatch estimate scales to J and its mean over a partition is the full gradient of J_LS", "[objective]") {

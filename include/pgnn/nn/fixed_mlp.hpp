@@ -1,7 +1,10 @@
 #pragma once
 // Compile-time-sized tanh MLP for the real-time path: FixedMlp<S, In, H1, H2, ...> has In inputs,
 // tanh hidden layers of widths H1, H2, ... and a linear output without bias. Weights are fixed-size
-// Eigen members (no heap); evaluation is noexcept and uses the same tanh kernel as training.
+// members (no heap), stored padded to whole SIMD packets; each layer is one register-resident
+// packet matrix-vector product followed by the tanh kernel of tanh.hpp on the same registers
+// (detail::dense_tanh in mlp.hpp), so evaluation is noexcept and uses the same tanh kernel, element
+// for element, as training.
 #include <string>
 #include <vector>
 
@@ -12,35 +15,54 @@
 namespace pgnn {
 namespace detail {
 
+// Widths are padded to whole packets of the tanh kernel (8 doubles / 16 floats with AVX-512);
+// padded rows have zero weights and bias, so their activations are tanh(0) = 0 and contribute
+// nothing downstream.
+constexpr int round_up_packets(int n, int p) noexcept { return (n + p - 1) / p * p; }
+
 template <class S, int In, int... H>
 struct FixedLayers;
 
 template <class S, int In>
 struct FixedLayers<S, In> {
-  Eigen::Matrix<S, In, 1> w_out = Eigen::Matrix<S, In, 1>::Zero();
-  S forward(const Eigen::Matrix<S, In, 1>& x) const noexcept { return w_out.dot(x); }
+  static constexpr int P = TanhPacket<S>::size;
+  static constexpr int Inp = round_up_packets(In, P);
+  alignas(64) S w_out[Inp] = {};
+  // x holds Avail >= In values (Avail == Inp after a hidden layer: the padding is zero).
+  template <int Avail>
+  S forward(const S* x) const noexcept {
+    if constexpr (Avail >= Inp) {
+      return dense_dot<S, Inp / P>(w_out, x);
+    } else {
+      S y = S(0);
+      for (int i = 0; i < In; ++i) y += w_out[i] * x[i];
+      return y;
+    }
+  }
   void load(const S*& p) noexcept {
-    w_out = Eigen::Map<const Eigen::Matrix<S, In, 1>>(p);
+    for (int i = 0; i < In; ++i) w_out[i] = p[i];
     p += In;
   }
 };
 
 template <class S, int In, int H0, int... H>
 struct FixedLayers<S, In, H0, H...> {
-  Eigen::Matrix<S, H0, In> W = Eigen::Matrix<S, H0, In>::Zero();
-  Eigen::Matrix<S, H0, 1> b = Eigen::Matrix<S, H0, 1>::Zero();
+  static constexpr int P = TanhPacket<S>::size;
+  static constexpr int Hp = round_up_packets(H0, P);
+  alignas(64) S W[In * Hp] = {};  // column-major Hp x In, rows H0..Hp-1 zero
+  alignas(64) S b[Hp] = {};
   FixedLayers<S, H0, H...> next;
-  S forward(const Eigen::Matrix<S, In, 1>& x) const noexcept {
-    Eigen::Matrix<S, H0, 1> h;
-    h.noalias() = W * x;
-    h += b;
-    tanh_inplace(h.data(), H0);
-    return next.forward(h);
+  template <int Avail>
+  S forward(const S* x) const noexcept {
+    alignas(64) S h[Hp];
+    dense_tanh<S, Hp / P>(W, Hp, b, x, In, h);
+    return next.template forward<Hp>(h);
   }
   void load(const S*& p) noexcept {
-    W = Eigen::Map<const Eigen::Matrix<S, H0, In>>(p);
+    for (int j = 0; j < In; ++j)
+      for (int i = 0; i < H0; ++i) W[j * Hp + i] = p[j * H0 + i];
     p += H0 * In;
-    b = Eigen::Map<const Eigen::Matrix<S, H0, 1>>(p);
+    for (int i = 0; i < H0; ++i) b[i] = p[i];
     p += H0;
     next.load(p);
   }
@@ -84,7 +106,7 @@ public:
     layers_.load(q);
     return true;
   }
-  S operator()(const S* x) const noexcept { return layers_.forward(Eigen::Map<const Input>(x)); }
+  S operator()(const S* x) const noexcept { return layers_.template forward<In>(x); }
 
   static std::string describe_this() { return describe_shape(In, {Hidden...}); }
 

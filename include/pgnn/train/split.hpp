@@ -6,6 +6,7 @@
 //    of the record is represented in every part.
 //  - block: one contiguous block each, in record order (train first), with guards between.
 //  - random: samples assigned at random (leaks correlated neighbours; for comparison only).
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -50,7 +51,7 @@ inline Split make_split(Index n, const SplitOptions& o) {
     const Index len = b - a;
     const Index nt = Index(std::llround(o.train * double(len)));
     const Index nv = Index(std::llround(o.validation * double(len)));
-    const Index e1 = a + nt, e2 = a + nt + nv;
+    const Index e1 = std::min(b, a + nt), e2 = std::min(b, a + nt + nv);  // both roundings may go up
     // One gap of `guard` samples at each boundary, taken from the part before it.
     emit(a, std::max(a, e1 - (o.validation + o.test > 0 ? guard : 0)), s.train);
     if (nv > 0) emit(e1, std::max(e1, e2 - (o.test > 0 ? guard : 0)), s.validation);
@@ -62,7 +63,7 @@ inline Split make_split(Index n, const SplitOptions& o) {
       for (int g = 0; g < o.segments; ++g) {
         const Index a = Index(double(n) * g / o.segments), b = Index(double(n) * (g + 1) / o.segments);
         // Guard between one segment's test part and the next segment's training part.
-        cut(a + (g > 0 ? guard : 0), b);
+        cut(a + (g > 0 && o.validation + o.test > 0 ? guard : 0), b);
       }
       break;
     }

@@ -12,6 +12,7 @@
 //    (mean squared eps on the validation samples) is computed; training stops after `patience`
 //    evaluations without improvement and the best parameters are restored.
 //  - A non-finite loss or gradient stops training, restores the best parameters and says so.
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -44,6 +45,8 @@ struct TrainOptions {
   bool train_zeta = true;
   std::vector<int> fixed_zeta;           // indices of zeta held fixed
   bool nonnegative = true;
+  // Checked every iteration (e.g. set by a SIGINT handler): stop as "interrupted", keep the best.
+  const std::atomic<bool>* stop_flag = nullptr;
 };
 
 struct ProgressInfo {
@@ -200,6 +203,15 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
         cursor = 0;
       }
       batch[std::size_t(b)] = perm[cursor++];
+    }
+    if (opt.stop_flag && opt.stop_flag->load(std::memory_order_relaxed)) {
+      res.stop_reason = "interrupted";
+      if (nv > 0 && val_loss(theta) < best_val) {  // keep the progress since the last evaluation
+        best_val = val_loss(theta);
+        best = theta;
+        res.best_iteration = it - 1;
+      }
+      break;
     }
     const S Jb = obj.gradient(theta, batch, grad, opt.op_exact);
     // A loss a million times that of predicting zero has exploded, even while still finite.

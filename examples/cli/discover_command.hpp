@@ -1,0 +1,317 @@
+#pragma once
+// `pgnn discover`: where do the physical model and the log disagree, which named effect is
+// missing? Localises the residual, names effects from the candidate library with a calibrated
+// (block-bootstrap, family-wise) test, confirms each on held-out rows, adds it and refits.
+// Writes a JSON report (--report), a text summary on stdout, figures (--plot DIR) and, with
+// --out, the augmented physical model as a model file.
+#include <pgnn/discovery/discovery.hpp>
+#include <pgnn/feedforward/pgnn_feedforward.hpp>
+#include <pgnn/io/atomic_file.hpp>
+#include <pgnn/io/csv.hpp>
+#include <pgnn/io/json.hpp>
+#include <pgnn/io/model_file.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "args.hpp"
+#include "common.hpp"
+#include "data.hpp"
+#include "plots.hpp"
+
+namespace pgnn::cli {
+
+struct DiscoverOptions {
+  DataOptions data;
+  std::string model = "linear-axis";
+  double phi_deg = 0.0, v_eps = 0.0;
+  std::string initial, fix;
+  double heldout = 0.3, alpha = 0.01;
+  int segments = 10, replicates = 199, max_effects = 6;
+  long long seed = 12345;
+  std::string effects;  // comma-separated kinds; empty: all
+  std::string controller = "none";
+  double kp = 160.18, kv = 243.45;
+  std::string report, plot_dir, out;
+};
+
+inline const char* discover_summary() { return "name the effects missing from the physical model (model discrepancy)"; }
+
+namespace discover_detail {
+
+inline json::Value region_json(const discovery::Region& g) {
+  json::Value r = json::Value::object();
+  r["variable"] = g.variable;
+  r["lo"] = g.lo;
+  r["hi"] = g.hi;
+  r["samples"] = double(g.samples);
+  r["mean"] = g.mean;
+  r["rms"] = g.rms;
+  r["z"] = g.z;
+  return r;
+}
+
+inline std::string fmt(double v, int prec = 3) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*g", prec, v);
+  return b;
+}
+
+template <class Base>
+int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData& d) {
+  using Model = AugmentedModel<Base>;
+  Model model;
+  if constexpr (Base::kNonlinear > 0) model.base.phi = o.phi_deg * 3.14159265358979323846 / 180.0;
+  else model.base.v_eps = o.v_eps;
+  const auto names = model.parameter_names();
+  VectorX<double> z0 = VectorX<double>::Zero(model.num_params());
+  if constexpr (Base::kNonlinear > 0) z0 << 10.0, 1.0, 1.0, 0.05, 0.05;
+  auto index_of = [&](const std::string& opt, const std::string& n) {
+    for (std::size_t i = 0; i < names.size(); ++i)
+      if (names[i] == n) return int(i);
+    p.bad(opt, "unknown parameter " + quote_arg(n));
+  };
+  for (const std::string& item : o.initial.empty() ? std::vector<std::string>{} : split_list(o.initial)) {
+    const std::size_t eq = item.find('=');
+    double v = 0;
+    if (eq == std::string::npos || !parse_double(item.substr(eq + 1), v)) p.bad("--initial", "expected NAME=VALUE, got " + quote_arg(item));
+    z0(index_of("--initial", item.substr(0, eq))) = v;
+  }
+  discovery::DiscoveryOptions<double> opt;
+  for (const std::string& n : o.fix.empty() ? std::vector<std::string>{} : split_list(o.fix)) opt.fit.fixed.push_back(index_of("--fix", n));
+  opt.naming.alpha = o.alpha;
+  opt.naming.replicates = o.replicates;
+  opt.naming.seed = std::uint64_t(o.seed);
+  opt.max_effects = o.max_effects;
+  if constexpr (Base::kNonlinear == 0) opt.candidates.v_eps = o.v_eps;  // the Coulomb candidates use the model's sign
+  if (!o.effects.empty()) {
+    opt.candidates.kinds.clear();
+    for (const std::string& n : split_list(o.effects)) {
+      try {
+        opt.candidates.kinds.push_back(effect_kind_from_name(n));
+      } catch (const Error& e) {
+        p.bad("--effects", e.what());
+      }
+    }
+  }
+  if (!d.has_input()) throw Error(o.data.file + ": the log has no input column");
+  const auto split = discovery::interleaved_split(d.size(), o.heldout, o.segments);
+
+  // Simulation view: the model in the known loop, driven by the logged reference.
+  discovery::SimulationError<Base> simerr;
+  std::vector<double> qref, qmeas;
+  if (o.controller != "none") {
+    const csv::Table t = csv::read_file(o.data.file);
+    qref = t.column(o.data.reference_column);
+    qmeas = t.column(o.data.position_column);
+    discovery::EmpsController c;
+    c.kp = o.kp;
+    c.kv = o.kv;
+    c.gtau = o.data.input_scale;
+    c.cascade = o.controller == "emps-cascade";
+    const double Ts = d.sample_time;
+    simerr = [qref, qmeas, c, Ts](const Model& md, const VectorX<double>& z) {
+      const VectorX<double> r = Eigen::Map<const VectorX<double>>(qref.data(), Index(qref.size()));
+      const auto s = discovery::simulate_model_loop(md, z, r.size(), Ts, qmeas[0], 0.0, discovery::emps_controller<double>(r, Ts, c), 4);
+      double e = 0;
+      for (Index k = 0; k < s.q.size(); ++k) e += std::pow(s.q(k) - qmeas[std::size_t(k)], 2);
+      return std::sqrt(e / double(s.q.size()));
+    };
+  }
+  const auto rep = discovery::discover(model, z0, d.motion, d.input, split, opt, simerr);
+
+  // JSON report (the schema, plus details).
+  json::Value j = json::Value::object();
+  json::Value effects = json::Value::array();
+  for (const auto& e : rep.effects) {
+    json::Value x = json::Value::object();
+    x["name"] = e.name;
+    json::Value ps = json::Value::object(), se = json::Value::object();
+    for (const auto& q : e.parameters) {
+      ps[q.name] = q.value;
+      se[q.name] = number_or_null(q.std_error);
+    }
+    x["parameters"] = ps;
+    x["parameter_std_errors"] = se;
+    if (e.amplitudes.size() == 1) x["amplitude"] = e.amplitudes[0].value;
+    else {
+      json::Value a = json::Value::object();
+      for (const auto& q : e.amplitudes) a[q.name] = q.value;
+      x["amplitude"] = a;
+    }
+    json::Value ase = json::Value::object();
+    for (const auto& q : e.amplitudes) ase[q.name] = number_or_null(q.std_error);
+    x["amplitude_std_errors"] = ase;
+    x["p_value"] = e.p_value;
+    x["heldout_gain"] = e.heldout_gain;
+    x["heldout_z"] = e.heldout_z;
+    x["rms_before"] = e.rms_before;
+    x["rms_after"] = e.rms_after;
+    x["heldout_rms_before"] = e.heldout_rms_before;
+    x["heldout_rms_after"] = e.heldout_rms_after;
+    x["relative_error_after"] = e.relative_error_after;
+    x["simulation_error_before"] = number_or_null(e.sim_error_before);
+    x["simulation_error_after"] = number_or_null(e.sim_error_after);
+    json::Value bc = json::Value::object();
+    for (std::size_t i = 0; i < e.base_after.size(); ++i) {
+      json::Value b = json::Value::object();
+      b["before"] = e.base_before[i].value;
+      b["after"] = e.base_after[i].value;
+      b["std_error"] = number_or_null(e.base_after[i].std_error);
+      bc[e.base_after[i].name] = b;
+    }
+    x["physical_parameters"] = bc;
+    effects.push_back(x);
+  }
+  j["effects"] = effects;
+  json::Value ni = json::Value::array();
+  for (const auto& n : rep.not_identifiable) {
+    json::Value x = json::Value::object();
+    x["name"] = n.name;
+    x["absorbed_by"] = n.absorbed_by;
+    x["message"] = "not identifiable from this data (absorbed by " + n.absorbed_by + ")";
+    ni.push_back(x);
+  }
+  j["not_identifiable"] = ni;
+  json::Value regions = json::Value::array();
+  for (const auto& g : rep.before.regions) regions.push_back(region_json(g));
+  j["regions"] = regions;
+  json::Value regions_after = json::Value::array();
+  for (const auto& g : rep.after.regions) regions_after.push_back(region_json(g));
+  j["regions_after"] = regions_after;
+  j["noise_std"] = rep.before.noise_std;
+  j["rms_before"] = rep.rms_before;
+  j["rms_after"] = rep.rms_after;
+  j["heldout_rms_before"] = rep.heldout_rms_before;
+  j["heldout_rms_after"] = rep.heldout_rms_after;
+  j["relative_error_before"] = rep.relative_error_before;
+  j["relative_error_after"] = rep.relative_error_after;
+  j["simulation_error_before"] = number_or_null(rep.sim_error_before);
+  j["simulation_error_after"] = number_or_null(rep.sim_error_after);
+  json::Value rej = json::Value::array();
+  for (const auto& e : rep.rejected) {
+    json::Value x = json::Value::object();
+    x["name"] = e.name;
+    x["heldout_gain"] = e.heldout_gain;
+    x["heldout_z"] = e.heldout_z;
+    rej.push_back(x);
+  }
+  j["rejected_on_heldout"] = rej;
+  json::Value fin = json::Value::object();
+  for (int i = 0; i < rep.model.num_params(); ++i) fin[rep.model.parameter_name(i)] = rep.zeta(i);
+  j["final_parameters"] = fin;
+  if (!o.report.empty()) write_file_atomic(o.report, json::dump(j) + "\n");
+
+  // Text summary.
+  const bool angular = Base::kNonlinear > 0 || o.data.position_unit != "m";
+  std::ostringstream os;
+  if (rep.effects.empty()) os << "nothing missing: no effect is significant (family-wise alpha " << o.alpha << ")\n";
+  for (const auto& e : rep.effects) {
+    os << "missing: " << e.name;
+    for (const auto& q : e.parameters) {
+      if (q.name == "side") continue;
+      const bool ang = angular && (q.name == "q0" || q.name == "psi" || q.name == "period" || q.name == "q_c");
+      const double f = ang ? 180.0 / 3.14159265358979323846 : 1.0;
+      if (q.name == "q0") {
+        double side = 1;
+        for (const auto& s : e.parameters)
+          if (s.name == "side") side = s.value;
+        os << (side < 0 ? " below" : " above") << " q0";
+      } else {
+        os << " " << q.name;
+      }
+      os << " = " << fmt(q.value * f, 4) << (ang ? "\u00b0" : "") << " (\u00b1" << fmt(q.std_error * f, 2) << (ang ? "\u00b0" : "") << ")";
+    }
+    os << "; held-out residual RMS " << fmt(e.heldout_rms_before) << " \u2192 " << fmt(e.heldout_rms_after);
+    if (std::isfinite(e.sim_error_after)) os << "; simulated position error RMS " << fmt(e.sim_error_before) << " \u2192 " << fmt(e.sim_error_after);
+    os << " (p = " << fmt(e.p_value, 2) << ")\n";
+  }
+  for (const auto& n : rep.not_identifiable) os << "not identifiable from this data: " << n.name << " (absorbed by " << n.absorbed_by << ")\n";
+  for (const auto& e : rep.rejected) os << "not confirmed on held-out data: " << e.name << " (held-out gain " << fmt(e.heldout_gain, 2) << ")\n";
+  os << "residual RMS " << fmt(rep.rms_before) << " \u2192 " << fmt(rep.rms_after) << " (training), " << fmt(rep.heldout_rms_before)
+     << " \u2192 " << fmt(rep.heldout_rms_after) << " (held-out); relative error " << fmt(100 * rep.relative_error_before) << " % \u2192 "
+     << fmt(100 * rep.relative_error_after) << " %; noise std " << fmt(rep.before.noise_std) << "\n";
+  if (!rep.before.regions.empty()) {
+    const auto& g = rep.before.regions.front();
+    os << "largest disagreement before: " << g.variable << " in [" << fmt(g.lo) << ", " << fmt(g.hi) << "], mean residual " << fmt(g.mean)
+       << " (z = " << fmt(g.z) << "); " << rep.before.regions.size() << " significant regions before, " << rep.after.regions.size() << " after\n";
+  }
+  std::fputs(os.str().c_str(), stdout);
+
+  // Figures: residual against q and qd, before and after.
+  if (!o.plot_dir.empty()) {
+    for (int v = 0; v < 2; ++v) {
+      Figure f;
+      f.name = v == 0 ? "discover_residual_vs_q" : "discover_residual_vs_qd";
+      f.title = v == 0 ? "Residual u - f_M against position" : "Residual u - f_M against velocity";
+      f.xlabel = v == 0 ? "q" : "qd";
+      f.ylabel = "residual";
+      f.columns = {f.xlabel, "before", "after"};
+      f.data = {v == 0 ? d.motion.q : d.motion.qd, rep.residual_before, rep.residual_after};
+      f.series = {{"before", "before (initial model)", "points"}, {"after", "after (with the named effects)", "points"}};
+      write_figure(o.plot_dir, f);
+    }
+  }
+  if (!o.out.empty()) {
+    PgnnFeedforward<Base> ff;
+    ff.model = rep.model;
+    ff.zeta = rep.zeta;
+    ff.sample_time = d.kept_sample_time;
+    ff.method = "physical";
+    ff.envelope = Envelope<double>::of(d.motion, split.train);
+    save_model(ff, o.out);
+  }
+  return kExitOk;
+}
+
+}  // namespace discover_detail
+
+// argv[1] == "discover".
+inline int run_discover(int argc, char** argv) {
+  DiscoverOptions o;
+  ArgParser p("pgnn discover", "Finds where the physical model and the log disagree, names the missing effects, adds them and "
+                               "refits; reports both gap views (equation error and, with --controller, simulation error).");
+  add_data_options(p, o.data);
+  p.section("Model");
+  p.add_choice("--model", &o.model, {"linear-axis", "roll-axis"}, "the starting physical model");
+  p.add_double("--phi", "DEG", &o.phi_deg, "roll-axis: tilt of the roll axis in degrees", -90.0, 90.0);
+  p.add_double("--v-eps", "V", &o.v_eps, "linear-axis: velocity scale of the smoothed Coulomb sign; 0 = exact sign", 0.0, 1e12);
+  p.add_string("--initial", "NAME=V,...", &o.initial, "initial physical parameters");
+  p.add_string("--fix", "NAME,...", &o.fix,
+               "parameters held at their initial value, e.g. Fc,offset to start the linear axis from mass and viscous friction only");
+  p.section("Discovery");
+  p.add_string("--effects", "NAME,...", &o.effects, "candidate effects searched (default: all built-in effects)");
+  p.add_double("--alpha", "A", &o.alpha, "family-wise significance level per step", 1e-6, 0.5);
+  p.add_int("--replicates", "N", &o.replicates, "block-bootstrap replicates", 19, 100000);
+  p.add_int("--max-effects", "N", &o.max_effects, "at most this many effects are added", 0, 50);
+  p.add_double("--heldout", "F", &o.heldout, "fraction of every segment held out for confirmation", 0.05, 0.9);
+  p.add_int("--segments", "N", &o.segments, "segments of the interleaved train / held-out split", 1, 10000);
+  p.add_int("--seed", "N", &o.seed, "seed of the bootstrap", 0, 9007199254740991LL);
+  p.section("Simulation view (optional)");
+  p.add_choice("--controller", &o.controller, {"none", "emps-cascade", "emps-parallel"},
+               "the known position loop: emps-cascade u = kv (kp (q_ref - q) - qd), emps-parallel u = kp (q_ref - q) - kv qd; "
+               "force = input scale * u; needs --reference");
+  p.add_double("--kp", "K", &o.kp, "position gain", 0.0, 1e12);
+  p.add_double("--kv", "K", &o.kv, "velocity gain", 0.0, 1e12);
+  p.section("Output");
+  p.add_string("--report", "FILE", &o.report, "JSON report");
+  p.add_string("--plot", "DIR", &o.plot_dir, "residual against q and qd, before and after (CSV + gnuplot, PNG with gnuplot)");
+  p.add_string("--out", "FILE", &o.out, "write the augmented physical model as a model file");
+  p.note("Example (EMPS, from mass and viscous friction):\n"
+         "  pgnn discover --data examples/data/emps/emps_train.csv --time t --position q_meas --input u --position-unit m \\\n"
+         "    --input-scale 35.15065188248547 --cutoff 100 --decimate 10 --fix Fc,offset --reference q_ref \\\n"
+         "    --controller emps-cascade --report discover.json --plot plots");
+  if (!p.parse(argc, argv, 2)) return kExitOk;
+  finish_data_options(p, o.data);
+  if (o.controller != "none" && o.data.reference_column.empty()) p.bad("--controller", "needs --reference (the logged reference column)");
+  if (!o.report.empty()) prepare_output(p, "--report", o.report);
+  if (!o.out.empty()) prepare_output(p, "--out", o.out);
+  const LoadedData d = load_data(o.data);
+  if (o.model == "roll-axis") return discover_detail::discover_with<RollAxisModel<double>>(p, o, d);
+  return discover_detail::discover_with<LinearAxisModel<double>>(p, o, d);
+}
+
+}  // namespace pgnn::cli

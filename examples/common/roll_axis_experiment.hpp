@@ -1,0 +1,390 @@
+#pragma once
+// The roll-axis experiment of Kon et al. (IFAC 2023) in simulation, as reusable pieces:
+//   data set by feedback control (optionally refined by ILC) -> 80/10/10 split -> physical fit ->
+//   default PGNN (lambda = 0) and PGNN-OP (lambda = 0.1) -> residual table on the test split ->
+//   closed-loop tracking on the evaluation trajectory -> anomaly monitor on u_fb.
+// The demo (examples/roll_axis_experiment.cpp) runs this for several seeds and prints the tables;
+// tests/test_experiment.cpp runs it on a shortened trajectory.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <pgnn/feedforward/pgnn_feedforward.hpp>
+#include <pgnn/fit/physical_fit.hpp>
+#include <pgnn/metrics.hpp>
+#include <pgnn/models/roll_axis_model.hpp>
+#include <pgnn/op/op_regularizer.hpp>
+#include <pgnn/realtime/realtime_feedforward.hpp>
+#include <pgnn/signal/butterworth.hpp>
+#include <pgnn/sim/closed_loop.hpp>
+#include <pgnn/sim/roll_axis_plant.hpp>
+#include <pgnn/sim/trajectory.hpp>
+#include <pgnn/train/split.hpp>
+#include <pgnn/train/trainer.hpp>
+
+namespace pgnn::experiment {
+
+using Base = RollAxisModeld;
+using Model = AugmentedModel<Base>;
+using Feedforward = PgnnFeedforward<Base>;
+using Plant = sim::RollAxisPlant<double>;
+using Trajectory = sim::Trajectory<double>;
+using Record = sim::SimulationRecord<double>;
+
+// PD gains of the demo: chosen so that feedback alone tracks the evaluation trajectory about as
+// well as the paper's machine does (Table 1: 0.52 deg RMS) and the encoder-count noise that the
+// derivative path puts into u_fb (~0.035 V RMS above 30 Hz) is of the order of the paper's PGNN
+// residual (0.038 V). The simulator's default (600 V/rad, 30 V s/rad, 15 Hz) is a stiffer loop
+// whose u_fb noise (~0.18 V RMS) alone would exceed the paper's physical-model residual budget.
+inline sim::PdGains<double> demo_gains() {
+  sim::PdGains<double> g;
+  g.kp = 200.0;                 // V/rad: omega_n ~ 10.5 rad/s with M ~ 1.8 V s^2/rad
+  g.kd = 12.0;                  // V s/rad: damping ratio ~ 0.4 together with d
+  g.derivative_cutoff_hz = 6.0; // first-order filter on the encoder difference
+  return g;
+}
+
+struct Config {
+  sim::RollAxisParameters<double> plant{};
+  sim::PdGains<double> gains{};
+  std::uint64_t training_trajectory_seed = 1;
+  std::uint64_t evaluation_trajectory_seed = 2;
+  std::uint64_t monitor_trajectory_seed = 3;  // second collision-free run for false alarms
+
+  // Data set: ILC refinement of the feedforward on the training trajectory. 0: feedback only.
+  int ilc_iterations = 4;
+  double ilc_cutoff_hz = 8.0;   // zero-phase Q filter of each ILC update (2nd order, forward-backward)
+
+  // Training (lambda and subspace are set per feedforward).
+  TrainOptions<double> train{};
+
+  // Anomaly monitor: a half-sine collision torque on the evaluation trajectory.
+  double collision_time = 0.0;       // s; <= 0: in the middle of the longest constant-velocity move
+  double collision_duration = 0.15;  // s
+  double collision_amplitude = -0.8; // V (opposes a positive move; sign chosen from the move)
+  double monitor_margin = 1.25;      // threshold = margin * max |u_fb| on a collision-free run
+  double monitor_holdoff = 0.1;      // s: alarms closer than this are one event
+
+  Config() {
+    gains = demo_gains();
+    train.batch_size = 256;
+    train.adam.learning_rate = 1e-3;
+    train.max_iterations = 60000;
+    // Validation every epoch (the trainer's default). Checking every ~2 epochs instead did not
+    // cure the occasional early plateau of PGNN-OP (seed 2) and let f_C drift further into
+    // span(X_zn0) (||P_U1 f_C|| / ||f_C|| median 0.14 instead of 0.055).
+    train.eval_interval = 0;
+    train.patience = 5;
+    train.hidden = {30, 30};
+  }
+};
+
+// Plays back a stored input sequence through the real-time feedforward interface.
+struct PlaybackFeedforward {
+  const std::vector<double>* u = nullptr;
+  std::size_t k = 0;
+  double step(double, double, double) noexcept {
+    const double v = (u && k < u->size()) ? (*u)[k] : 0.0;
+    ++k;
+    return v;
+  }
+  void reset() noexcept { k = 0; }
+};
+
+// The first samples of a trajectory, up to at most n, cut in a dwell (at rest) so that the
+// shortened reference still ends stationary.
+inline Trajectory truncate(Trajectory tr, std::size_t n) {
+  if (n == 0 || n >= tr.size()) return tr;
+  while (n > 1 && (tr.dtheta[n - 1] != 0.0 || tr.ddtheta[n - 1] != 0.0)) --n;
+  tr.theta.resize(n);
+  tr.dtheta.resize(n);
+  tr.ddtheta.resize(n);
+  return tr;
+}
+
+inline Motion<double> motion_of(const Trajectory& tr) {
+  const auto n = Index(tr.size());
+  Motion<double> m{VectorX<double>(n), VectorX<double>(n), VectorX<double>(n)};
+  for (Index k = 0; k < n; ++k) {
+    m.q(k) = tr.theta[std::size_t(k)];
+    m.qd(k) = tr.dtheta[std::size_t(k)];
+    m.qdd(k) = tr.ddtheta[std::size_t(k)];
+  }
+  return m;
+}
+
+inline VectorX<double> to_vector(const std::vector<double>& v) {
+  return Eigen::Map<const VectorX<double>>(v.data(), Index(v.size()));
+}
+
+inline Motion<double> gather_motion(const Motion<double>& m, const std::vector<Index>& idx) {
+  return Motion<double>{gather(m.q, idx), gather(m.qd, idx), gather(m.qdd, idx)};
+}
+
+inline Model make_model(const Config& c) {
+  Model model;
+  model.base.phi = c.plant.phi;  // known angulation of the other axis
+  model.base.gravity = c.plant.g;
+  return model;
+}
+
+// The simulator's true zeta = [m, J_xx, d, y, z] of the paper's model.
+inline VectorX<double> true_zeta(const Config& c) {
+  VectorX<double> z(5);
+  z << c.plant.m, c.plant.J, c.plant.d, c.plant.y, c.plant.z;
+  return z;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Data set
+struct DataSet {
+  Trajectory ref;
+  Record record;              // the last (used) trial
+  Motion<double> motion;      // features: the reference theta_d, dtheta_d, ddtheta_d
+  VectorX<double> u;          // u_hat: the applied input
+  std::vector<double> trial_rms_deg;  // tracking RMS per ILC trial (trial 0: feedback only)
+};
+
+// Feedback control on the reference, then `ilc_iterations` ILC trials with
+//   u_ff <- u_ff + Q[ u_fb + f_M(theta_d) - f_M(theta) ]
+// where f_M is the physical model fitted to trial 0 and theta the zero-phase filtered measurement:
+// u_ff + u_fb is the input that produced the measured motion; adding the model's
+// (reference - measured) inverse dynamics moves it to the input for the reference. Q is a
+// zero-phase low-pass.
+inline DataSet make_dataset(const Plant& plant, const Trajectory& ref, const Config& c, std::uint64_t noise_seed) {
+  DataSet ds;
+  ds.ref = ref;
+  ds.motion = motion_of(ref);
+  const std::size_t n = ref.size();
+  std::vector<double> uff(n, 0.0);
+  const Model model = make_model(c);
+  VectorX<double> zeta;
+  const auto q_filter = signal::butter_lowpass(2, c.ilc_cutoff_hz, 1.0 / ref.Ts);
+  for (int trial = 0; trial <= c.ilc_iterations; ++trial) {
+    sim::SimulationOptions<double> so;
+    so.gains = c.gains;
+    so.seed = noise_seed * 1000003ull + std::uint64_t(trial);
+    ds.record = sim::simulate(plant, ref, PlaybackFeedforward{&uff, 0}, so);
+    ds.trial_rms_deg.push_back(ds.record.error_rms_deg());
+    if (trial == c.ilc_iterations) break;
+    const VectorX<double> u = to_vector(ds.record.u);
+    if (trial == 0) {
+      VectorX<double> z0(5);
+      z0 << 5, 1, 1, 0.05, 0.05;
+      zeta = fit_physical(model, ds.motion, u, z0).zeta;
+    }
+    const std::vector<double> th = signal::filtfilt(q_filter, ds.record.theta_meas);
+    const Motion<double> meas{to_vector(th), to_vector(signal::central_difference(th, ref.Ts)),
+                              to_vector(signal::second_difference(th, ref.Ts))};
+    const VectorX<double> corr = model.evaluate(ds.motion, zeta) - model.evaluate(meas, zeta);
+    std::vector<double> inc(n);
+    for (std::size_t k = 0; k < n; ++k) inc[k] = ds.record.u[k] - uff[k] + corr(Index(k));
+    inc = signal::filtfilt(q_filter, inc);
+    for (std::size_t k = 0; k < n; ++k) uff[k] += inc[k];
+  }
+  ds.u = to_vector(ds.record.u);
+  return ds;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Feedforwards and their residuals
+struct Residual {
+  Norms eps;               // of eps = u_hat - f on the test split
+  double rms_fc = 0;       // RMS(f_C) on the test split
+  double inside = 0;       // ||P_U1 f_C|| / ||f_C|| on the training split
+  double inside_tangent = 0;  // the same for the tangent subspace
+};
+
+struct Trained {
+  Feedforward ff;
+  TrainResult train;
+  Residual residual;
+  std::vector<std::pair<std::string, double>> combinations;
+};
+
+struct Fitted {
+  Split split;
+  PhysicalFit<double> fit;
+  Trained physical;
+  OpBasis<double> basis_regressor, basis_tangent;  // over the training split
+};
+
+inline Residual residual_of(const Feedforward& ff, const DataSet& ds, const Fitted& f) {
+  const auto out = ff.evaluate(ds.motion);
+  Residual r;
+  r.eps = norms(gather<double>(ds.u - out.f, f.split.test));
+  r.rms_fc = rms(gather<double>(out.f_C, f.split.test));
+  const VectorX<double> fc_tr = gather<double>(out.f_C, f.split.train);
+  r.inside = f.basis_regressor.fraction_inside(fc_tr);
+  r.inside_tangent = f.basis_tangent.fraction_inside(fc_tr);
+  return r;
+}
+
+inline Fitted fit_physical_model(const DataSet& ds, const Config& c) {
+  Fitted f;
+  f.split = make_split(ds.motion.size(), SplitOptions{});
+  const Model model = make_model(c);
+  const Motion<double> mtr = gather_motion(ds.motion, f.split.train);
+  VectorX<double> z0(5);
+  z0 << 5, 1, 1, 0.05, 0.05;
+  f.fit = fit_physical(model, mtr, gather<double>(ds.u, f.split.train), z0);
+  f.physical.ff.model = model;
+  f.physical.ff.zeta = f.fit.zeta;
+  f.physical.ff.sample_time = ds.ref.Ts;
+  f.physical.ff.envelope = Envelope<double>::of(ds.motion, f.split.train);
+  f.physical.ff.method = "physical";
+  f.basis_regressor = OpBasis<double>::from_columns(model.regressor(mtr, f.fit.zeta.tail(2)));
+  f.basis_tangent = OpBasis<double>::from_columns(model.jacobian(mtr, f.fit.zeta));
+  f.physical.residual = residual_of(f.physical.ff, ds, f);
+  f.physical.combinations = Base::combinations(f.fit.zeta);
+  return f;
+}
+
+struct Variant {
+  std::string name;  // pgnn_ls, pgnn_op, pgnn_op_tangent, pgnn_op_exact
+  double lambda = 0;
+  OpSubspace subspace = OpSubspace::regressor;
+  bool exact = false;
+};
+
+inline Trained train_variant(const DataSet& ds, const Fitted& f, const Config& c, const Variant& v, std::uint64_t seed,
+                             const ProgressCallback& cb = {}) {
+  Trained t;
+  t.ff = f.physical.ff;
+  TrainOptions<double> o = c.train;
+  o.lambda = v.lambda;
+  o.subspace = v.subspace;
+  o.op_exact = v.exact;
+  o.seed = seed;
+  t.train = train_pgnn(t.ff, ds.motion, ds.u, f.split, o, cb);
+  t.ff.sample_time = ds.ref.Ts;
+  t.residual = residual_of(t.ff, ds, f);
+  t.combinations = Base::combinations(t.ff.zeta);
+  return t;
+}
+
+// Every `factor`-th sample of a data set (same reference grid, Ts * factor apart). The exact OP
+// gradient costs a pass of the network over all training samples per step, so the cached-vs-exact
+// comparison runs on a decimated copy of the data set.
+inline DataSet decimate(const DataSet& ds, std::size_t factor) {
+  DataSet o;
+  std::vector<Index> idx;
+  for (std::size_t k = 0; k < ds.ref.size(); k += std::max<std::size_t>(1, factor)) idx.push_back(Index(k));
+  o.ref.Ts = ds.ref.Ts * double(std::max<std::size_t>(1, factor));
+  for (Index k : idx) {
+    o.ref.theta.push_back(ds.ref.theta[std::size_t(k)]);
+    o.ref.dtheta.push_back(ds.ref.dtheta[std::size_t(k)]);
+    o.ref.ddtheta.push_back(ds.ref.ddtheta[std::size_t(k)]);
+  }
+  o.motion = gather_motion(ds.motion, idx);
+  o.u = gather<double>(ds.u, idx);
+  o.trial_rms_deg = ds.trial_rms_deg;
+  return o;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Closed loop
+inline Record run_closed_loop(const Plant& plant, const Trajectory& ref, const Feedforward* ff, const Config& c,
+                              std::uint64_t noise_seed, std::vector<sim::TorquePulse<double>> pulses = {}) {
+  sim::SimulationOptions<double> so;
+  so.gains = c.gains;
+  so.seed = noise_seed;
+  so.disturbances = std::move(pulses);
+  if (!ff) return sim::simulate(plant, ref, sim::NoFeedforward{}, so);
+  RealtimeFeedforward<Base> rt(*ff);  // what a user links into the controller
+  return sim::simulate(plant, ref, rt, so);
+}
+
+inline Norms tracking_norms_deg(const Record& r) {
+  VectorX<double> e = to_vector(r.error);
+  return norms(VectorX<double>(e * (180.0 / 3.14159265358979323846)));
+}
+
+// Start of the collision: the middle of the longest constant-velocity stretch of the reference
+// (the arc is moving at full speed, as when it hits the table); the pulse opposes the motion.
+inline sim::TorquePulse<double> make_collision(const Trajectory& ref, const Config& c) {
+  sim::TorquePulse<double> p;
+  p.duration = c.collision_duration;
+  p.amplitude = c.collision_amplitude;
+  if (c.collision_time > 0) {
+    p.t_start = c.collision_time;
+    return p;
+  }
+  std::size_t best_a = 0, best_len = 0, a = 0;
+  for (std::size_t k = 1; k <= ref.size(); ++k) {
+    const bool cruise = k < ref.size() && std::abs(ref.ddtheta[k]) < 1e-9 && std::abs(ref.dtheta[k]) > 1e-3;
+    if (!cruise) {
+      if (k - a > best_len) best_len = k - a, best_a = a;
+      a = k + 1;
+    }
+  }
+  const std::size_t mid = best_a + best_len / 2;
+  p.t_start = ref.time(mid);
+  const double dir = ref.dtheta[std::min(mid, ref.size() - 1)] >= 0 ? 1.0 : -1.0;
+  p.amplitude = -dir * std::abs(c.collision_amplitude);
+  return p;
+}
+
+struct MonitorResult {
+  double threshold = 0;       // V
+  double calibration_max = 0; // max |u_fb| on the collision-free calibration run
+  bool detected = false;
+  double delay_s = -1;        // first alarm after the collision start
+  int false_alarms = 0;       // events outside the collision window, collision run + second run
+  long false_alarm_samples = 0;
+  double peak_during = 0;     // max |u_fb| during the collision window
+};
+
+// Alarm events of |u_fb| > thr in [from, to) with hold-off merging.
+inline std::vector<std::size_t> alarm_events(const Record& r, double thr, std::size_t from, std::size_t to, double holdoff_s,
+                                             double Ts, long* samples = nullptr) {
+  std::vector<std::size_t> ev;
+  const auto hold = std::size_t(std::llround(holdoff_s / Ts));
+  std::size_t last = 0;
+  bool any = false;
+  for (std::size_t k = from; k < std::min(to, r.u_fb.size()); ++k) {
+    if (std::abs(r.u_fb[k]) <= thr) continue;
+    if (samples) ++*samples;
+    if (!any || k - last > hold) ev.push_back(k);
+    any = true;
+    last = k;
+  }
+  return ev;
+}
+
+inline double max_abs(const std::vector<double>& v) {
+  double m = 0;
+  for (double x : v) m = std::max(m, std::abs(x));
+  return m;
+}
+
+// Threshold from `calibration` (collision-free, same trajectory, other noise), detection on
+// `collision`, false alarms outside [t_c, t_c + duration + recovery) of `collision` and on the
+// whole of `second` (another collision-free trajectory).
+inline MonitorResult evaluate_monitor(const Record& calibration, const Record& collision, const Record& second,
+                                      const sim::TorquePulse<double>& pulse, const Config& c, double Ts,
+                                      double threshold = -1) {
+  MonitorResult m;
+  m.calibration_max = max_abs(calibration.u_fb);
+  m.threshold = threshold > 0 ? threshold : c.monitor_margin * m.calibration_max;
+  const auto k0 = std::size_t(std::llround(pulse.t_start / Ts));
+  const auto k1 = std::size_t(std::llround((pulse.t_start + pulse.duration + 0.5) / Ts));
+  long fa = 0;
+  const auto before = alarm_events(collision, m.threshold, 0, k0, c.monitor_holdoff, Ts, &fa);
+  const auto after = alarm_events(collision, m.threshold, k1, collision.size(), c.monitor_holdoff, Ts, &fa);
+  const auto other = alarm_events(second, m.threshold, 0, second.size(), c.monitor_holdoff, Ts, &fa);
+  m.false_alarms = int(before.size() + after.size() + other.size());
+  m.false_alarm_samples = fa;
+  const auto during = alarm_events(collision, m.threshold, k0, k1, c.monitor_holdoff, Ts);
+  m.detected = !during.empty();
+  if (m.detected) m.delay_s = double(during.front() - k0) * Ts;
+  for (std::size_t k = k0; k < std::min(k1, collision.size()); ++k) m.peak_during = std::max(m.peak_during, std::abs(collision.u_fb[k]));
+  return m;
+}
+
+}  // namespace pgnn::experiment

@@ -1,0 +1,179 @@
+#pragma once
+// Ready-made records for the discovery workflow: preprocessing of a logged position (zero-phase
+// Butterworth, central differences, edge drop, decimation), the EMPS log with its closed-loop
+// simulation view, and the roll-axis simulator under its PD loop.
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "../io/csv.hpp"
+#include "../models/augmented_model.hpp"
+#include "../models/linear_axis_model.hpp"
+#include "../models/roll_axis_model.hpp"
+#include "../signal/butterworth.hpp"
+#include "../sim/closed_loop.hpp"
+#include "../sim/trajectory.hpp"
+#include "closed_loop.hpp"
+#include "discover.hpp"
+
+namespace pgnn::discovery {
+
+struct PreprocessOptions {
+  int order = 4;
+  double cutoff_hz = 100;
+  std::size_t edge = 50;   // samples dropped at each edge (before decimation)
+  int decimation = 10;
+  double input_gain = 1;   // force = input_gain * u
+  bool filter_input = false;  // filter u with the same zero-phase low-pass (parallel filtering)
+  double min_speed = 0;       // drop rows with |qd| below this (standstill: stiction, not inverse dynamics)
+};
+
+struct PreprocessedRecord {
+  Motion<double> m;
+  VectorX<double> u;           // force (input_gain * logged input)
+  std::vector<Index> source;   // original sample index of every row
+  double Ts = 0;               // sample time after decimation
+};
+
+inline PreprocessedRecord preprocess_position_log(const std::vector<double>& q_meas, const std::vector<double>& u, double Ts,
+                                                  const PreprocessOptions& o = {}) {
+  if (q_meas.size() != u.size()) throw Error("preprocess_position_log: position and input have different lengths");
+  if (q_meas.size() < 2 * o.edge + 10) throw Error("preprocess_position_log: record too short");
+  const auto f = signal::butter_lowpass(o.order, o.cutoff_hz, 1.0 / Ts);
+  const auto q = signal::filtfilt(f, q_meas);
+  const auto qd = signal::central_difference(q, Ts), qdd = signal::second_difference(q, Ts);
+  const std::vector<double> uf = o.filter_input ? signal::filtfilt(f, u) : u;
+  PreprocessedRecord r;
+  std::vector<double> a, b, c, d;
+  for (std::size_t k = o.edge; k + o.edge < q.size(); k += std::size_t(o.decimation)) {
+    if (o.min_speed > 0 && std::abs(qd[k]) < o.min_speed) continue;
+    a.push_back(q[k]);
+    b.push_back(qd[k]);
+    c.push_back(qdd[k]);
+    d.push_back(o.input_gain * uf[k]);
+    r.source.push_back(Index(k));
+  }
+  const Index n = Index(a.size());
+  r.m = Motion<double>{Eigen::Map<VectorX<double>>(a.data(), n), Eigen::Map<VectorX<double>>(b.data(), n),
+                       Eigen::Map<VectorX<double>>(c.data(), n)};
+  r.u = Eigen::Map<VectorX<double>>(d.data(), n);
+  r.Ts = Ts * o.decimation;
+  return r;
+}
+
+// ---- EMPS --------------------------------------------------------------------------------------
+
+struct EmpsLog {
+  std::vector<double> t, q_ref, q_meas, u;
+  double Ts = 1e-3;
+};
+
+inline EmpsLog load_emps(const std::string& path) {
+  const auto tab = csv::read_file(path);
+  EmpsLog l;
+  l.t = tab.column("t");
+  l.q_ref = tab.column("q_ref");
+  l.q_meas = tab.column("q_meas");
+  l.u = tab.column("u");
+  if (l.t.size() > 1) l.Ts = (l.t.back() - l.t.front()) / double(l.t.size() - 1);
+  return l;
+}
+
+inline PreprocessedRecord emps_record(const EmpsLog& l, const EmpsController& c = {}) {
+  PreprocessOptions o;
+  o.input_gain = c.gtau;
+  return preprocess_position_log(l.q_meas, l.u, l.Ts, o);
+}
+
+// "Mass and viscous friction only": the linear axis with Fc and offset fixed at 0.
+inline std::vector<int> emps_mass_viscous_fixed() { return {2, 3}; }
+
+// Fits the logged u against the two EMPS control-law forms; returns the RMS error of each.
+struct ControlLawCheck {
+  double cascade_rms = 0, parallel_rms = 0, u_rms = 0;
+  bool cascade_better() const { return cascade_rms < parallel_rms; }
+};
+inline ControlLawCheck check_emps_control_law(const EmpsLog& l, const EmpsController& c = {}) {
+  ControlLawCheck r;
+  double sc = 0, sp = 0, su = 0;
+  for (std::size_t k = 1; k < l.u.size(); ++k) {
+    const double e = l.q_ref[k] - l.q_meas[k], v = (l.q_meas[k] - l.q_meas[k - 1]) / l.Ts;
+    const double uc = c.kv * (c.kp * e - v), up = c.kp * e - c.kv * v;
+    sc += (l.u[k] - uc) * (l.u[k] - uc);
+    sp += (l.u[k] - up) * (l.u[k] - up);
+    su += l.u[k] * l.u[k];
+  }
+  const double n = double(l.u.size() - 1);
+  r.cascade_rms = std::sqrt(sc / n);
+  r.parallel_rms = std::sqrt(sp / n);
+  r.u_rms = std::sqrt(su / n);
+  return r;
+}
+
+// The simulation view on EMPS: the model in the EMPS position loop, driven by the logged q_ref,
+// against the measured position (RMS over the whole log, in m).
+template <class Base>
+SimulationError<Base> emps_simulation_error(const EmpsLog& l, const EmpsController& c = {}) {
+  return [l, c](const AugmentedModel<Base>& md, const VectorX<double>& z) {
+    const VectorX<double> qref = Eigen::Map<const VectorX<double>>(l.q_ref.data(), Index(l.q_ref.size()));
+    const auto sim = simulate_model_loop(md, z, Index(l.q_ref.size()), l.Ts, l.q_meas[0], 0.0, emps_controller<double>(qref, l.Ts, c), 4);
+    double s = 0;
+    for (Index k = 0; k < sim.q.size(); ++k) s += std::pow(sim.q(k) - l.q_meas[std::size_t(k)], 2);
+    return std::sqrt(s / double(sim.q.size()));
+  };
+}
+
+// ---- Roll axis ---------------------------------------------------------------------------------
+
+struct RollAxisScenario {
+  sim::RollAxisParameters<double> plant{};
+  sim::SimulationOptions<double> loop{};
+  sim::Trajectory<double> ref;
+  sim::SimulationRecord<double> rec;
+  PreprocessedRecord data;
+};
+
+// The plant under its PD loop (no feedforward) on the evaluation trajectory; the position is
+// and the input are filtered at 10 Hz
+// (zero-phase, parallel filtering) and decimated by 5 (100 Hz rows); rows below 0.5 deg/s
+// (standstill and stick-slip, where friction is stiction) are dropped.
+inline RollAxisScenario roll_axis_scenario(std::uint64_t seed, const sim::RollAxisParameters<double>& p = {}) {
+  RollAxisScenario s;
+  s.plant = p;
+  s.loop.seed = seed;
+  s.ref = sim::make_evaluation_trajectory(seed);
+  s.rec = sim::simulate(sim::RollAxisPlant<double>(p), s.ref, sim::NoFeedforward{}, s.loop);
+  PreprocessOptions o;
+  o.cutoff_hz = 10;
+  o.filter_input = true;
+  o.min_speed = sim::deg2rad(0.5);
+  o.decimation = 5;
+  o.edge = 25;
+  s.data = preprocess_position_log(s.rec.theta_meas, s.rec.u, s.ref.Ts, o);
+  return s;
+}
+
+inline AugmentedModel<RollAxisModeld> roll_axis_base(const sim::RollAxisParameters<double>& p = {}) {
+  RollAxisModeld b;
+  b.phi = p.phi;
+  b.gravity = p.g;
+  return AugmentedModel<RollAxisModeld>(b);
+}
+inline VectorX<double> roll_axis_initial_zeta() {
+  VectorX<double> z(5);
+  z << 10.0, 2.0, 2.0, 0.02, -0.01;
+  return z;
+}
+
+template <class Base>
+SimulationError<Base> roll_axis_simulation_error(const RollAxisScenario& s) {
+  return [&s](const AugmentedModel<Base>& md, const VectorX<double>& z) {
+    const auto sim = simulate_model_loop(md, z, Index(s.ref.size()), s.ref.Ts, s.ref.theta[0], 0.0,
+                                         roll_axis_controller<double>(s.ref, s.loop.gains, s.plant.u_max), 4);
+    double e = 0;
+    for (Index k = 0; k < sim.q.size(); ++k) e += std::pow(sim.q(k) - s.rec.theta_meas[std::size_t(k)], 2);
+    return std::sqrt(e / double(sim.q.size()));
+  };
+}
+
+}  // namespace pgnn::discovery

@@ -1,0 +1,233 @@
+// Training throughput of pgnn on a 50,000-sample roll-axis record (80/10/10 interleaved split):
+//  1. Adam minibatch steps per second at batch 256 (PgnnObjective::gradient + Adam, as in
+//     train_pgnn) for lambda = 0, lambda = 0.1 with the cached OP estimator (default) and
+//     lambda = 0.1 with the exact OP term (recomputed over all N training samples every step);
+//     the OP cost ratio cached / plain.
+//  2. Wall time of train_pgnn from start to early stop (default options: 4-30-30-1, batch 256,
+//     Adam lr 1e-3, one validation per epoch, patience 5) for lambda = 0 and 0.1, with the final
+//     validation loss and test residual RMS.
+//  3. --quality: the same training with the exact OP term, and the quality figures of both
+//     (test residual RMS, RMS(f_C), ||P_U1 f_C|| / ||f_C||): the cached estimator must match it.
+// Flags: --json (JSON lines), --n=N samples, --dump=DIR (writes the training problem for
+// compare_pytorch.py: standardised inputs, targets, U1, zeta0, zscale, free directions, initial
+// weights), --no-train (steps only), --no-exact (skip the exact-OP step timing). PGNN_BENCH_SMOKE=1: 5,000 samples, few steps, 300 iterations.
+// Google Benchmark flags (--benchmark_*) are accepted and ignored.
+// Eigen's GEMV inlines AVX-512 intrinsics on which GCC 12 reports a false (maybe-)uninitialized
+// use (GCC PR 105593, see pgnn/nn/tanh.hpp); it is reported at the point of instantiation.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
+#include "roll_axis_record.hpp"
+
+#include <pgnn/train/trainer.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+using namespace pgnn;
+using Clock = std::chrono::steady_clock;
+using Model = RollAxisModeld;
+
+struct Problem {
+  bench::Record rec;
+  Split split;
+  AugmentedModel<Model> model = bench::roll_axis_model();
+  VectorX<double> zeta0, zscale;
+  MatrixX<double> T, nullD;
+  Standardizer<double> standardizer;
+  OpBasis<double> basis;
+};
+
+// The trainer's preparation (trainer.hpp), repeated here to drive PgnnObjective directly.
+Problem make_problem(Index n) {
+  Problem P;
+  P.rec = bench::roll_axis_record(n);
+  P.split = make_split(n, SplitOptions{});
+  const Motion<double> mt{gather(P.rec.m.q, P.split.train), gather(P.rec.m.qd, P.split.train), gather(P.rec.m.qdd, P.split.train)};
+  P.zeta0 = fit_physical(P.model, mt, gather(P.rec.u, P.split.train), bench::initial_zeta()).zeta;
+  const MatrixX<double> Traw = physics_guided_input(P.rec.m);
+  MatrixX<double> Ttr(Traw.rows(), Index(P.split.train.size()));
+  for (std::size_t k = 0; k < P.split.train.size(); ++k) Ttr.col(Index(k)) = Traw.col(P.split.train[k]);
+  P.standardizer = Standardizer<double>::fit(Ttr);
+  P.T = P.standardizer.apply(Traw);
+  const MatrixX<double> J = P.model.jacobian(mt, P.zeta0);
+  const double urms = std::sqrt(P.rec.u.squaredNorm() / double(n));
+  P.zscale.resize(J.cols());
+  for (Index i = 0; i < J.cols(); ++i) {
+    const double c = std::sqrt(J.col(i).squaredNorm() / double(J.rows()));
+    P.zscale(i) = c > 0 ? urms / c : 0;
+  }
+  const auto ident = analyze_identifiability<double>(J, P.model.parameter_names(), std::vector<bool>(std::size_t(J.cols()), false));
+  if (ident.nullity() > 0) {
+    MatrixX<double> N = ident.null_space;
+    for (Index i = 0; i < N.rows(); ++i) N.row(i) *= P.zscale(i) > 0 ? 1 / P.zscale(i) : 0;
+    Eigen::HouseholderQR<MatrixX<double>> qr(N);
+    P.nullD = MatrixX<double>::Identity(N.rows(), N.cols());
+    P.nullD.applyOnTheLeft(qr.householderQ());
+  }
+  P.basis = OpBasis<double>::from_columns(P.model.regressor(mt, P.zeta0.tail(2)));
+  return P;
+}
+
+// Median seconds per Adam step over `reps` runs of `steps` steps.
+double step_time(const Problem& P, double lambda, bool exact, long steps, int reps) {
+  Mlp<double> net(kPhysicsGuidedInputs, {30, 30});
+  net.init_glorot(1);
+  PgnnObjective<Model> obj(P.model, P.rec.m, P.rec.u, P.T, P.split.train, net, P.zeta0, P.zscale, lambda,
+                           lambda > 0 ? &P.basis : nullptr, true);
+  VectorX<double> theta = obj.initial_theta(net), grad;
+  Adam<double> adam(theta.size(), AdamOptions<double>{});
+  SplitMix64 rng(5);
+  std::vector<Index> perm = obj.all_positions(), batch(256);
+  std::size_t cursor = perm.size();
+  obj.refresh_cache(theta);
+  auto one = [&] {
+    for (auto& b : batch) {
+      if (cursor >= perm.size()) {
+        rng.shuffle(perm);
+        cursor = 0;
+      }
+      b = perm[cursor++];
+    }
+    obj.gradient(theta, batch, grad, exact);
+    theta += adam.step(grad);
+  };
+  for (long i = 0; i < std::max<long>(2, steps / 10); ++i) one();  // warm-up
+  std::vector<double> t;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = Clock::now();
+    for (long i = 0; i < steps; ++i) one();
+    t.push_back(std::chrono::duration<double>(Clock::now() - t0).count() / double(steps));
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+struct Quality {
+  TrainResult res;
+  double test_rms = 0, rms_fc = 0, inside = 0;
+};
+
+Quality train(const Problem& P, double lambda, bool exact, long max_it) {
+  PgnnFeedforward<Model> ff;
+  ff.model = P.model;
+  ff.zeta = P.zeta0;
+  TrainOptions<double> o;
+  o.lambda = lambda;
+  o.op_exact = exact;
+  o.max_iterations = max_it;
+  Quality q;
+  q.res = train_pgnn(ff, P.rec.m, P.rec.u, P.split, o);
+  const auto out = ff.evaluate(P.rec.m);
+  q.test_rms = rms(gather<double>(P.rec.u - out.f, P.split.test));
+  const VectorX<double> fc = gather<double>(out.f_C, P.split.train);
+  q.rms_fc = rms(fc);
+  q.inside = P.basis.fraction_inside(fc);
+  return q;
+}
+
+void write_bin(const std::string& path, const double* p, std::size_t n) {
+  std::ofstream f(path, std::ios::binary);
+  f.write(reinterpret_cast<const char*>(p), std::streamsize(n * sizeof(double)));
+  if (!f) throw std::runtime_error("cannot write " + path);
+}
+
+// Problem files for compare_pytorch.py: little-endian float64, C order as in meta.json.
+void dump(const Problem& P, const std::string& dir) {
+  auto part = [&](const std::vector<Index>& idx, const std::string& name) {
+    const Index n = Index(idx.size());
+    MatrixX<double> X(7, n);  // per sample: T (4, standardised), q, qd, qdd
+    VectorX<double> u(n);
+    for (Index k = 0; k < n; ++k) {
+      const Index j = idx[std::size_t(k)];
+      X.col(k).head(4) = P.T.col(j);
+      X(4, k) = P.rec.m.q(j);
+      X(5, k) = P.rec.m.qd(j);
+      X(6, k) = P.rec.m.qdd(j);
+      u(k) = P.rec.u(j);
+    }
+    write_bin(dir + "/" + name + "_X.bin", X.data(), std::size_t(X.size()));
+    write_bin(dir + "/" + name + "_u.bin", u.data(), std::size_t(n));
+  };
+  part(P.split.train, "train");
+  part(P.split.validation, "val");
+  part(P.split.test, "test");
+  const MatrixX<double> U1t = P.basis.U1.transpose();  // r x N col-major = N x r C order
+  write_bin(dir + "/U1.bin", U1t.data(), std::size_t(U1t.size()));
+  Mlp<double> net(kPhysicsGuidedInputs, {30, 30});
+  net.init_glorot(TrainOptions<double>{}.seed);
+  write_bin(dir + "/params0.bin", net.params().data(), std::size_t(net.num_params()));
+  const MatrixX<double> Nt = P.nullD.transpose();
+  write_bin(dir + "/nullD.bin", Nt.data(), std::size_t(Nt.size()));
+  std::ofstream m(dir + "/meta.json");
+  auto vec = [](const VectorX<double>& v) {
+    std::string s = "[";
+    char b[40];
+    for (Index i = 0; i < v.size(); ++i) {
+      std::snprintf(b, sizeof b, "%s%.17g", i ? "," : "", v(i));
+      s += b;
+    }
+    return s + "]";
+  };
+  const AdamOptions<double> a{};
+  const TrainOptions<double> o{};
+  m << "{\"n_train\":" << P.split.train.size() << ",\"n_val\":" << P.split.validation.size() << ",\"n_test\":" << P.split.test.size()
+    << ",\"rank\":" << P.basis.rank << ",\"nullity\":" << P.nullD.cols() << ",\"zeta0\":" << vec(P.zeta0) << ",\"zscale\":" << vec(P.zscale)
+    << ",\"phi\":" << P.model.base.phi << ",\"gravity\":" << P.model.base.gravity << ",\"hidden\":[30,30],\"batch\":" << o.batch_size
+    << ",\"lr\":" << a.learning_rate << ",\"beta1\":" << a.beta1 << ",\"beta2\":" << a.beta2 << ",\"eps\":" << a.epsilon
+    << ",\"patience\":" << o.patience << ",\"lambda\":0.1}\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const bool smoke = bench::smoke(), json = bench::has_flag(argc, argv, "--json");
+  const Index n = Index(bench::flag_value(argc, argv, "--n", smoke ? 5000 : 50000));
+  const auto t0 = Clock::now();
+  const Problem P = make_problem(n);
+  const double setup_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  const std::string dir = bench::flag_string(argc, argv, "--dump", "");
+  if (!dir.empty()) dump(P, dir);
+  const long steps = smoke ? 50 : 2000;
+  const int reps = smoke ? 1 : 5;
+  const double t_ls = step_time(P, 0.0, false, steps, reps);
+  const double t_op = step_time(P, 0.1, false, steps, reps);
+  const double t_ex = bench::has_flag(argc, argv, "--no-exact") ? 0.0 : step_time(P, 0.1, true, smoke ? 3 : 20, smoke ? 1 : 3);
+  const std::size_t ntr = P.split.train.size();
+  if (json) {
+    std::printf("{\"bench\":\"train_step\",\"n\":%ld,\"n_train\":%zu,\"batch\":256,\"ls_s\":%.4e,\"op_cached_s\":%.4e,\"op_exact_s\":%.4e}\n",
+                long(n), ntr, t_ls, t_op, t_ex);
+  } else {
+    std::printf("bench_training: roll-axis record of %ld samples (%zu train), OP rank %d, set-up %.2f s\n", long(n), ntr, P.basis.rank, setup_s);
+    std::printf("Adam minibatch step, batch 256 (median of %d runs):\n", reps);
+    std::printf("  lambda = 0              %8.1f us/step  %9.0f steps/s\n", 1e6 * t_ls, 1 / t_ls);
+    std::printf("  lambda = 0.1 cached OP  %8.1f us/step  %9.0f steps/s   OP cost ratio %.2f\n", 1e6 * t_op, 1 / t_op, t_op / t_ls);
+    std::printf("  lambda = 0.1 exact OP   %8.1f us/step  %9.0f steps/s   ratio to plain %.1f\n", 1e6 * t_ex, 1 / t_ex, t_ex / t_ls);
+  }
+  if (bench::has_flag(argc, argv, "--no-train")) return 0;
+  const long max_it = smoke ? 300 : 100000;
+  std::vector<std::pair<std::string, Quality>> runs;
+  runs.emplace_back("lambda0", train(P, 0.0, false, max_it));
+  runs.emplace_back("lambda0.1_cached", train(P, 0.1, false, max_it));
+  if (bench::has_flag(argc, argv, "--quality")) runs.emplace_back("lambda0.1_exact", train(P, 0.1, true, max_it));
+  if (!json) std::printf("train_pgnn from start to stop (default options):\n");
+  for (const auto& [name, q] : runs) {
+    if (json)
+      std::printf("{\"bench\":\"train_to_stop\",\"mode\":\"%s\",\"n\":%ld,\"seconds\":%.4f,\"iterations\":%ld,\"best_iteration\":%ld,"
+                  "\"val_loss\":%.6e,\"test_rms\":%.6e,\"rms_fc\":%.6e,\"fc_inside_U1\":%.4e,\"stop\":\"%s\"}\n",
+                  name.c_str(), long(n), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc,
+                  q.inside, q.res.stop_reason.c_str());
+    else
+      std::printf("  %-17s %7.2f s  %6ld it (best %6ld)  val loss %.4e  test RMS %.4e  RMS(f_C) %.4e  |P_U1 f_C|/|f_C| %.3e  %s\n",
+                  name.c_str(), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc, q.inside,
+                  q.res.stop_reason.c_str());
+  }
+  return 0;
+}
