@@ -37,6 +37,11 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
     target_compile_options(pgnn_warnings INTERFACE $<$<BOOL:${PGNN_NATIVE}>:-Wno-maybe-uninitialized -Wno-uninitialized>)
   endif()
   if(PGNN_SANITIZE)
+    # GCC's -Wmaybe-uninitialized is unreliable under -fsanitize (false reports in libstdc++'s
+    # <regex>, used by Catch2); the normal builds keep it.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      target_compile_options(pgnn_warnings INTERFACE -Wno-maybe-uninitialized)
+    endif()
     target_compile_options(pgnn_warnings INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
     target_link_options(pgnn_warnings INTERFACE -fsanitize=address,undefined)
   endif()
