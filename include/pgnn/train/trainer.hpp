@@ -94,12 +94,6 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
   ff.envelope = Envelope<S>::of(m, split.train);
 
   // Physical part on the training samples: scales, free directions, OP basis.
-  Motion<S> mtr{VectorX<S>(Index(split.train.size())), VectorX<S>(Index(split.train.size())), VectorX<S>(Index(split.train.size()))};
-  for (std::size_t k = 0; k < split.train.size(); ++k) {
-    mtr.q(Index(k)) = m.q(split.train[k]);
-    mtr.qd(Index(k)) = m.qd(split.train[k]);
-    mtr.qdd(Index(k)) = m.qdd(split.train[k]);
-  }
   const VectorX<S> zeta0 = ff.zeta;
   // The Jacobian must see the effect states of the time-ordered record: take its training rows.
   const MatrixX<S> Jall = ff.model.jacobian(m, zeta0);
