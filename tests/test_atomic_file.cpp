@@ -2,6 +2,8 @@
 
 #include <catch2/catch.hpp>
 
+#include "support/test_support.hpp"
+
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
@@ -14,34 +16,11 @@
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
 
+using pgnn_test::error_of;
+
 namespace {
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const pgnn::Error& e) {
-    return e.what();
-  }
-  FAIL("expected a pgnn::Error");
-  return "";
-}
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static int counter = 0;
-    path = fs::temp_directory_path() /
-           ("pgnn-test-atomic-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::permissions(path, fs::perms::owner_all, fs::perm_options::add, ec);
-    fs::remove_all(path, ec);
-  }
-};
 
 std::string slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
@@ -60,7 +39,7 @@ std::vector<std::string> entries(const fs::path& dir) {
 }  // namespace
 
 TEST_CASE("write_file_atomic creates and replaces files", "[atomic_file]") {
-  TempDir dir;
+  pgnn_test::TempDir dir("atomic");
   const fs::path target = dir.path / "model.json";
   pgnn::write_file_atomic(target.string(), "first");
   CHECK(slurp(target) == "first");
@@ -77,7 +56,7 @@ TEST_CASE("write_file_atomic creates and replaces files", "[atomic_file]") {
 }
 
 TEST_CASE("write_file_atomic failures name the path and leave nothing behind", "[atomic_file]") {
-  TempDir dir;
+  pgnn_test::TempDir dir("atomic");
   // Target is a directory: the rename fails, the temp file is removed, the directory survives.
   const fs::path sub = dir.path / "sub";
   fs::create_directories(sub);
@@ -119,7 +98,7 @@ TEST_CASE("write_file_atomic failures name the path and leave nothing behind", "
 }
 
 TEST_CASE("write_file_atomic over a non-empty directory removes the temp file", "[atomic_file]") {
-  TempDir dir;
+  pgnn_test::TempDir dir("atomic");
   const fs::path busy = dir.path / "busy";
   fs::create_directories(busy / "inner");
   CHECK_THAT(error_of([&] { pgnn::write_file_atomic(busy.string(), "x"); }), Contains(busy.string() + ": cannot write file"));
@@ -127,7 +106,7 @@ TEST_CASE("write_file_atomic over a non-empty directory removes the temp file", 
 }
 
 TEST_CASE("make_directories", "[atomic_file]") {
-  TempDir dir;
+  pgnn_test::TempDir dir("atomic");
   const fs::path deep = dir.path / "a" / "b" / "c";
   pgnn::make_directories(deep.string());
   CHECK(fs::is_directory(deep));
@@ -141,7 +120,7 @@ TEST_CASE("make_directories", "[atomic_file]") {
 }
 
 TEST_CASE("read_text_file", "[atomic_file]") {
-  TempDir dir;
+  pgnn_test::TempDir dir("atomic");
   const fs::path p = dir.path / "t.txt";
   pgnn::write_file_atomic(p.string(), std::string("a\0b", 3));
   CHECK(pgnn::read_text_file(p.string(), 100) == std::string("a\0b", 3));

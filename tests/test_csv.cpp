@@ -2,6 +2,8 @@
 
 #include <catch2/catch.hpp>
 
+#include "support/test_support.hpp"
+
 #include <clocale>
 #include <filesystem>
 #include <fstream>
@@ -13,37 +15,15 @@ namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
 namespace csv = pgnn::csv;
 
+using pgnn_test::error_of;
+
 namespace {
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const pgnn::Error& e) {
-    return e.what();
-  }
-  FAIL("expected a pgnn::Error");
-  return "";
-}
 
 std::string read_error(const std::string& text, const csv::Options& options = {}) {
   return error_of([&] { csv::read(text, "log.csv", options); });
 }
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static int counter = 0;
-    path = fs::temp_directory_path() /
-           ("pgnn-test-csv-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
 
 }  // namespace
 
@@ -144,7 +124,7 @@ TEST_CASE("csv value errors name file, line, field index and column name", "[csv
 }
 
 TEST_CASE("csv files", "[csv]") {
-  TempDir dir;
+  pgnn_test::TempDir dir("csv");
   const std::string path = (dir.path / "log.csv").string();
   std::ofstream(path, std::ios::binary) << "t,u\r\n0,1\r\n0.5,2\r\nx,3\r\n";
   CHECK_THAT(error_of([&] { csv::read_file(path); }), Contains(path + ":4:1: column 't': expected a number, got 'x'"));

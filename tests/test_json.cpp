@@ -2,6 +2,8 @@
 
 #include <catch2/catch.hpp>
 
+#include "support/test_support.hpp"
+
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -17,37 +19,15 @@ using Catch::Matchers::Contains;
 using pgnn::json::parse;
 using pgnn::json::Value;
 
+using pgnn_test::error_of;
+
 namespace {
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const pgnn::Error& e) {
-    return e.what();
-  }
-  FAIL("expected a pgnn::Error");
-  return "";
-}
 
 std::string parse_error(const std::string& text) {
   return error_of([&] { parse(text, "in.json"); });
 }
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static int counter = 0;
-    path = fs::temp_directory_path() /
-           ("pgnn-test-json-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-};
 
 std::uint64_t bits(double x) {
   std::uint64_t b = 0;
@@ -339,7 +319,7 @@ TEST_CASE("json numbers round-trip bit-exactly", "[json]") {
 }
 
 TEST_CASE("json files: parse_file and write_file", "[json]") {
-  TempDir dir;
+  pgnn_test::TempDir dir("json");
   const std::string path = (dir.path / "model.json").string();
   Value v;
   v["w"].push_back(0.1);
