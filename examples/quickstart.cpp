@@ -18,7 +18,7 @@ int main() {
 
   // --- the pgnn part -------------------------------------------------------------------------
   PgnnFeedforward<RollAxisModeld> ff;                      // f = f_M(zeta) + g_phi(T)
-  ff.model.base.phi = sim::deg2rad(20.0);                  // known tilt of the roll axis
+  ff.model.base.set_phi(sim::deg2rad(20.0));                  // known tilt of the roll axis
   ff.sample_time = ref.Ts;
   const Split split = make_split(n, SplitOptions{});       // 80/10/10, interleaved with guards
   VectorX<double> zeta0(5);

@@ -19,7 +19,7 @@ struct Data {
 };
 Data make_data(Index n, double Ts) {
   AugmentedModel<RollAxisModeld> truth;
-  truth.base.phi = 0.35;
+  truth.base.set_phi(0.35);
   VectorX<double> z(5);
   z << 10, 2, 2.5, 0.022, -0.013;
   Data d{Motion<double>{VectorX<double>(n), VectorX<double>(n), VectorX<double>(n)}, VectorX<double>(n)};
@@ -45,7 +45,7 @@ Data make_data(Index n, double Ts) {
 TEST_CASE("PGNN-OP recovers the unmodelled effects and stays out of the physical subspace", "[train][known-truth]") {
   const Data d = make_data(20000, 0.004);
   AugmentedModel<RollAxisModeld> model;
-  model.base.phi = 0.35;
+  model.base.set_phi(0.35);
   const Split split = make_split(d.m.size(), SplitOptions{});
   const Motion<double> mt{gather(d.m.q, split.train), gather(d.m.qd, split.train), gather(d.m.qdd, split.train)};
   VectorX<double> z0(5);

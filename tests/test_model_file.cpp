@@ -23,7 +23,7 @@ fs::path tmpdir() {
 template <class S>
 PgnnFeedforward<RollAxisModel<S>> trained_like() {
   PgnnFeedforward<RollAxisModel<S>> ff;
-  ff.model.base.phi = S(0.349);
+  ff.model.base.set_phi(S(0.349));
   Effect<S> e;
   e.kind = EffectKind::stribeck_friction;
   e.p = {S(0.01), S(0.001), S(0)};

@@ -22,7 +22,7 @@ struct Fixture {
   OpBasis<double> basis;
 
   explicit Fixture(bool effects) {
-    model.base.phi = 0.3;
+    model.base.set_phi(0.3);
     if (effects) {
       Effect<double> e;
       e.kind = EffectKind::hysteresis;

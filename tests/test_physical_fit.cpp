@@ -35,7 +35,7 @@ struct RollTruth {
 TEMPLATE_TEST_CASE("Physical fit recovers the roll axis's identifiable combinations within 1 %", "[fit][known-truth]", double, float) {
   using S = TestType;
   AugmentedModel<RollAxisModel<S>> model;
-  model.base.phi = S(0.35);
+  model.base.set_phi(S(0.35));
   const RollTruth tr;
   const Motion<S> m = excitation<S>(6000, S(0.005));
   const VectorX<S> ztrue = tr.zeta().template cast<S>();
@@ -65,7 +65,7 @@ TEMPLATE_TEST_CASE("Physical fit recovers the roll axis's identifiable combinati
 
 TEST_CASE("With a known mass the roll-axis fit is full rank and recovers every parameter", "[fit][known-truth]") {
   AugmentedModel<RollAxisModeld> model;
-  model.base.phi = 0.35;
+  model.base.set_phi(0.35);
   const RollTruth tr;
   const Motion<double> m = excitation<double>(6000, 0.005);
   VectorX<double> u = model.evaluate(m, tr.zeta());

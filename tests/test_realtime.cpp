@@ -61,7 +61,7 @@ namespace {
 template <class S>
 PgnnFeedforward<RollAxisModel<S>> make_ff(bool with_effects = true) {
   PgnnFeedforward<RollAxisModel<S>> ff;
-  ff.model.base.phi = S(0.3);
+  ff.model.base.set_phi(S(0.3));
   if (with_effects) {
     Effect<S> h;
     h.kind = EffectKind::hysteresis;

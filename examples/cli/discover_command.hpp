@@ -64,7 +64,7 @@ template <class Base>
 int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData& d) {
   using Model = AugmentedModel<Base>;
   Model model;
-  if constexpr (Base::kNonlinear > 0) model.base.phi = o.phi_deg * 3.14159265358979323846 / 180.0;
+  if constexpr (Base::kNonlinear > 0) model.base.set_phi(o.phi_deg * 3.14159265358979323846 / 180.0);
   else model.base.v_eps = o.v_eps;
   const auto names = model.parameter_names();
   VectorX<double> z0 = VectorX<double>::Zero(model.num_params());

@@ -198,7 +198,7 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
   const std::string& src = d.options.file;
   FF ff;
   if constexpr (Base::kNonlinear > 0) {
-    ff.model.base.phi = o.phi_deg * 3.14159265358979323846 / 180.0;
+    ff.model.base.set_phi(o.phi_deg * 3.14159265358979323846 / 180.0);
   } else {
     ff.model.base.v_eps = o.v_eps;
   }

@@ -128,8 +128,8 @@ inline Motion<double> gather_motion(const Motion<double>& m, const std::vector<I
 
 inline Model make_model(const Config& c) {
   Model model;
-  model.base.phi = c.plant.phi;  // known angulation of the other axis
-  model.base.gravity = c.plant.g;
+  model.base.set_phi(c.plant.phi);  // known angulation of the other axis
+  model.base.set_gravity(c.plant.g);
   return model;
 }
 

@@ -89,7 +89,7 @@ pgnn::PgnnFeedforward<pgnn::RollAxisModel<S>> make_ff() {
   // The paper's roll-axis model (5 parameters, no extra effects) and a 4-30-30-1 network with
   // Glorot weights: the cost does not depend on the weight values.
   pgnn::PgnnFeedforward<pgnn::RollAxisModel<S>> ff;
-  ff.model.base.phi = S(0.35);
+  ff.model.base.set_phi(S(0.35));
   ff.zeta.resize(ff.model.num_params());
   ff.zeta << S(10), S(2), S(2.5), S(0.022), S(-0.013);
   ff.net = pgnn::Mlp<S>(4, {30, 30});

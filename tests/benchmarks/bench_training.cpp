@@ -180,7 +180,7 @@ void dump(const Problem& P, const std::string& dir) {
   const TrainOptions<double> o{};
   m << "{\"n_train\":" << P.split.train.size() << ",\"n_val\":" << P.split.validation.size() << ",\"n_test\":" << P.split.test.size()
     << ",\"rank\":" << P.basis.rank << ",\"nullity\":" << P.nullD.cols() << ",\"zeta0\":" << vec(P.zeta0) << ",\"zscale\":" << vec(P.zscale)
-    << ",\"phi\":" << P.model.base.phi << ",\"gravity\":" << P.model.base.gravity << ",\"hidden\":[30,30],\"batch\":" << o.batch_size
+    << ",\"phi\":" << P.model.base.phi() << ",\"gravity\":" << P.model.base.gravity() << ",\"hidden\":[30,30],\"batch\":" << o.batch_size
     << ",\"lr\":" << a.learning_rate << ",\"beta1\":" << a.beta1 << ",\"beta2\":" << a.beta2 << ",\"eps\":" << a.epsilon
     << ",\"patience\":" << o.patience << ",\"lambda\":0.1}\n";
 }

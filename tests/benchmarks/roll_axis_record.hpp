@@ -41,7 +41,7 @@ inline Record roll_axis_record(pgnn::Index n) {
 
 inline pgnn::AugmentedModel<pgnn::RollAxisModeld> roll_axis_model() {
   pgnn::AugmentedModel<pgnn::RollAxisModeld> model;
-  model.base.phi = pgnn::sim::RollAxisParameters<double>{}.phi;
+  model.base.set_phi(pgnn::sim::RollAxisParameters<double>{}.phi);
   return model;
 }
 

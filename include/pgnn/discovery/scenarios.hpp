@@ -155,8 +155,8 @@ inline RollAxisScenario roll_axis_scenario(std::uint64_t seed, const sim::RollAx
 
 inline AugmentedModel<RollAxisModeld> roll_axis_base(const sim::RollAxisParameters<double>& p = {}) {
   RollAxisModeld b;
-  b.phi = p.phi;
-  b.gravity = p.g;
+  b.set_phi(p.phi);
+  b.set_gravity(p.g);
   return AugmentedModel<RollAxisModeld>(b);
 }
 inline VectorX<double> roll_axis_initial_zeta() {

@@ -22,8 +22,12 @@ struct RollAxisModel {
   using NonlinearVec = Eigen::Matrix<Scalar, kNonlinear, 1>;
   using RowJacobian = Eigen::Matrix<Scalar, kLinear, kNonlinear>;  // d(row)/d(zeta_n)
 
-  Scalar phi = Scalar(0);        // tilt of the roll axis [rad], known
-  Scalar gravity = Scalar(9.81); // [m/s^2]
+  // Known constants: phi, the tilt of the roll axis [rad], and gravity [m/s^2]. Set through the
+  // setters so the product g cos(phi), used on every sample, is computed once.
+  Scalar phi() const noexcept { return phi_; }
+  Scalar gravity() const noexcept { return gravity_; }
+  void set_phi(Scalar v) noexcept { phi_ = v; gc_ = gravity_ * std::cos(phi_); }
+  void set_gravity(Scalar v) noexcept { gravity_ = v; gc_ = gravity_ * std::cos(phi_); }
 
   static const char* parameter_name(int i) noexcept {
     static constexpr std::array<const char*, 5> names{"m", "J_xx", "d", "y", "z"};
@@ -36,27 +40,25 @@ struct RollAxisModel {
   static constexpr int kStructuralNullity = 1;
 
   LinearRow row(Scalar q, Scalar qd, Scalar qdd, const NonlinearVec& zn) const noexcept {
-    const Scalar gc = gravity * std::cos(phi);
     const Scalar y = zn(0), z = zn(1);
     LinearRow r;
-    r << (y * y + z * z) * qdd + gc * (y * std::cos(q) - z * std::sin(q)), qdd, qd;
+    r << (y * y + z * z) * qdd + gc_ * (y * std::cos(q) - z * std::sin(q)), qdd, qd;
     return r;
   }
 
   RowJacobian row_jacobian(Scalar q, Scalar /*qd*/, Scalar qdd, const NonlinearVec& zn) const noexcept {
-    const Scalar gc = gravity * std::cos(phi);
     RowJacobian J = RowJacobian::Zero();
-    J(0, 0) = Scalar(2) * zn(0) * qdd + gc * std::cos(q);
-    J(0, 1) = Scalar(2) * zn(1) * qdd - gc * std::sin(q);
+    J(0, 0) = Scalar(2) * zn(0) * qdd + gc_ * std::cos(q);
+    J(0, 1) = Scalar(2) * zn(1) * qdd - gc_ * std::sin(q);
     return J;
   }
 
   std::vector<std::pair<std::string, double>> constants() const {
-    return {{"phi", static_cast<double>(phi)}, {"gravity", static_cast<double>(gravity)}};
+    return {{"phi", static_cast<double>(phi_)}, {"gravity", static_cast<double>(gravity_)}};
   }
   void set_constant(const std::string& name, double v) {
-    if (name == "phi") phi = static_cast<Scalar>(v);
-    else if (name == "gravity") gravity = static_cast<Scalar>(v);
+    if (name == "phi") set_phi(static_cast<Scalar>(v));
+    else if (name == "gravity") set_gravity(static_cast<Scalar>(v));
   }
   static std::vector<std::string> constant_names() { return {"phi", "gravity"}; }
 
@@ -66,6 +68,11 @@ struct RollAxisModel {
     const double d = static_cast<double>(zeta(2)), y = static_cast<double>(zeta(3)), z = static_cast<double>(zeta(4));
     return {{"M", m * (y * y + z * z) + J}, {"d", d}, {"m*y", m * y}, {"m*z", m * z}};
   }
+
+private:
+  Scalar phi_ = Scalar(0);
+  Scalar gravity_ = Scalar(9.81);
+  Scalar gc_ = Scalar(9.81);  // gravity_ * cos(phi_)
 };
 
 using RollAxisModeld = RollAxisModel<double>;
