@@ -150,22 +150,43 @@ int main(int argc, char** argv) {
     const auto cl = check_emps_control_law(log);
     md << "Control law check on the log: u = kv (kp (q_ref - q) - qd) leaves RMS " << cl.cascade_rms
        << " V, u = kp (q_ref - q) - kv qd leaves " << cl.parallel_rms << " V (RMS of u: " << cl.u_rms << " V).\n\n";
-    const auto rec = emps_record(log);
-    DiscoveryOptions<double> opt;
-    opt.fit.fixed = emps_mass_viscous_fixed();
-    opt.candidates.v_eps = 0;  // exact sign, as IDIM-LS
-    const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u,
-                              interleaved_split(rec.m.size()), opt, emps_simulation_error<LinearAxisModeld>(log));
-    md << "| step | effect | p | held-out gain | relative error | held-out RMS [N] | simulation RMS [um] | M | Fv |\n"
-          "|---|---|---|---|---|---|---|---|---|\n| 0 | (M, Fv) | | | "
-       << rep.relative_error_before << " | " << rep.heldout_rms_before << " | " << rep.sim_error_before * 1e6 << " | "
-       << rep.initial_zeta(0) << " | " << rep.initial_zeta(1) << " |\n";
-    int k = 1;
-    for (const auto& e : rep.effects)
-      md << "| " << k++ << " | " << e.name << " | " << e.p_value << " | " << e.heldout_gain << " | " << e.relative_error_after
-         << " | " << e.heldout_rms_after << " | " << e.sim_error_after * 1e6 << " | " << e.base_after[0].value << " | "
-         << e.base_after[1].value << " |\n";
-    std::printf("EMPS: rel %.4f -> %.4f\n", rep.relative_error_before, rep.relative_error_after);
+    // IDIM-LS on the whole record (M, Fv, Fc, offset), and the discovery run, with the two
+    // preprocessings: every 10th row of the filtered signals (the pgnn tool's default) and the
+    // published one (Matlab decimate() in parallel on the force and every column).
+    md << "IDIM-LS on the whole record (published: M = 95.1089, Fv = 203.5034, Fc = 20.3935, offset = -3.1648, 4.08 %):\n\n"
+          "| preprocessing | rows | M | Fv | Fc | offset | relative error |\n|---|---|---|---|---|---|---|\n";
+    for (bool published : {false, true}) {
+      const auto rec = emps_record(log, {}, published);
+      const AugmentedModel<LinearAxisModeld> base;
+      const VectorX<double> z0 = VectorX<double>::Zero(4);
+      const MatrixX<double> X = published ? rec.observation.columns(base.jacobian(rec.observation.full, z0)) : base.jacobian(rec.m, z0);
+      const auto f = discovery::detail::linear_fit<double>(X, rec.u, z0, {});
+      md << "| " << (published ? "published: decimate() on u and every column" : "every 10th row (no decimation filter)") << " | "
+         << rec.u.size() << " | " << f.zeta(0) << " | " << f.zeta(1) << " | " << f.zeta(2) << " | " << f.zeta(3) << " | "
+         << 100 * (rec.u - X * f.zeta).norm() / rec.u.norm() << " % |\n";
+    }
+    for (bool published : {false, true}) {
+      const auto rec = emps_record(log, {}, published);
+      DiscoveryOptions<double> opt;
+      opt.fit.fixed = emps_mass_viscous_fixed();
+      opt.candidates.v_eps = 0;  // exact sign, as IDIM-LS
+      if (published) opt.observation = rec.observation;
+      const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u,
+                                interleaved_split(rec.m.size()), opt, emps_simulation_error<LinearAxisModeld>(log));
+      md << "\nDiscovery, " << (published ? "published preprocessing (`--idim-ls`)" : "every 10th row")
+         << " (fit on the training rows, relative error over all rows):\n\n"
+            "| step | effect | p | held-out gain | relative error | held-out RMS [N] | simulation RMS [um] | M | Fv |\n"
+            "|---|---|---|---|---|---|---|---|---|\n| 0 | (M, Fv) | | | "
+         << rep.relative_error_before << " | " << rep.heldout_rms_before << " | " << rep.sim_error_before * 1e6 << " | "
+         << rep.initial_zeta(0) << " | " << rep.initial_zeta(1) << " |\n";
+      int k = 1;
+      for (const auto& e : rep.effects)
+        md << "| " << k++ << " | " << e.name << " | " << e.p_value << " | " << e.heldout_gain << " | " << e.relative_error_after
+           << " | " << e.heldout_rms_after << " | " << e.sim_error_after * 1e6 << " | " << e.base_after[0].value << " | "
+           << e.base_after[1].value << " |\n";
+      std::printf("EMPS (%s): rel %.4f -> %.4f\n", published ? "published" : "every 10th row", rep.relative_error_before,
+                  rep.relative_error_after);
+    }
   } else {
     md << "(EMPS log not found)\n";
   }

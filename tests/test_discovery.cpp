@@ -147,6 +147,36 @@ TEST_CASE("discovery: localisation reports the region beyond a hidden end stop")
   CHECK(r.rep.after.regions.size() < r.rep.before.regions.size());
 }
 
+TEST_CASE("discovery: localisation does not over-flag low-pass-filtered noise") {
+  // Null residual: white noise through a zero-phase 4th-order Butterworth at 0.05 fs (the way a
+  // filtered input looks after preprocessing). First differences cancel most of this noise, so a
+  // difference-based sigma is ~5x too small and every region looked significant.
+  SyntheticOptions so;
+  const Motion<double> m = multisine_motion(so);
+  const auto f = signal::butter_lowpass(4, 0.05, 1.0);
+  int flagged = 0;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    SplitMix64 rng(seed);
+    std::vector<double> w(std::size_t(m.size()));
+    for (double& x : w) x = rng.normal();
+    const std::vector<double> e = signal::filtfilt(f, w);
+    VectorX<double> r = Eigen::Map<const VectorX<double>>(e.data(), Index(e.size()));
+    const double sd = std::sqrt((r.array() - r.mean()).square().mean());
+    const Localisation loc = localise<double>(r, m);
+    INFO("seed " << seed << ": sample std " << sd << ", noise_std " << loc.noise_std << ", tau " << loc.tau);
+    CHECK(loc.noise_std == Approx(sd).epsilon(0.25));
+    CHECK(loc.tau > 5);
+    flagged += int(loc.regions.size());
+    // A real local disagreement is still found: +1.5 sd over one twentieth of the record (one time window).
+    for (Index k = m.size() / 2; k < m.size() / 2 + m.size() / 20; ++k) r(k) += 1.5 * sd;
+    const Localisation hit = localise<double>(r, m);
+    bool window = false;
+    for (const auto& g : hit.regions) window |= g.variable == "time" && g.mean > 0;
+    CHECK(window);
+  }
+  CHECK(flagged <= 1);  // family-wise alpha 0.01 per call, 5 calls
+}
+
 TEST_CASE("discovery: a user candidate is searched through the same interface") {
   // A quadratic-in-position force, not in the built-in library.
   auto quad = user_candidate<double>("quadratic_position", 1, {"c"}, {{0.0, 0, 0}, {0.3, 0, 0}, {-0.3, 0, 0}},
@@ -197,20 +227,51 @@ TEST_CASE("discovery: EMPS from mass and viscous friction names coulomb_friction
   }
   const EmpsLog log = load_emps(path);
   CHECK(check_emps_control_law(log).cascade_better());
-  const PreprocessedRecord rec = emps_record(log);
+  // The benchmark's own IDIM-LS preprocessing: Matlab decimate() applied in parallel to the force
+  // and to every model and candidate column (the relative error is defined on those rows).
+  const PreprocessedRecord rec = emps_record(log, {}, true);
   DiscoveryOptions<double> opt;
   opt.fit.fixed = emps_mass_viscous_fixed();
   opt.max_effects = 3;
   opt.candidates.v_eps = 0;  // exact sign, as IDIM-LS
+  opt.observation = rec.observation;
   const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, interleaved_split(rec.m.size()),
                             opt, emps_simulation_error<LinearAxisModeld>(log));
+  for (const auto& e : rep.effects) INFO(e.name << ": relative error " << 100 * e.relative_error_after << " %, sim " << e.sim_error_after);
   REQUIRE(rep.effects.size() == 3);
   CHECK(rep.effects[0].name == "coulomb_friction");
   CHECK(rep.effects[1].name == "offset");
-  CHECK(rep.effects[1].relative_error_after <= 0.0425);  // symmetric friction: 4.22 % (published IDIM-LS: 4.08 %)
+  CHECK(rep.effects[1].relative_error_after <= 0.042);  // symmetric friction (published IDIM-LS: 4.08 %)
   CHECK(rep.effects[2].name == "asymmetric_friction");
-  CHECK(rep.effects[2].relative_error_after <= 0.034);  // asymmetric: 3.31 % (published: 3.11 %)
+  CHECK(rep.effects[2].relative_error_after <= 0.034);  // asymmetric (published: 3.11 %)
   for (const auto& e : rep.effects) CHECK(e.sim_error_after < e.sim_error_before);
+}
+
+TEST_CASE("discovery: EMPS parallel decimation reproduces the published IDIM-LS fit") {
+  std::string path = std::string(PGNN_SOURCE_DIR) + "/examples/data/emps/emps_train.csv";
+  if (!std::ifstream(path)) path = "/work/shared/data/emps/emps_train.csv";
+  if (!std::ifstream(path)) {
+    WARN("EMPS log not found; skipped");
+    return;
+  }
+  const EmpsLog log = load_emps(path);
+  const PreprocessedRecord rec = emps_record(log, {}, true);
+  REQUIRE(rec.u.size() == 2480);  // decimate(., 10) of samples 50..24841
+  const AugmentedModel<LinearAxisModeld> model;  // v_eps = 0: exact sign
+  const MatrixX<double> X = rec.observation.columns(model.jacobian(rec.observation.full, VectorX<double>::Zero(4)));
+  const auto fit = discovery::detail::linear_fit<double>(X, rec.u, VectorX<double>::Zero(4), {});
+  const double rel = (rec.u - X * fit.zeta).norm() / rec.u.norm();
+  INFO("M = " << fit.zeta(0) << ", Fv = " << fit.zeta(1) << ", Fc = " << fit.zeta(2) << ", offset = " << fit.zeta(3) << ", rel = " << rel);
+  // Published (Janot, Gautier, Brunot 2019): M = 95.1089, Fv = 203.5034, Fc = 20.3935, 4.08 %.
+  CHECK(fit.zeta(0) == Approx(95.1089).epsilon(2e-5));
+  CHECK(fit.zeta(1) == Approx(203.5034).epsilon(2e-5));
+  CHECK(fit.zeta(2) == Approx(20.3935).epsilon(5e-5));
+  CHECK(100 * rel == Approx(4.08).margin(0.005));
+  // Subsampling every 10th row instead (no decimation filter) leaves the force noise above 40 Hz in.
+  const PreprocessedRecord sub = emps_record(log);
+  const MatrixX<double> Xs = model.jacobian(sub.m, VectorX<double>::Zero(4));
+  const auto fs = discovery::detail::linear_fit<double>(Xs, sub.u, VectorX<double>::Zero(4), {});
+  CHECK((sub.u - Xs * fs.zeta).norm() / sub.u.norm() > rel + 0.001);
 }
 
 TEST_CASE("discovery: learn-explain-absorb shrinks RMS(f_C)") {

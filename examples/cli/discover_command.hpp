@@ -36,6 +36,7 @@ struct DiscoverOptions {
   std::string controller = "none";
   double kp = 160.18, kv = 243.45;
   std::string report, plot_dir, out;
+  bool idim_ls = false;  // the published IDIM-LS preprocessing with parallel decimation
 };
 
 inline const char* discover_summary() { return "name the effects missing from the physical model (model discrepancy)"; }
@@ -98,7 +99,28 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     }
   }
   if (!d.has_input()) throw Error(o.data.file + ": the log has no input column");
-  const auto split = discovery::interleaved_split(d.size(), o.heldout, o.segments);
+  // --idim-ls: rebuild the rows the way the IDIM-LS scripts do (rows from --edge-samples on, Matlab
+  // filtfilt, diffcent, Matlab decimate() applied in parallel to the input and to every model and
+  // candidate column); the relative error is then the published one.
+  discovery::PreprocessedRecord idim;
+  const Motion<double>* motion = &d.motion;
+  const VectorX<double>* input = &d.input;
+  if (o.idim_ls) {
+    const csv::Table t = csv::read_file(o.data.file);
+    std::vector<double> q = t.column(d.position_column), u = t.column(o.data.input_column);
+    if (o.data.position_unit == "deg")
+      for (double& x : q) x *= 3.14159265358979323846 / 180.0;
+    discovery::PreprocessOptions po = discovery::idim_ls_preprocessing(o.data.input_scale);
+    po.order = o.data.filter_order > 0 ? o.data.filter_order : 4;
+    po.cutoff_hz = d.cutoff_hz > 0 ? d.cutoff_hz : 0.1 / d.sample_time;
+    po.edge = std::size_t(std::max<long>(0, o.data.edge_samples - 1));
+    po.decimation = std::max(1, o.data.decimate);
+    idim = discovery::preprocess_position_log(q, u, d.sample_time, po);
+    opt.observation = idim.observation;
+    motion = &idim.m;
+    input = &idim.u;
+  }
+  const auto split = discovery::interleaved_split(motion->size(), o.heldout, o.segments);
 
   // Simulation view: the model in the known loop, driven by the logged reference.
   discovery::SimulationError<Base> simerr;
@@ -121,7 +143,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       return std::sqrt(e / double(s.q.size()));
     };
   }
-  const auto rep = discovery::discover(model, z0, d.motion, d.input, split, opt, simerr);
+  const auto rep = discovery::discover(model, z0, *motion, *input, split, opt, simerr);
 
   // JSON report (the schema, plus details).
   json::Value j = json::Value::object();
@@ -250,7 +272,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       f.xlabel = v == 0 ? "q" : "qd";
       f.ylabel = "residual";
       f.columns = {f.xlabel, "before", "after"};
-      f.data = {v == 0 ? d.motion.q : d.motion.qd, rep.residual_before, rep.residual_after};
+      f.data = {v == 0 ? motion->q : motion->qd, rep.residual_before, rep.residual_after};
       f.series = {{"before", "before (initial model)", "points"}, {"after", "after (with the named effects)", "points"}};
       write_figure(o.plot_dir, f);
     }
@@ -261,7 +283,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     ff.zeta = rep.zeta;
     ff.sample_time = d.kept_sample_time;
     ff.method = "physical";
-    ff.envelope = Envelope<double>::of(d.motion, split.train);
+    ff.envelope = Envelope<double>::of(*motion, split.train);
     save_model(ff, o.out);
   }
   return kExitOk;
@@ -297,6 +319,10 @@ inline int run_discover(int argc, char** argv) {
   p.add_double("--kp", "K", &o.kp, "position gain", 0.0, 1e12);
   p.add_double("--kv", "K", &o.kv, "velocity gain", 0.0, 1e12);
   p.section("Output");
+  p.add_flag("--idim-ls", &o.idim_ls,
+             "IDIM-LS preprocessing as in the published scripts: rows from --edge-samples on (none dropped at the end), "
+             "diffcent derivatives, and Matlab decimate() (8th-order Chebyshev I at 0.8 x the new Nyquist frequency, "
+             "zero-phase) applied in parallel to the input and to every model and candidate column; linear-axis only");
   p.add_string("--report", "FILE", &o.report, "JSON report");
   p.add_string("--plot", "DIR", &o.plot_dir, "residual against q and qd, before and after (CSV + gnuplot, PNG with gnuplot)");
   p.add_string("--out", "FILE", &o.out, "write the augmented physical model as a model file");
@@ -307,6 +333,7 @@ inline int run_discover(int argc, char** argv) {
   if (!p.parse(argc, argv, 2)) return kExitOk;
   finish_data_options(p, o.data);
   if (o.controller != "none" && o.data.reference_column.empty()) p.bad("--controller", "needs --reference (the logged reference column)");
+  if (o.idim_ls && o.model != "linear-axis") p.bad("--idim-ls", "needs --model linear-axis (a model linear in its parameters)");
   if (!o.report.empty()) prepare_output(p, "--report", o.report);
   if (!o.out.empty()) prepare_output(p, "--out", o.out);
   const LoadedData d = load_data(o.data);

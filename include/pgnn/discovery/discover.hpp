@@ -45,6 +45,29 @@ inline RecordSplit interleaved_split(Index n, double heldout = 0.3, int segments
   return s;
 }
 
+// Parallel filtering of the observations (IDIM-LS practice, see decimation.hpp): the rows of the
+// record are a linear operator applied to full-rate columns, e.g. low-pass + decimation. When set,
+// the model and every candidate are evaluated on `full` (the full-rate, time-ordered motion) and
+// each column goes through `apply` before it is compared with u, so the regressors see exactly the
+// filtering that the measured input saw. `apply` maps a full-rate column to the rows of the record
+// (u.size() rows); the record's own motion m is then the filtered motion, used for localisation
+// and for the candidates' parameter ranges. Only for models linear in their free parameters.
+template <class S>
+struct ObservationMap {
+  Motion<S> full;
+  std::function<VectorX<S>(const VectorX<S>&)> apply;
+  explicit operator bool() const { return bool(apply); }
+  MatrixX<S> columns(const MatrixX<S>& C) const {
+    MatrixX<S> R;
+    for (Index c = 0; c < C.cols(); ++c) {
+      const VectorX<S> y = apply(C.col(c));
+      if (c == 0) R.resize(y.size(), C.cols());
+      R.col(c) = y;
+    }
+    return R;
+  }
+};
+
 template <class S>
 struct DiscoveryOptions {
   NamingOptions naming{};
@@ -55,6 +78,7 @@ struct DiscoveryOptions {
   int max_effects = 6;
   double confirm_alpha = 0.01;                 // held-out confirmation, one-sided
   bool refit_initial = true;                   // fit the initial model on the training rows first
+  ObservationMap<S> observation{};             // parallel filtering of model and candidate columns (optional)
 };
 
 // The simulation view: RMS of (simulated - measured) position for a model and its parameters.
@@ -129,6 +153,49 @@ inline double heldout_z(const std::vector<double>& delta, const std::vector<doub
   return var > 0 ? num / std::sqrt(var) : (num > 0 ? 1e300 : 0.0);
 }
 
+// Least squares of u on the columns X (free columns only; the others keep z0), as fit_physical
+// reports it: zeta, standard errors (0 where fixed), rss. Throws pgnn::Error when the free columns
+// are rank deficient. For models linear in their parameters under an ObservationMap.
+template <class S>
+PhysicalFit<S> linear_fit(const MatrixX<S>& X, const VectorX<S>& u, const VectorX<S>& z0, const std::vector<int>& fixed) {
+  std::vector<int> fr;
+  for (int i = 0; i < int(z0.size()); ++i)
+    if (std::find(fixed.begin(), fixed.end(), i) == fixed.end()) fr.push_back(i);
+  VectorX<S> y = u;
+  for (int i : fixed) y -= X.col(i) * z0(i);
+  MatrixX<S> A(X.rows(), Index(fr.size()));
+  VectorX<S> nrm(A.cols());
+  for (std::size_t c = 0; c < fr.size(); ++c) {
+    A.col(Index(c)) = X.col(fr[c]);
+    nrm(Index(c)) = A.col(Index(c)).norm();
+    if (nrm(Index(c)) > S(0)) A.col(Index(c)) /= nrm(Index(c));
+  }
+  PhysicalFit<S> f;
+  f.zeta = z0;
+  f.std_error = VectorX<S>::Zero(z0.size());
+  f.samples = X.rows();
+  if (A.cols() > 0) {
+    Eigen::ColPivHouseholderQR<MatrixX<S>> qr(A);
+    qr.setThreshold(S(1e-10));
+    if (qr.rank() < A.cols()) throw Error("linear_fit: the free columns are rank deficient");
+    const VectorX<S> b = qr.solve(y);
+    const MatrixX<S> Rinv = qr.matrixR().topLeftCorner(A.cols(), A.cols()).template triangularView<Eigen::Upper>().solve(
+        MatrixX<S>::Identity(A.cols(), A.cols()));
+    const MatrixX<S> cov = qr.colsPermutation() * (Rinv * Rinv.transpose()) * qr.colsPermutation().transpose();
+    const VectorX<S> r = y - A * b;
+    f.rss = r.squaredNorm();
+    const S sigma2 = f.rss / S(std::max<Index>(1, A.rows() - A.cols()));
+    for (std::size_t c = 0; c < fr.size(); ++c) {
+      f.zeta(fr[c]) = b(Index(c)) / nrm(Index(c));
+      f.std_error(fr[c]) = std::sqrt(sigma2 * cov(Index(c), Index(c))) / nrm(Index(c));
+    }
+  } else {
+    f.rss = y.squaredNorm();
+  }
+  f.rms = std::sqrt(f.rss / S(std::max<Index>(1, X.rows())));
+  return f;
+}
+
 }  // namespace detail
 
 template <class Base>
@@ -144,6 +211,19 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   const auto& ho = split.heldout;
   const Motion<S> mtr{detail::rows_of(m.q, tr), detail::rows_of(m.qd, tr), detail::rows_of(m.qdd, tr)};
   const VectorX<S> utr = detail::rows_of(u, tr), uho = detail::rows_of(u, ho);
+  const ObservationMap<S>& ob = opt.observation;
+  const bool observed = bool(ob);
+  if (observed && ob.full.size() < m.size()) PGNN_THROW("discover: the observation map's full-rate motion is shorter than the record");
+  // The model's prediction and tangent on the record's rows (through the observation map if set).
+  auto predict = [&](const AugmentedModel<Base>& md, const VectorX<S>& z) -> VectorX<S> {
+    if (!observed) return md.evaluate(m, z);
+    VectorX<S> y = ob.apply(md.evaluate(ob.full, z));
+    if (y.size() != m.size()) PGNN_THROW("discover: the observation map returned the wrong number of rows");
+    return y;
+  };
+  auto tangent = [&](const AugmentedModel<Base>& md, const VectorX<S>& z) -> MatrixX<S> {
+    return observed ? ob.columns(md.jacobian(ob.full, z)) : md.jacobian(m, z);
+  };
 
   DiscoveryReport<Base> rep;
   Model model = model0;
@@ -152,7 +232,9 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   auto fit = [&](const Model& md, const VectorX<S>& z0, const std::vector<int>& fx) {
     PhysicalFitOptions<S> fo = opt.fit;
     fo.fixed = fx;
-    return fit_physical(md, mtr, utr, z0, fo);
+    if (!observed) return fit_physical(md, mtr, utr, z0, fo);
+    if (md.num_nonlinear() > 0) PGNN_THROW("discover: an observation map needs a model linear in its parameters");
+    return detail::linear_fit<S>(detail::rows_of(tangent(md, z0), tr), utr, z0, fx);
   };
   PhysicalFit<S> pf;
   if (opt.refit_initial) {
@@ -178,7 +260,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
       return double(INFINITY);
     }
   };
-  auto resid = [&](const Model& md, const VectorX<S>& z) { return VectorX<S>(u - md.evaluate(m, z)); };
+  auto resid = [&](const Model& md, const VectorX<S>& z) { return VectorX<S>(u - predict(md, z)); };
 
   VectorX<S> r_all = resid(model, zeta);
   rep.residual_before = r_all;
@@ -193,6 +275,16 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   std::vector<std::string> excluded;
   std::vector<Candidate<S>> all = default_candidates(m, opt.candidates);
   for (const auto& c : opt.extra_candidates) all.push_back(c);
+  if (observed)
+    for (auto& c : all) {
+      // Generated on the full-rate motion, then filtered like the input.
+      auto g = c.generate;
+      const Index n = m.size();
+      c.generate = [g, &ob, n](const Motion<S>& mm, const ParamPoint<S>& p) {
+        if (mm.size() != n) PGNN_THROW("discover: a candidate under an observation map is generated on the record only");
+        return ob.columns(g(ob.full, p));
+      };
+    }
 
   for (int step = 0; step < opt.max_effects + 4 && int(rep.effects.size()) < opt.max_effects; ++step) {
     std::vector<Candidate<S>> cands;
@@ -200,7 +292,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
       if (std::find(excluded.begin(), excluded.end(), c.name) == excluded.end()) cands.push_back(c);
     if (cands.empty()) break;
     // Tangent space of the free parameters on the training rows.
-    const MatrixX<S> Jall = model.jacobian(m, zeta);
+    const MatrixX<S> Jall = tangent(model, zeta);
     std::vector<int> freei;
     for (int i = 0; i < model.num_params(); ++i)
       if (std::find(fixed.begin(), fixed.end(), i) == fixed.end()) freei.push_back(i);
@@ -284,7 +376,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
       fe.amplitudes.push_back({cand.amplitude_names[std::size_t(j)], double(nf.zeta(nl_old + j)), double(nf.std_error(nl_old + j))});
     // Standard errors of the reported nonlinear parameters: linearised, jointly with every free parameter.
     {
-      const MatrixX<S> J1 = nm.jacobian(m, nf.zeta);
+      const MatrixX<S> J1 = tangent(nm, nf.zeta);
       std::vector<int> fr;
       for (int i = 0; i < nm.num_params(); ++i)
         if (std::find(nfixed.begin(), nfixed.end(), i) == nfixed.end()) fr.push_back(i);

@@ -2,11 +2,15 @@
 // Localisation of a model's residual: compare it with the noise level estimated from the data and
 // report the time windows and the bins of q, sign(qd), log|qd| and qdd where the residual is
 // significantly non-zero.
-//  - Noise level: difference-based, sigma = 1.4826 MAD(diff r) / sqrt(2). The model error is
-//    smooth in time, so first differences keep the measurement noise and drop the model error.
-//  - Autocorrelation: the standard error of a region mean uses an effective sample size n / tau,
-//    tau the integrated autocorrelation time of the residual (conservative: it includes the
-//    model error's own correlation).
+//  - Noise level: difference-based (the model error is smooth in time, so differences keep the
+//    measurement noise and drop most of the model error), but at a lag beyond the noise's own
+//    correlation: on low-pass-filtered (or AR) records first differences cancel most of the
+//    noise too, and 1.4826 MAD(diff r) / sqrt(2) underestimates sigma (by sqrt(1 - rho_1)).
+//  - Autocorrelation: the standard error of a region mean is sqrt(V / n), V the noise's long-run
+//    variance (sigma^2 times its integrated autocorrelation time), estimated from differences of
+//    adjacent block means, V(b) = b var(diff of b-sample block means) / 2 (robust: MAD), at the
+//    smallest block length b where V(b) has stopped growing (see estimate_noise). Smooth model
+//    error only makes V larger (conservative).
 //  - A region is significant when |mean| / se exceeds the two-sided Bonferroni quantile at alpha
 //    over all regions searched.
 #include <algorithm>
@@ -37,7 +41,8 @@ struct LocalisationOptions {
 struct Localisation {
   double noise_std = 0;      // estimated from the data
   double residual_rms = 0;
-  double tau = 1;            // integrated autocorrelation time [samples]
+  double tau = 1;            // integrated autocorrelation time of the noise [samples]: long-run variance / noise_std^2
+  Index noise_block = 1;     // block length [samples] at which the long-run variance was read
   double z_critical = 0;
   std::vector<Region> regions;  // significant regions, by |z| descending
 };
@@ -85,6 +90,61 @@ double noise_std_from_differences(const VectorX<S>& r) {
   return 1.4826 * d[d.size() / 2] / std::sqrt(2.0);
 }
 
+namespace detail {
+// 1.4826 median |x|: the standard deviation of zero-mean normal samples, robust to outliers.
+inline double robust_std(std::vector<double> x) {
+  if (x.empty()) return 0.0;
+  for (double& v : x) v = std::abs(v);
+  std::nth_element(x.begin(), x.begin() + long(x.size() / 2), x.end());
+  return 1.4826 * x[x.size() / 2];
+}
+}  // namespace detail
+
+// Noise of a residual in time order, for correlated (filtered, AR) noise and a smooth model error.
+struct NoiseEstimate {
+  double sigma = 0;     // marginal standard deviation
+  double lrv = 0;       // long-run variance: n Var(mean of n consecutive samples) for large n
+  Index block = 1;      // block length used
+  double tau() const { return sigma > 0 ? std::max(1.0, lrv / (sigma * sigma)) : 1.0; }
+};
+
+// V(b) = b * robust_var(m_{j+1} - m_j) / 2 over the means m_j of consecutive b-sample blocks, for
+// b = 1, 2, 4, ... while at least 40 blocks remain. Noise correlated over ~tau samples makes V(b)
+// grow until b exceeds a few tau and then level off; a smooth model error makes it grow further.
+// The block length is the smallest b at which the next two doublings add less than 25 %; lrv is the
+// largest V among b and 2b, and sigma the robust std of lag-b differences / sqrt(2) (lag b is
+// beyond the noise correlation). For white noise b = 1 or 2 and sigma is the first-difference
+// estimate.
+template <class S>
+NoiseEstimate estimate_noise(const VectorX<S>& r) {
+  NoiseEstimate e;
+  const Index n = r.size();
+  if (n < 3) return e;
+  std::vector<Index> bs;
+  std::vector<double> v;
+  for (Index b = 1; n / b >= 40 || b == 1; b *= 2) {
+    const Index nb = n / b;
+    if (nb < 3) break;
+    std::vector<double> mean(std::size_t(nb), 0.0), d;
+    for (Index j = 0; j < nb; ++j) {
+      for (Index k = j * b; k < (j + 1) * b; ++k) mean[std::size_t(j)] += double(r(k));
+      mean[std::size_t(j)] /= double(b);
+    }
+    for (std::size_t j = 0; j + 1 < mean.size(); ++j) d.push_back(mean[j + 1] - mean[j]);
+    const double s = detail::robust_std(d);
+    bs.push_back(b);
+    v.push_back(double(b) * s * s / 2);
+  }
+  std::size_t i = 0;
+  while (i + 1 < v.size() && !(v[i + 1] <= 1.25 * v[i] && (i + 2 >= v.size() || v[i + 2] <= 1.25 * v[i]))) ++i;
+  e.block = bs[i];
+  e.lrv = std::max(v[i], i + 1 < v.size() ? v[i + 1] : v[i]);
+  std::vector<double> d;
+  for (Index k = 0; k + e.block < n; ++k) d.push_back(double(r(k + e.block) - r(k)));
+  e.sigma = detail::robust_std(d) / std::sqrt(2.0);
+  return e;
+}
+
 // Integrated autocorrelation time, summed up to the first non-positive autocorrelation.
 template <class S>
 double integrated_autocorrelation_time(const VectorX<S>& r, Index max_lag = 0) {
@@ -112,9 +172,11 @@ Localisation localise(const VectorX<S>& r, const Motion<S>& m, const Localisatio
   Localisation out;
   const Index n = r.size();
   if (n < 10) return out;
-  out.noise_std = noise_std_from_differences(r);
+  const NoiseEstimate ne = estimate_noise(r);
+  out.noise_std = ne.sigma;
   out.residual_rms = std::sqrt(double(r.squaredNorm()) / double(n));
-  out.tau = integrated_autocorrelation_time(r);
+  out.tau = ne.tau();
+  out.noise_block = ne.block;
   std::vector<Region> all;
   auto region = [&](const std::string& var, double lo, double hi, const std::vector<Index>& idx) {
     if (idx.size() < 5) return;
@@ -130,9 +192,9 @@ Localisation localise(const VectorX<S>& r, const Motion<S>& m, const Localisatio
     }
     g.mean = s / double(idx.size());
     g.rms = std::sqrt(s2 / double(idx.size()));
-    const double sigma = std::max(out.noise_std, 1e-300);
-    const double neff = std::max(1.0, double(idx.size()) / std::min(out.tau, double(idx.size())));
-    g.z = g.mean / (sigma / std::sqrt(neff));
+    // Var(mean) = lrv / n, but never above sigma^2 (a region shorter than the noise correlation).
+    const double var_mean = std::min(out.noise_std * out.noise_std, out.noise_std * out.noise_std * out.tau / double(idx.size()));
+    g.z = g.mean / std::sqrt(std::max(var_mean, 1e-300));
     all.push_back(g);
   };
   // Time windows.

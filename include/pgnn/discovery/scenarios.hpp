@@ -14,6 +14,7 @@
 #include "../sim/closed_loop.hpp"
 #include "../sim/trajectory.hpp"
 #include "closed_loop.hpp"
+#include "decimation.hpp"
 #include "discover.hpp"
 
 namespace pgnn::discovery {
@@ -26,13 +27,36 @@ struct PreprocessOptions {
   double input_gain = 1;   // force = input_gain * u
   bool filter_input = false;  // filter u with the same zero-phase low-pass (parallel filtering)
   double min_speed = 0;       // drop rows with |qd| below this (standstill: stiction, not inverse dynamics)
+  // The published IDIM-LS procedure (Script_IDIM_LS.m of the EMPS benchmark), see idim_ls_preprocessing():
+  bool parallel_decimation = false;  // Matlab decimate() on u and on every model/candidate column (ObservationMap)
+  bool diffcent = false;             // qd = diffcent(q), qdd = diffcent(qd) instead of central/second differences
+  bool matlab_padding = false;       // filtfilt edge padding 3 * order (Matlab) instead of 3 * (order + 1) (scipy)
+  long edge_end = -1;                // samples dropped at the end (-1: edge)
 };
+
+// The EMPS benchmark's own IDIM-LS preprocessing: q filtered by a 4th-order Butterworth at 100 Hz
+// (Matlab filtfilt), qd and qdd by diffcent, samples 1..49 dropped (q_f(50:end)), then decimate(., 10)
+// applied in parallel to the force and to every column of the observation matrix.
+inline PreprocessOptions idim_ls_preprocessing(double input_gain = 1) {
+  PreprocessOptions o;
+  o.order = 4;
+  o.cutoff_hz = 100;
+  o.edge = 49;
+  o.edge_end = 0;
+  o.decimation = 10;
+  o.input_gain = input_gain;
+  o.parallel_decimation = true;
+  o.diffcent = true;
+  o.matlab_padding = true;
+  return o;
+}
 
 struct PreprocessedRecord {
   Motion<double> m;
   VectorX<double> u;           // force (input_gain * logged input)
   std::vector<Index> source;   // original sample index of every row
   double Ts = 0;               // sample time after decimation
+  ObservationMap<double> observation;  // set with parallel_decimation: pass it in DiscoveryOptions::observation
 };
 
 inline PreprocessedRecord preprocess_position_log(const std::vector<double>& q_meas, const std::vector<double>& u, double Ts,
@@ -40,12 +64,52 @@ inline PreprocessedRecord preprocess_position_log(const std::vector<double>& q_m
   if (q_meas.size() != u.size()) throw Error("preprocess_position_log: position and input have different lengths");
   if (q_meas.size() < 2 * o.edge + 10) throw Error("preprocess_position_log: record too short");
   const auto f = signal::butter_lowpass(o.order, o.cutoff_hz, 1.0 / Ts);
-  const auto q = signal::filtfilt(f, q_meas);
-  const auto qd = signal::central_difference(q, Ts), qdd = signal::second_difference(q, Ts);
-  const std::vector<double> uf = o.filter_input ? signal::filtfilt(f, u) : u;
+  const long pad = o.matlab_padding ? matlab_padlen(f) : -1;
+  const auto q = signal::filtfilt(f, q_meas, pad);
+  const auto qd = o.diffcent ? discovery::diffcent(q, Ts) : signal::central_difference(q, Ts);
+  const auto qdd = o.diffcent ? discovery::diffcent(qd, Ts) : signal::second_difference(q, Ts);
+  const std::vector<double> uf = o.filter_input ? signal::filtfilt(f, u, pad) : u;
+  const std::size_t edge_end = o.edge_end < 0 ? o.edge : std::size_t(o.edge_end);
   PreprocessedRecord r;
+  if (o.parallel_decimation) {
+    if (q.size() < o.edge + edge_end + 100) throw Error("preprocess_position_log: record too short");
+    const auto inner = [&](const std::vector<double>& x) {
+      return std::vector<double>(x.begin() + std::ptrdiff_t(o.edge), x.end() - std::ptrdiff_t(edge_end));
+    };
+    const std::vector<double> qi = inner(q), qdi = inner(qd), qddi = inner(qdd);
+    std::vector<double> ui = inner(uf);
+    for (double& x : ui) x *= o.input_gain;
+    const auto dq = matlab_decimate(qi, o.decimation), dqd = matlab_decimate(qdi, o.decimation);
+    const auto dqdd = matlab_decimate(qddi, o.decimation), du = matlab_decimate(ui, o.decimation);
+    const auto rows = matlab_decimate_rows(qi.size(), o.decimation);
+    std::vector<Index> keep;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      if (o.min_speed > 0 && std::abs(dqd[i]) < o.min_speed) continue;
+      keep.push_back(Index(i));
+      r.source.push_back(Index(o.edge + rows[i]));
+    }
+    const auto pick = [&](const std::vector<double>& x) {
+      VectorX<double> v(Index(keep.size()));
+      for (std::size_t i = 0; i < keep.size(); ++i) v(Index(i)) = x[std::size_t(keep[i])];
+      return v;
+    };
+    r.m = Motion<double>{pick(dq), pick(dqd), pick(dqdd)};
+    r.u = pick(du);
+    r.Ts = Ts * o.decimation;
+    const auto to_eigen = [](const std::vector<double>& x) { return VectorX<double>(Eigen::Map<const VectorX<double>>(x.data(), Index(x.size()))); };
+    r.observation.full = Motion<double>{to_eigen(qi), to_eigen(qdi), to_eigen(qddi)};
+    const int factor = o.decimation;
+    r.observation.apply = [keep, factor](const VectorX<double>& col) {
+      const std::vector<double> x(col.data(), col.data() + col.size());
+      const std::vector<double> y = matlab_decimate(x, factor);
+      VectorX<double> v(Index(keep.size()));
+      for (std::size_t i = 0; i < keep.size(); ++i) v(Index(i)) = y[std::size_t(keep[i])];
+      return v;
+    };
+    return r;
+  }
   std::vector<double> a, b, c, d;
-  for (std::size_t k = o.edge; k + o.edge < q.size(); k += std::size_t(o.decimation)) {
+  for (std::size_t k = o.edge; k + edge_end < q.size(); k += std::size_t(o.decimation)) {
     if (o.min_speed > 0 && std::abs(qd[k]) < o.min_speed) continue;
     a.push_back(q[k]);
     b.push_back(qd[k]);
@@ -79,8 +143,11 @@ inline EmpsLog load_emps(const std::string& path) {
   return l;
 }
 
-inline PreprocessedRecord emps_record(const EmpsLog& l, const EmpsController& c = {}) {
-  PreprocessOptions o;
+// The EMPS record for discovery. Default: every 10th row of the filtered signals (the pgnn tool's
+// preprocessing). published = true: the benchmark's IDIM-LS preprocessing (idim_ls_preprocessing,
+// parallel decimation); pass rec.observation in DiscoveryOptions::observation.
+inline PreprocessedRecord emps_record(const EmpsLog& l, const EmpsController& c = {}, bool published = false) {
+  PreprocessOptions o = published ? idim_ls_preprocessing() : PreprocessOptions{};
   o.input_gain = c.gtau;
   return preprocess_position_log(l.q_meas, l.u, l.Ts, o);
 }
