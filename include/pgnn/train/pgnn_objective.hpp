@@ -70,7 +70,7 @@ public:
     const int nl = model_.num_linear();
     const typename Base::NonlinearVec zn = zeta.tail(kNN);
     const Eigen::Matrix<S, kBL, 1> zb = zeta.template head<kBL>();
-    const VectorX<S> ze = zeta.segment(kBL, nl - kBL);
+    const auto ze = zeta.segment(kBL, nl - kBL);
     for (Index b = 0; b < B; ++b) {
       const Index k = pos[std::size_t(b)];
       fM(b) = model_.base.row(m_.q(k), m_.qd(k), m_.qdd(k), zn).dot(zb) + E_.row(k).dot(ze);
@@ -98,18 +98,21 @@ public:
   }
 
   // Minibatch estimate of J and its gradient at theta; pos are distinct training positions.
+  // Outside the exact OP mode, a step allocates nothing once the work buffers have their sizes.
   S gradient(const VectorX<S>& th, const std::vector<Index>& pos, VectorX<S>& grad, bool exact_op = false) {
     const Index B = Index(pos.size()), N = samples();
     if (lambda_ > S(0) && !exact_op && gcache_.size() != N) refresh_cache(th);
     net_.params() = th.head(num_net());
-    const VectorX<S> zeta = zeta_of(th);
+    zeta_ = zeta0_;
+    if (train_zeta_) zeta_ += zscale_.cwiseProduct(th.tail(zeta0_.size()));
+    const VectorX<S>& zeta = zeta_;
     Tb_.resize(T_.rows(), B);
     for (Index b = 0; b < B; ++b) Tb_.col(b) = T_.col(pos[std::size_t(b)]);
     net_.forward(Tb_, g_, ws_);
-    VectorX<S> fM;
-    physical(zeta, pos, fM);
-    VectorX<S> eps(B);
-    for (Index b = 0; b < B; ++b) eps(b) = u_(pos[std::size_t(b)]) - fM(b) - g_(b);
+    physical(zeta, pos, fM_);
+    eps_.resize(B);
+    VectorX<S>& eps = eps_;
+    for (Index b = 0; b < B; ++b) eps(b) = u_(pos[std::size_t(b)]) - fM_(b) - g_(b);
     const S c = S(N) / S(B);
     S J = c * eps.squaredNorm();
     dy_ = (-S(2) * c) * eps.transpose();
@@ -136,14 +139,15 @@ public:
       }
     }
     if (num_net() > 0) {
-      VectorX<S> gn(num_net());
-      net_.backward(Tb_, dy_, ws_, gn);
-      grad.head(num_net()) += gn;
+      gn_.resize(num_net());
+      net_.backward(Tb_, dy_, ws_, gn_);
+      grad.head(num_net()) += gn_;
     }
     if (train_zeta_) {
       // dJ/dzeta = -2c sum eps_k d f_M,k / d zeta; chain rule through zscale.
       const int nl = model_.num_linear(), p = model_.num_params();
-      VectorX<S> gz = VectorX<S>::Zero(p);
+      gz_.setZero(p);
+      VectorX<S>& gz = gz_;
       const typename Base::NonlinearVec zn = zeta.tail(kNN);
       const Eigen::Matrix<S, kBL, 1> zb = zeta.template head<kBL>();
       for (Index b = 0; b < B; ++b) {
@@ -179,6 +183,7 @@ private:
   RowVectorX<S> g_, dy_;
   typename Mlp<S>::Workspace ws_;
   VectorX<S> gcache_, s_;
+  VectorX<S> zeta_, fM_, eps_, gn_, gz_;
 };
 
 }  // namespace pgnn
