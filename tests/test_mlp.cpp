@@ -4,6 +4,7 @@
 
 #include <pgnn/nn/fixed_mlp.hpp>
 #include <pgnn/nn/mlp.hpp>
+#include <pgnn/nn/mlp_evaluator.hpp>
 
 using namespace pgnn;
 

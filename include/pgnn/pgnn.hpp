@@ -18,6 +18,8 @@
 #include "nn/tanh.hpp"
 #include "nn/mlp.hpp"
 #include "nn/fixed_mlp.hpp"
+#include "nn/mlp_evaluator.hpp"
+#include "nn/packed_dense.hpp"
 
 #include "op/op_regularizer.hpp"
 #include "fit/identifiability.hpp"

@@ -3,14 +3,14 @@
 // tanh hidden layers of widths H1, H2, ... and a linear output without bias. Weights are fixed-size
 // members (no heap), stored padded to whole SIMD packets; each layer is one register-resident
 // packet matrix-vector product followed by the tanh kernel of tanh.hpp on the same registers
-// (detail::dense_tanh in mlp.hpp), so evaluation is noexcept and uses the same tanh kernel, element
+// (detail::dense_tanh in packed_dense.hpp), so evaluation is noexcept and uses the same tanh kernel, element
 // for element, as training.
 #include <string>
 #include <vector>
 
 #include "../error.hpp"
 #include "mlp.hpp"
-#include "tanh.hpp"
+#include "packed_dense.hpp"
 
 namespace pgnn {
 namespace detail {

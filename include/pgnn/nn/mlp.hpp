@@ -13,7 +13,7 @@
 #include "tanh.hpp"
 
 // GCC 12's false (maybe-)uninitialized report inside its AVX-512 intrinsics (GCC PR 105593), as in
-// tanh.hpp: the packet kernels below inline them with -march=native.
+// tanh.hpp: forward() inlines the tanh kernel with -march=native.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
@@ -21,79 +21,6 @@
 #endif
 
 namespace pgnn {
-
-namespace detail {
-
-// One dense tanh layer on SIMD packets, for the one-sample (real-time) evaluators:
-//   h[0 .. NP*P) = tanh(W x + b),  W column-major with column stride ld (>= NP*P), in columns.
-// The NP output packets stay in registers, with K independent accumulator sets over the columns
-// to hide the FMA latency, and go through detail::tanh_packet, the kernel of tanh_inplace (the
-// same per element, so training and real time share it bit for bit). P is the tanh kernel's
-// packet size (1 where Eigen does not vectorise it: then this is plain scalar code).
-template <class S, int NP>
-EIGEN_STRONG_INLINE void dense_tanh(const S* W, Index ld, const S* b, const S* x, Index in, S* h) noexcept {
-  using namespace Eigen::internal;
-  using Packet = typename TanhPacket<S>::type;
-  constexpr int P = TanhPacket<S>::size;
-  constexpr int K = NP >= 8 ? 1 : (NP >= 4 ? 2 : 4);
-  Packet acc[K][NP];
-  for (int i = 0; i < NP; ++i) acc[0][i] = ploadu<Packet>(b + i * P);
-  for (int k = 1; k < K; ++k)
-    for (int i = 0; i < NP; ++i) acc[k][i] = pset1<Packet>(S(0));
-  Index j = 0;
-  for (; j + K <= in; j += K) {
-    for (int k = 0; k < K; ++k) {
-      const Packet xj = pset1<Packet>(x[j + k]);
-      const S* col = W + (j + k) * ld;
-      for (int i = 0; i < NP; ++i) acc[k][i] = pmadd(ploadu<Packet>(col + i * P), xj, acc[k][i]);
-    }
-  }
-  for (; j < in; ++j) {
-    const Packet xj = pset1<Packet>(x[j]);
-    const S* col = W + j * ld;
-    for (int i = 0; i < NP; ++i) acc[0][i] = pmadd(ploadu<Packet>(col + i * P), xj, acc[0][i]);
-  }
-  for (int i = 0; i < NP; ++i) {
-    Packet a = acc[0][i];
-    if constexpr (K >= 2) a = padd(a, acc[1][i]);
-    if constexpr (K >= 4) a = padd(a, padd(acc[2][i], acc[3][i]));
-    pstoreu(h + i * P, tanh_packet<S>(a));
-  }
-}
-
-// sum_i w[i] h[i] over NP whole packets.
-template <class S, int NP>
-EIGEN_STRONG_INLINE S dense_dot(const S* w, const S* h) noexcept {
-  using namespace Eigen::internal;
-  using Packet = typename TanhPacket<S>::type;
-  constexpr int P = TanhPacket<S>::size;
-  Packet a = pmul(ploadu<Packet>(w), ploadu<Packet>(h));
-  Packet c = pset1<Packet>(S(0));
-  for (int i = 1; i < NP; ++i) {
-    if (i % 2) c = pmadd(ploadu<Packet>(w + i * P), ploadu<Packet>(h + i * P), c);
-    else a = pmadd(ploadu<Packet>(w + i * P), ploadu<Packet>(h + i * P), a);
-  }
-  return predux(padd(a, c));
-}
-
-// Run-time number of packets: chunks of at most 4 packets.
-template <class S>
-inline void dense_tanh_any(const S* W, Index ld, const S* b, const S* x, Index in, S* h, int np) noexcept {
-  constexpr int P = TanhPacket<S>::size;
-  for (int c = 0; c < np;) {
-    const int n = np - c >= 4 ? 4 : np - c;
-    const Index o = Index(c) * P;
-    switch (n) {
-      case 4: dense_tanh<S, 4>(W + o, ld, b + o, x, in, h + o); break;
-      case 3: dense_tanh<S, 3>(W + o, ld, b + o, x, in, h + o); break;
-      case 2: dense_tanh<S, 2>(W + o, ld, b + o, x, in, h + o); break;
-      default: dense_tanh<S, 1>(W + o, ld, b + o, x, in, h + o); break;
-    }
-    c += n;
-  }
-}
-
-}  // namespace detail
 
 template <class S>
 class Mlp {
@@ -219,92 +146,6 @@ private:
   int inputs_ = 0;
   std::vector<int> hidden_;
   VectorX<S> params_;
-};
-
-// One-sample evaluation of a run-time-sized Mlp with preallocated buffers: no allocation,
-// no throw. Owns a copy of the parameters so it can live on the real-time thread. The weights are
-// also kept packed, each layer's rows padded to whole SIMD packets of the tanh kernel (zero
-// weights and bias in the padding), for the packet kernel detail::dense_tanh.
-template <class S>
-class MlpEvaluator {
-  static constexpr int P = detail::TanhPacket<S>::size;
-
-public:
-  MlpEvaluator() = default;
-  explicit MlpEvaluator(const Mlp<S>& net) : net_(net) {
-    const int L = net_.num_layers();
-    Index n = 0, maxp = P;
-    for (int l = 1; l <= L + 1; ++l) {
-      const Index rows = l <= L ? pad(net_.width(l)) : pad(net_.width(L));
-      n += l <= L ? rows * net_.width(l - 1) + rows : rows;
-      maxp = rows > maxp ? rows : maxp;
-    }
-    packed_.assign(std::size_t(n), S(0));
-    a_.assign(std::size_t(maxp), S(0));
-    b_.assign(std::size_t(maxp), S(0));
-    pack();
-  }
-
-  const Mlp<S>& net() const noexcept { return net_; }
-  // Replaces the weights (same architecture); returns false otherwise.
-  bool set_params(const VectorX<S>& p) noexcept {
-    if (p.size() != net_.num_params()) return false;
-    net_.params() = p;  // same size: Eigen copies without reallocating
-    pack();
-    return true;
-  }
-
-  S operator()(const S* x) noexcept {
-    const int L = net_.num_layers();
-    if (net_.empty()) return S(0);
-    if (L == 0) return net_.w_out().dot(Eigen::Map<const VectorX<S>>(x, net_.inputs()));
-    const S* w = packed_.data();
-    const S* cur = x;
-    S* nxt = a_.data();
-    for (int l = 1; l <= L; ++l) {
-      const Index rows = pad(net_.width(l)), in = net_.width(l - 1);
-      detail::dense_tanh_any<S>(w, rows, w + rows * in, cur, in, nxt, int(rows / P));
-      w += rows * in + rows;
-      cur = nxt;
-      nxt = nxt == a_.data() ? b_.data() : a_.data();
-    }
-    // Padded activations are 0 and so are their output weights.
-    const Index rows = pad(net_.width(L));
-    S y = S(0);
-    switch (rows / P) {
-      case 1: y = detail::dense_dot<S, 1>(w, cur); break;
-      case 2: y = detail::dense_dot<S, 2>(w, cur); break;
-      case 3: y = detail::dense_dot<S, 3>(w, cur); break;
-      case 4: y = detail::dense_dot<S, 4>(w, cur); break;
-      default:
-        for (Index i = 0; i < rows; ++i) y += w[i] * cur[i];
-    }
-    return y;
-  }
-
-private:
-  static Index pad(int n) noexcept { return (Index(n) + P - 1) / P * P; }
-  // Copies net_'s parameters into the padded layout; the padding stays zero.
-  void pack() noexcept {
-    const int L = net_.num_layers();
-    S* w = packed_.data();
-    for (int l = 1; l <= L; ++l) {
-      const Index rows = pad(net_.width(l)), h = net_.width(l), in = net_.width(l - 1);
-      const S* Wl = net_.params().data() + net_.weight_offset(l);
-      const S* bl = net_.params().data() + net_.bias_offset(l);
-      for (Index j = 0; j < in; ++j)
-        for (Index i = 0; i < h; ++i) w[j * rows + i] = Wl[j * h + i];
-      for (Index i = 0; i < h; ++i) w[rows * in + i] = bl[i];
-      w += rows * in + rows;
-    }
-    if (L > 0) {
-      const S* wo = net_.params().data() + net_.output_offset();
-      for (Index i = 0; i < net_.width(L); ++i) w[i] = wo[i];
-    }
-  }
-
-  Mlp<S> net_;
-  std::vector<S> packed_, a_, b_;
 };
 
 using Mlpd = Mlp<double>;

@@ -22,7 +22,7 @@
 #include "../input/derivatives.hpp"
 #include "../input/physics_guided_input.hpp"
 #include "../nn/fixed_mlp.hpp"
-#include "../nn/mlp.hpp"
+#include "../nn/mlp_evaluator.hpp"
 #include "triple_buffer.hpp"
 
 namespace pgnn {
