@@ -317,12 +317,12 @@ int main(int argc, char** argv) {
     std::printf("pgnn %s: roll-axis PGNN feedforward experiment (Kon et al., IFAC 2023), %d seed%s\n", PGNN_VERSION_STRING,
                 args.seeds, args.seeds == 1 ? "" : "s");
     std::printf("%s", plant.parameters().describe().c_str());
-    std::printf("  PD: kp=%g V/rad kd=%g V s/rad derivative filter %g Hz; Ts=%g s\n", cfg.gains.kp, cfg.gains.kd,
-                cfg.gains.derivative_cutoff_hz, train_ref.Ts);
+    std::printf("  PD: kp=%g V/rad kd=%g V s/rad, derivative of %s through a %g Hz filter; Ts=%g s\n", cfg.gains.kp, cfg.gains.kd,
+                cfg.gains.derivative_of_error ? "the error" : "the measurement", cfg.gains.derivative_cutoff_hz, train_ref.Ts);
     std::printf("  training trajectory %.1f s (%zu samples), evaluation trajectory %.1f s; ILC: %d trials, Q %g Hz\n",
                 train_ref.duration(), train_ref.size(), eval_ref.duration(), cfg.ilc_iterations, cfg.ilc_cutoff_hz);
-    std::printf("  networks 2x30 tanh, Adam lr %g, batch %ld, patience %d; collision %.2f V for %.2f s at t=%.2f s\n\n",
-                cfg.train.adam.learning_rate, long(cfg.train.batch_size), cfg.train.patience, pulse.amplitude,
+    std::printf("  networks 2x30 tanh, Adam lr %g, batch %ld, patience %d after %ld warm-up iterations; collision %.2f V for %.2f s at t=%.2f s\n\n",
+                cfg.train.adam.learning_rate, long(cfg.train.batch_size), cfg.train.patience, cfg.train.min_iterations, pulse.amplitude,
                 pulse.duration, pulse.t_start);
 
     const VectorX<double> ztrue = true_zeta(cfg);
@@ -378,12 +378,19 @@ int main(int argc, char** argv) {
       }
       const std::vector<std::pair<std::string, const Trained*>> named = {
           {"physical_model", &fit.physical}, {"pgnn_ls", &tr[0]}, {"pgnn_op", &tr[1]}};
+      auto add_norms = [&M](const std::string& p, const Norms& n) {
+        M.add(p + ".ma", n.ma);
+        M.add(p + ".rms", n.rms);
+        M.add(p + ".inf", n.inf);
+      };
       for (const auto& [name, t] : named) {
         const Residual& r = t->residual;
         M.add("residual." + name + ".ma", r.eps.ma);
         M.add("residual." + name + ".rms", r.eps.rms);
         M.add("residual." + name + ".inf", r.eps.inf);
         M.add("residual." + name + ".rms_fc", r.rms_fc);
+        add_norms("residual." + name + ".moving", r.moving);
+        add_norms("residual." + name + ".standstill", r.standstill);
         for (const auto& c : t->combinations) M.add("zeta." + name + "." + c.first, c.second);
         if (name != "physical_model") {
           M.add("complementarity." + name + ".inside_regressor", r.inside);
@@ -405,6 +412,28 @@ int main(int argc, char** argv) {
         }
       }
 
+      // Oracle and floor: u_hat against the plant's exact inverse dynamics on the reference; the
+      // within-dwell spread of u_hat that no f(T) can follow; the feedback's share at standstill.
+      {
+        const VectorX<double> fo = oracle_input(plant, ds.motion);
+        const SplitNorms on = split_norms(ds.u - fo, ds.motion, fit.split.test);
+        add_norms("oracle.residual", on.all);
+        add_norms("oracle.residual.moving", on.moving);
+        add_norms("oracle.residual.standstill", on.standstill);
+        const StandstillFloor fl = standstill_floor(ds.u, fo, ds.motion, fit.split.test);
+        M.add("floor.standstill_fraction", on.standstill_fraction);
+        M.add("floor.standstill_within_dwell_rms", fl.within_dwell_rms);
+        M.add("floor.standstill_holding_force_rms", fl.between_dwell_rms);
+        M.add("floor.residual_lower_bound_rms", fl.overall);
+        const FeedbackAtRest fr = feedback_at_rest(ds.record, ds.motion, fit.split.test, cfg.gains);
+        M.add("floor.u_fb_at_rest.rms", fr.u_fb_rms);
+        M.add("floor.u_fb_at_rest.p_rms", fr.p_rms);
+        M.add("floor.u_fb_at_rest.d_rms", fr.d_rms);
+        M.add("floor.u_fb_at_rest.p_quantisation_noise_rms", fr.p_quantisation_rms);
+        std::printf("    oracle (exact inverse dynamics of the reference): RMS(u_hat - f) %.4f V, moving %.4f, standstill %.4f\n",
+                    on.all.rms, on.moving.rms, on.standstill.rms);
+      }
+
       // Closed loop on the evaluation trajectory: the calibration runs of the monitor too.
       std::printf("    closed loop on the evaluation trajectory...\n");
       std::fflush(stdout);
@@ -413,13 +442,14 @@ int main(int argc, char** argv) {
       Record ph = run_closed_loop(plant, eval_ref, &fit.physical.ff, cfg, ns);
       Record op = run_closed_loop(plant, eval_ref, &tr[1].ff, cfg, ns);
       Record ls = run_closed_loop(plant, eval_ref, &tr[0].ff, cfg, ns);
+      const Record orc = run_oracle_loop(plant, eval_ref, cfg, ns);
       const std::vector<std::pair<std::string, const Record*>> runs = {
-          {"feedback", &fb}, {"physical_model", &ph}, {"pgnn_op", &op}, {"pgnn_ls", &ls}};
+          {"feedback", &fb}, {"physical_model", &ph}, {"pgnn_op", &op}, {"pgnn_ls", &ls}, {"oracle", &orc}};
       for (const auto& [name, r] : runs) {
-        const Norms n = tracking_norms_deg(*r);
-        M.add("tracking." + name + ".ma", n.ma);
-        M.add("tracking." + name + ".rms", n.rms);
-        M.add("tracking." + name + ".inf", n.inf);
+        const SplitNorms n = tracking_split_deg(*r, eval_ref);
+        add_norms("tracking." + name, n.all);
+        add_norms("tracking." + name + ".moving", n.moving);
+        add_norms("tracking." + name + ".standstill", n.standstill);
       }
       // Anomaly monitor: collision in one evaluation run (other noise), false alarms also on a
       // second collision-free trajectory.
@@ -468,7 +498,8 @@ int main(int argc, char** argv) {
                                                           {"pgnn_op", "0.016 / 0.038 / 0.842 / 0.325"},
                                                           {"pgnn_ls", "0.020 / 0.046 / 0.711 / 1.410"}};
     const std::map<std::string, std::string> label = {{"physical_model", "physical model"}, {"pgnn_op", "PGNN-OP"},
-                                                      {"pgnn_ls", "default PGNN"}, {"feedback", "feedback only"}};
+                                                      {"pgnn_ls", "default PGNN"}, {"feedback", "feedback only"},
+                                                      {"oracle", "oracle"}};
     for (const char* nm : {"physical_model", "pgnn_op", "pgnn_ls"}) {
       const std::string p = std::string("residual.") + nm;
       T << pad(label.at(nm), 16) << pad(cell(M, p + ".ma"), 24) << pad(cell(M, p + ".rms"), 24) << pad(cell(M, p + ".inf"), 24)
@@ -477,13 +508,42 @@ int main(int argc, char** argv) {
     T << "\nTable \"tracking\" (paper's Table 1): e = theta_d - theta_meas on the evaluation trajectory [deg], " << spread << "\n";
     T << pad("", 16) << pad("MA", 24) << pad("RMS", 24) << pad("inf", 24) << "| paper MA / RMS / inf\n";
     const std::map<std::string, std::string> paper_tr = {
-        {"feedback", "0.402 / 0.522 / 1.401"}, {"physical_model", "0.095 / 0.117 / 0.279"}, {"pgnn_op", "0.020 / 0.029 / 0.269"}, {"pgnn_ls", "-"}};
-    for (const char* nm : {"feedback", "physical_model", "pgnn_op", "pgnn_ls"}) {
+        {"feedback", "0.402 / 0.522 / 1.401"}, {"physical_model", "0.095 / 0.117 / 0.279"}, {"pgnn_op", "0.020 / 0.029 / 0.269"}, {"pgnn_ls", "-"}, {"oracle", "-"}};
+    for (const char* nm : {"feedback", "physical_model", "pgnn_op", "pgnn_ls", "oracle"}) {
       const std::string p = std::string("tracking.") + nm;
-      T << pad(label.at(nm) + (std::string(nm) == "pgnn_ls" ? "*" : ""), 16) << pad(cell(M, p + ".ma", 4), 24)
+      const bool extra = std::string(nm) == "pgnn_ls" || std::string(nm) == "oracle";
+      T << pad(label.at(nm) + (extra ? "*" : ""), 16) << pad(cell(M, p + ".ma", 4), 24)
         << pad(cell(M, p + ".rms", 4), 24) << pad(cell(M, p + ".inf", 4), 24) << "| " << paper_tr.at(nm) << "\n";
     }
-    T << "  * extra row, not in the paper's table\n";
+    T << "  * extra rows, not in the paper's table;";
+    T << " oracle = the plant's exact inverse dynamics (true rigid body, cable and friction) of the reference as feedforward\n";
+
+    T << "\nMoving vs standstill (reference at rest: theta_d' = theta_d'' = 0; " << fmt(100 * M("floor.standstill_fraction").median, 1)
+      << " % of the test split), " << spread << "\n";
+    T << pad("RMS", 34) << pad("all", 24) << pad("moving", 24) << "standstill\n";
+    for (const auto& [nm, lab] : std::vector<std::pair<std::string, std::string>>{
+             {"physical_model", "residual [V]: physical model"}, {"pgnn_op", "residual [V]: PGNN-OP"},
+             {"pgnn_ls", "residual [V]: default PGNN"}}) {
+      const std::string p = "residual." + nm;
+      T << pad(lab, 34) << pad(cell(M, p + ".rms"), 24) << pad(cell(M, p + ".moving.rms"), 24) << cell(M, p + ".standstill.rms") << "\n";
+    }
+    T << pad("residual [V]: oracle", 34) << pad(cell(M, "oracle.residual.rms"), 24) << pad(cell(M, "oracle.residual.moving.rms"), 24)
+      << cell(M, "oracle.residual.standstill.rms") << "\n";
+    for (const auto& [nm, lab] : std::vector<std::pair<std::string, std::string>>{
+             {"feedback", "tracking [deg]: feedback only"}, {"physical_model", "tracking [deg]: physical model"},
+             {"pgnn_op", "tracking [deg]: PGNN-OP"}, {"pgnn_ls", "tracking [deg]: default PGNN"}, {"oracle", "tracking [deg]: oracle"}}) {
+      const std::string p = "tracking." + nm;
+      T << pad(lab, 34) << pad(cell(M, p + ".rms", 4), 24) << pad(cell(M, p + ".moving.rms", 4), 24) << cell(M, p + ".standstill.rms", 4) << "\n";
+    }
+    T << "Floor at standstill (test split): within a dwell T = [theta_d, 0, 0, relay] is constant, so the spread of u_hat\n"
+      << "  within each dwell stays in eps for any feedforward of the reference: " << cell(M, "floor.standstill_within_dwell_rms")
+      << " V RMS over the at-rest samples,\n"
+      << "  i.e. RMS(eps) >= " << cell(M, "floor.residual_lower_bound_rms") << " V over the whole test split. On top, the holding force"
+      << " in the stiction band\n  (dwell mean of u_hat - oracle, set by the history of the ILC trials) is " << cell(M, "floor.standstill_holding_force_rms")
+      << " V RMS and differs from dwell to dwell.\n"
+      << "  Feedback share of u_hat at rest: u_fb " << cell(M, "floor.u_fb_at_rest.rms") << " V RMS = kp e " << cell(M, "floor.u_fb_at_rest.p_rms")
+      << " (of it quantisation + noise " << cell(M, "floor.u_fb_at_rest.p_quantisation_noise_rms") << ") + derivative path "
+      << cell(M, "floor.u_fb_at_rest.d_rms") << "\n";
 
     T << "\nComplementarity: identified combinations of zeta (" << spread << ")\n";
     T << pad("", 16) << pad("simulator", 12);
@@ -611,6 +671,26 @@ int main(int argc, char** argv) {
     root["units"]["residual"] = "V";
     root["units"]["tracking"] = "deg";
     root["tracking_pgnn_ls"] = norms_json(M, "tracking.pgnn_ls", false);
+    // Moving vs standstill (reference at rest), the oracle (exact inverse dynamics of the reference)
+    // and the standstill floor; medians over the seeds.
+    for (const char* nm : {"physical_model", "pgnn_op", "pgnn_ls"}) {
+      root["residual_split"][nm]["moving"] = norms_json(M, std::string("residual.") + nm + ".moving", false);
+      root["residual_split"][nm]["standstill"] = norms_json(M, std::string("residual.") + nm + ".standstill", false);
+    }
+    for (const char* nm : {"feedback", "physical_model", "pgnn_op", "pgnn_ls", "oracle"}) {
+      root["tracking_split"][nm]["moving"] = norms_json(M, std::string("tracking.") + nm + ".moving", false);
+      root["tracking_split"][nm]["standstill"] = norms_json(M, std::string("tracking.") + nm + ".standstill", false);
+    }
+    root["oracle"]["residual"] = norms_json(M, "oracle.residual", false);
+    root["oracle"]["residual"]["moving"] = norms_json(M, "oracle.residual.moving", false);
+    root["oracle"]["residual"]["standstill"] = norms_json(M, "oracle.residual.standstill", false);
+    root["oracle"]["tracking"] = norms_json(M, "tracking.oracle", false);
+    root["oracle"]["tracking"]["moving"] = norms_json(M, "tracking.oracle.moving", false);
+    root["oracle"]["tracking"]["standstill"] = norms_json(M, "tracking.oracle.standstill", false);
+    for (const char* k : {"standstill_fraction", "standstill_within_dwell_rms", "standstill_holding_force_rms",
+                          "residual_lower_bound_rms", "u_fb_at_rest.rms", "u_fb_at_rest.p_rms", "u_fb_at_rest.d_rms",
+                          "u_fb_at_rest.p_quantisation_noise_rms"})
+      root["floor"][k] = M(std::string("floor.") + k).median;
     json::Value& sp = root["spread"];
     for (const auto& k : M.keys) {
       std::vector<double> fin;
@@ -647,6 +727,8 @@ int main(int argc, char** argv) {
     cf["kp"] = cfg.gains.kp;
     cf["kd"] = cfg.gains.kd;
     cf["derivative_cutoff_hz"] = cfg.gains.derivative_cutoff_hz;
+    cf["derivative_of_error"] = cfg.gains.derivative_of_error;
+    cf["min_iterations"] = cfg.train.min_iterations;
     cf["ilc_iterations"] = cfg.ilc_iterations;
     cf["ilc_cutoff_hz"] = cfg.ilc_cutoff_hz;
     cf["learning_rate"] = cfg.train.adam.learning_rate;

@@ -296,3 +296,50 @@ TEST_CASE("an external torque pulse shows up as a tracking error burst", "[sim][
   CHECK(max_abs(ol.u_fb) == 0.0);
   CHECK(ol.error_rms() > 10 * clean.error_rms());
 }
+
+TEST_CASE("PD on the error: a perfectly tracked reference gives no feedback", "[sim][pd]") {
+  PdGains<double> g;
+  g.kp = 200;
+  g.kd = 12;
+  g.derivative_cutoff_hz = 6;
+  PdGains<double> ge = g;
+  ge.derivative_of_error = true;
+  const double Ts = 0.002;
+  PdController<double> pm(g, Ts), pe(ge, Ts);
+  pm.reset(0.0);
+  pe.reset(0.0);
+  double max_m = 0, max_e = 0;
+  for (int k = 0; k < 500; ++k) {  // constant acceleration 0.5 rad/s^2, measured exactly
+    const double t = k * Ts, th = 0.25 * t * t, w = 0.5 * t;
+    max_m = std::max(max_m, std::abs(pm.step(th, w, th)));
+    max_e = std::max(max_e, std::abs(pe.step(th, w, th)));
+  }
+  CHECK(max_e == 0.0);
+  // The filtered measured velocity lags by 1/(2 pi f_c): kd a / (2 pi f_c) ~ 0.16 V.
+  CHECK(max_m == Approx(12 * 0.5 / (2 * 3.14159265358979 * 6)).epsilon(0.1));
+  // An error step: proportional part at once, derivative kick filtered.
+  PdController<double> ps(ge, Ts);
+  ps.reset(0.0);
+  CHECK(ps.step(0.0, 0.0, 0.0) == 0.0);
+  const double alpha = 1 - std::exp(-2 * 3.14159265358979 * 6 * Ts);
+  CHECK(ps.step(1e-3, 0.0, 0.0) == Approx(200 * 1e-3 + 12 * alpha * 1e-3 / Ts));
+}
+
+TEST_CASE("Exact inverse dynamics as feedforward tracks to the encoder's resolution with the PD on the error",
+          "[sim][pd][closed-loop]") {
+  const RollAxisPlant<double> plant{RollAxisParameters<double>{}};
+  Trajectory<double> ref = make_evaluation_trajectory(2);
+  ref.theta.resize(9000), ref.dtheta.resize(9000), ref.ddtheta.resize(9000);  // the sweep and the shots
+  auto oracle = FunctionFeedforward{[&](double a, double b, double c) { return plant.inverse_dynamics(a, b, c); }};
+  SimulationOptions<double> so;
+  so.gains.kp = 200;
+  so.gains.kd = 12;
+  so.gains.derivative_cutoff_hz = 6;
+  so.seed = 3;
+  const double e_meas = simulate(plant, ref, oracle, so).error_rms_deg();
+  so.gains.derivative_of_error = true;
+  const double e_err = simulate(plant, ref, oracle, so).error_rms_deg();
+  INFO("oracle tracking RMS: derivative of the measurement " << e_meas << " deg, of the error " << e_err << " deg");
+  CHECK(e_err < 0.5 * 0.0119);  // quantisation alone: 0.0119 / sqrt(12) = 0.0034 deg
+  CHECK(e_meas > 3 * e_err);    // the lag of the filtered measured velocity fights the feedforward
+}

@@ -189,3 +189,37 @@ TEST_CASE("train_pgnn validates its inputs", "[train][errors]") {
   ff.zeta.resize(3);
   CHECK_THROWS_WITH(train_pgnn(ff, d.m, d.u, sp, TrainOptions<double>{}), Catch::Contains("zeta has 3"));
 }
+
+TEST_CASE("min_iterations: evaluations during the warm-up do not count towards patience", "[train][early-stop]") {
+  const auto d = make_data<double>(4000);
+  const Split sp = make_split(d.m.size(), SplitOptions{});
+  TrainOptions<double> o;
+  o.eval_interval = 20;
+  o.patience = 1;  // without a warm-up this stops at the first evaluation without improvement
+  o.max_iterations = 3000;
+  auto a = start(d);
+  const TrainResult ra = train_pgnn(a, d.m, d.u, sp, o);
+  REQUIRE(ra.stop_reason == "early_stop");
+  REQUIRE(ra.iterations < 1000);
+  o.min_iterations = 1000;
+  std::vector<ProgressInfo> seen;
+  auto b = start(d);
+  const TrainResult rb = train_pgnn(b, d.m, d.u, sp, o, [&](const ProgressInfo& p) {
+    seen.push_back(p);
+    return true;
+  });
+  CHECK(rb.iterations > 1000);  // ran through the warm-up
+  // The same path up to the first stop (same seed): the warm-up only changes when training stops.
+  REQUIRE(seen.size() >= ra.history.size());
+  CHECK(seen[ra.history.size() - 1].iteration == ra.iterations);
+  CHECK(seen[ra.history.size() - 1].val_loss == ra.history.back().val_loss);
+  // After the warm-up, patience counts again: the run ends one evaluation after its last
+  // improvement past the warm-up (or at the best of the warm-up, restored).
+  if (rb.stop_reason == "early_stop") {
+    CHECK(rb.iterations - std::max(rb.best_iteration, 1000L) <= 20);
+  }
+  CHECK(rb.best_val <= ra.best_val);
+  o.min_iterations = -1;
+  auto c = start(d);
+  CHECK_THROWS_WITH(train_pgnn(c, d.m, d.u, sp, o), Catch::Contains("min_iterations"));
+}

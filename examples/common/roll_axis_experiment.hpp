@@ -41,11 +41,17 @@ using Record = sim::SimulationRecord<double>;
 // derivative path puts into u_fb (~0.035 V RMS above 30 Hz) is of the order of the paper's PGNN
 // residual (0.038 V). The simulator's default (600 V/rad, 30 V s/rad, 15 Hz) is a stiffer loop
 // whose u_fb noise (~0.18 V RMS) alone would exceed the paper's physical-model residual budget.
+// The derivative acts on the error, as in the motion-control PD C(s) = kp + kd s / (1 + s / w_f):
+// with the derivative of the measurement only through the 6 Hz filter (26 ms lag) and the raw
+// reference velocity, the loop fought every acceleration (kd a / (2 pi 6 Hz) ~ 0.1-0.2 V), so even
+// the plant's exact inverse dynamics as feedforward tracked only to 0.023 deg RMS; on the error it
+// tracks to 0.0035 deg, the encoder's quantisation (0.0119 deg / sqrt(12)).
 inline sim::PdGains<double> demo_gains() {
   sim::PdGains<double> g;
   g.kp = 200.0;                 // V/rad: omega_n ~ 10.5 rad/s with M ~ 1.8 V s^2/rad
   g.kd = 12.0;                  // V s/rad: damping ratio ~ 0.4 together with d
-  g.derivative_cutoff_hz = 6.0; // first-order filter on the encoder difference
+  g.derivative_cutoff_hz = 6.0; // first-order filter on the difference of the error
+  g.derivative_of_error = true; // C(s) = kp + kd s / (1 + s / w_f) on e = theta_d - theta_m
   return g;
 }
 
@@ -80,6 +86,13 @@ struct Config {
     // span(X_zn0) (||P_U1 f_C|| / ||f_C|| median 0.14 instead of 0.055).
     train.eval_interval = 0;
     train.patience = 5;
+    // Warm-up: the validation loss of PGNN-OP often plateaus for a few hundred to ~2000
+    // iterations before it falls again; with patience 5 (epochs of ~145 steps) two of five seeds
+    // stopped there (RMS(eps) 0.14 V, tracking 1/2 of the physical model's instead of 1/5-1/7).
+    // Evaluations before 8000 iterations (~55 epochs, ~2-10 s per network) therefore do not count
+    // towards patience; the best iteration was below 8000 on every seed, and 15000 gave identical
+    // networks.
+    train.min_iterations = 8000;
     train.hidden = {30, 30};
   }
 };
@@ -195,10 +208,37 @@ inline DataSet make_dataset(const Plant& plant, const Trajectory& ref, const Con
 // Feedforwards and their residuals
 struct Residual {
   Norms eps;               // of eps = u_hat - f on the test split
+  Norms moving, standstill;  // eps on the test samples where the reference moves / is at rest
   double rms_fc = 0;       // RMS(f_C) on the test split
   double inside = 0;       // ||P_U1 f_C|| / ||f_C|| on the training split
   double inside_tangent = 0;  // the same for the tangent subspace
 };
+
+// The reference is at rest (a dwell) at sample k: theta_d' = theta_d'' = 0 exactly. Everything else,
+// including the jerk-limited start and end of a move, counts as moving.
+inline bool at_rest(const Motion<double>& m, Index k) { return m.qd(k) == 0.0 && m.qdd(k) == 0.0; }
+
+// Samples of idx where the reference moves (first) and is at rest (second).
+inline std::pair<std::vector<Index>, std::vector<Index>> split_by_motion(const Motion<double>& m, const std::vector<Index>& idx) {
+  std::pair<std::vector<Index>, std::vector<Index>> o;
+  for (Index k : idx) (at_rest(m, k) ? o.second : o.first).push_back(k);
+  return o;
+}
+
+// Norms of eps on idx, all / moving / at rest.
+struct SplitNorms {
+  Norms all, moving, standstill;
+  double standstill_fraction = 0;
+};
+inline SplitNorms split_norms(const VectorX<double>& eps, const Motion<double>& m, const std::vector<Index>& idx) {
+  SplitNorms o;
+  const auto parts = split_by_motion(m, idx);
+  o.all = norms(gather<double>(eps, idx));
+  o.moving = norms(gather<double>(eps, parts.first));
+  o.standstill = norms(gather<double>(eps, parts.second));
+  o.standstill_fraction = idx.empty() ? 0.0 : double(parts.second.size()) / double(idx.size());
+  return o;
+}
 
 struct Trained {
   Feedforward ff;
@@ -217,7 +257,10 @@ struct Fitted {
 inline Residual residual_of(const Feedforward& ff, const DataSet& ds, const Fitted& f) {
   const auto out = ff.evaluate(ds.motion);
   Residual r;
-  r.eps = norms(gather<double>(ds.u - out.f, f.split.test));
+  const SplitNorms sn = split_norms(ds.u - out.f, ds.motion, f.split.test);
+  r.eps = sn.all;
+  r.moving = sn.moving;
+  r.standstill = sn.standstill;
   r.rms_fc = rms(gather<double>(out.f_C, f.split.test));
   const VectorX<double> fc_tr = gather<double>(out.f_C, f.split.train);
   r.inside = f.basis_regressor.fraction_inside(fc_tr);
@@ -288,6 +331,94 @@ inline DataSet decimate(const DataSet& ds, std::size_t factor) {
 }
 
 // ------------------------------------------------------------------------------------------------
+// Oracle: the plant's exact inverse dynamics (rigid body + cable + friction, true parameters)
+// evaluated on the reference. As a feedforward it is the best function of the reference alone that
+// the simulator admits; its residual against u_hat shows how much of u_hat is not inverse dynamics
+// of the reference (stiction holding force after the ILC, the feedback's reaction to noise).
+inline VectorX<double> oracle_input(const Plant& plant, const Motion<double>& m) {
+  VectorX<double> f(m.size());
+  for (Index k = 0; k < m.size(); ++k) f(k) = plant.inverse_dynamics(m.q(k), m.qd(k), m.qdd(k));
+  return f;
+}
+
+struct OracleFeedforward {
+  const Plant* plant = nullptr;
+  double step(double theta_d, double dtheta_d, double ddtheta_d) noexcept {
+    return plant->inverse_dynamics(theta_d, dtheta_d, ddtheta_d);
+  }
+  void reset() noexcept {}
+};
+
+// What no feedforward of the reference can remove from u_hat at standstill: during a dwell the
+// reference, hence T = [theta_d, 0, 0, relay], is constant, so any f(T) is constant too and the
+// spread of u_hat about its mean within each dwell stays in eps. Returns that within-dwell RMS
+// over the at-rest samples of idx (runs of consecutive at-rest samples with the same theta_d),
+// and, in `overall`, its share of the RMS over all of idx (a strict lower bound for RMS(eps)).
+struct StandstillFloor {
+  double within_dwell_rms = 0;  // over the at-rest samples
+  double overall = 0;           // the same squared error spread over all samples of idx
+  double between_dwell_rms = 0; // RMS of the dwell means of u_hat - oracle (holding force), at-rest samples
+};
+inline StandstillFloor standstill_floor(const VectorX<double>& u, const VectorX<double>& oracle, const Motion<double>& m,
+                                        const std::vector<Index>& idx) {
+  StandstillFloor o;
+  double within = 0, between = 0;
+  std::size_t n_rest = 0;
+  std::size_t i = 0;
+  while (i < idx.size()) {
+    if (!at_rest(m, idx[i])) {
+      ++i;
+      continue;
+    }
+    std::size_t j = i + 1;
+    while (j < idx.size() && idx[j] == idx[j - 1] + 1 && at_rest(m, idx[j]) && m.q(idx[j]) == m.q(idx[i])) ++j;
+    double mu = 0, mo = 0;
+    for (std::size_t k = i; k < j; ++k) mu += u(idx[k]), mo += u(idx[k]) - oracle(idx[k]);
+    mu /= double(j - i);
+    mo /= double(j - i);
+    for (std::size_t k = i; k < j; ++k) within += (u(idx[k]) - mu) * (u(idx[k]) - mu);
+    between += mo * mo * double(j - i);
+    n_rest += j - i;
+    i = j;
+  }
+  if (n_rest > 0) {
+    o.within_dwell_rms = std::sqrt(within / double(n_rest));
+    o.between_dwell_rms = std::sqrt(between / double(n_rest));
+  }
+  if (!idx.empty()) o.overall = std::sqrt(within / double(idx.size()));
+  return o;
+}
+
+// The feedback's share of u_hat at standstill in a data-set record (at-rest samples of idx):
+// u_fb = kp e + kd D; the quantisation-and-noise part of kp e is kp (theta_true - theta_meas).
+struct FeedbackAtRest {
+  double u_fb_rms = 0, p_rms = 0, d_rms = 0, p_quantisation_rms = 0;
+};
+inline FeedbackAtRest feedback_at_rest(const Record& r, const Motion<double>& m, const std::vector<Index>& idx,
+                                       const sim::PdGains<double>& g) {
+  FeedbackAtRest o;
+  double a = 0, p = 0, d = 0, q = 0;
+  std::size_t n = 0;
+  for (Index k : idx) {
+    if (!at_rest(m, k)) continue;
+    const std::size_t i = std::size_t(k);
+    const double pe = g.kp * (r.theta_d[i] - r.theta_meas[i]);
+    a += r.u_fb[i] * r.u_fb[i];
+    p += pe * pe;
+    d += (r.u_fb[i] - pe) * (r.u_fb[i] - pe);
+    const double pq = g.kp * (r.theta_true[i] - r.theta_meas[i]);
+    q += pq * pq;
+    ++n;
+  }
+  if (n == 0) return o;
+  o.u_fb_rms = std::sqrt(a / double(n));
+  o.p_rms = std::sqrt(p / double(n));
+  o.d_rms = std::sqrt(d / double(n));
+  o.p_quantisation_rms = std::sqrt(q / double(n));
+  return o;
+}
+
+// ------------------------------------------------------------------------------------------------
 // Closed loop
 inline Record run_closed_loop(const Plant& plant, const Trajectory& ref, const Feedforward* ff, const Config& c,
                               std::uint64_t noise_seed, std::vector<sim::TorquePulse<double>> pulses = {}) {
@@ -300,9 +431,24 @@ inline Record run_closed_loop(const Plant& plant, const Trajectory& ref, const F
   return sim::simulate(plant, ref, rt, so);
 }
 
+inline Record run_oracle_loop(const Plant& plant, const Trajectory& ref, const Config& c, std::uint64_t noise_seed) {
+  sim::SimulationOptions<double> so;
+  so.gains = c.gains;
+  so.seed = noise_seed;
+  return sim::simulate(plant, ref, OracleFeedforward{&plant}, so);
+}
+
 inline Norms tracking_norms_deg(const Record& r) {
   VectorX<double> e = to_vector(r.error);
   return norms(VectorX<double>(e * (180.0 / 3.14159265358979323846)));
+}
+
+// Tracking error [deg] over the whole run, where the reference moves and where it is at rest.
+inline SplitNorms tracking_split_deg(const Record& r, const Trajectory& ref) {
+  std::vector<Index> all(r.size());
+  for (std::size_t k = 0; k < r.size(); ++k) all[k] = Index(k);
+  const VectorX<double> e = to_vector(r.error) * (180.0 / 3.14159265358979323846);
+  return split_norms(e, motion_of(ref), all);
 }
 
 // Start of the collision: the middle of the longest constant-velocity stretch of the reference

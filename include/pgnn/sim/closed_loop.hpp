@@ -2,9 +2,16 @@
 // Sampled-data closed loop: PD feedback plus an add-on feedforward, running at the trajectory's Ts.
 //
 // Per sample k (time k Ts):  theta_m = encoder reading,  u_ff = ff.step(reference),
-// u_fb = kp (theta_d - theta_m) + kd (dtheta_d - w_m),  u = sat(u_ff + u_fb) held over [k, k+1) Ts.
-// w_m is the backward difference of theta_m through a first-order low-pass filter, which keeps the
-// encoder's count steps from turning into large input spikes.
+// u_fb = kp e + kd D,  e = theta_d - theta_m,  u = sat(u_ff + u_fb) held over [k, k+1) Ts.
+// The derivative path D has two forms (PdGains::derivative_of_error):
+//  - false (default): D = dtheta_d - w_m, w_m the backward difference of theta_m through a
+//    first-order low-pass filter. Only the measurement is filtered, so the filter's lag (1/(2 pi f_c))
+//    makes D non-zero even on a perfectly tracked reference: kd a / (2 pi f_c) during an
+//    acceleration a, which the loop turns into a tracking error kd a / (2 pi f_c kp).
+//  - true: D = the same low-pass filter applied to the backward difference of e, i.e. the textbook
+//    motion-control PD C(s) = kp + kd s / (1 + s / (2 pi f_c)) acting on the error. On a perfectly
+//    tracked reference D is zero; the filter still keeps encoder count steps from turning into
+//    large input spikes.
 //
 // A feedforward is any object with
 //   Scalar step(Scalar theta_d, Scalar dtheta_d, Scalar ddtheta_d) noexcept;
@@ -31,6 +38,7 @@ struct PdGains {
   Scalar kp = 600.0;                 // V / rad
   Scalar kd = 30.0;                  // V s / rad
   Scalar derivative_cutoff_hz = 15.0;  // <= 0: unfiltered backward difference
+  bool derivative_of_error = false;  // true: filtered derivative of e (C(s) on the error), see above
 };
 
 template <class Scalar = double>
@@ -45,15 +53,26 @@ public:
   void reset(Scalar theta_meas) noexcept {
     prev_ = theta_meas;
     w_ = 0;
+    primed_ = false;
   }
 
   Scalar step(Scalar theta_d, Scalar dtheta_d, Scalar theta_meas) noexcept {
+    const Scalar e = theta_d - theta_meas;
+    if (g_.derivative_of_error) {
+      if (!primed_) prev_e_ = e;  // no derivative kick from the initial error
+      primed_ = true;
+      const Scalar raw = (e - prev_e_) / Ts_;
+      prev_e_ = e;
+      w_ += alpha_ * (raw - w_);
+      return g_.kp * e + g_.kd * w_;
+    }
     const Scalar raw = (theta_meas - prev_) / Ts_;
     prev_ = theta_meas;
     w_ += alpha_ * (raw - w_);
-    return g_.kp * (theta_d - theta_meas) + g_.kd * (dtheta_d - w_);
+    return g_.kp * e + g_.kd * (dtheta_d - w_);
   }
 
+  // Filtered measured velocity (derivative_of_error = false) or filtered error rate (true).
   Scalar velocity_estimate() const noexcept { return w_; }
 
 private:
@@ -61,7 +80,9 @@ private:
   Scalar Ts_{};
   Scalar alpha_{1};
   Scalar prev_{};
+  Scalar prev_e_{};
   Scalar w_{};
+  bool primed_ = false;
 };
 
 struct NoFeedforward {

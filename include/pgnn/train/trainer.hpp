@@ -10,7 +10,8 @@
 //    direction the data cannot identify. Fixed parameters do not move; non-negative ones stay >= 0.
 //  - Early stopping: every eval_interval iterations (default: one epoch) the validation loss
 //    (mean squared eps on the validation samples) is computed; training stops after `patience`
-//    evaluations without improvement and the best parameters are restored.
+//    evaluations without improvement and the best parameters are restored. Evaluations before
+//    min_iterations (warm-up, default 0) do not count towards patience.
 //  - A non-finite loss or gradient stops training, restores the best parameters and says so.
 #include <atomic>
 #include <chrono>
@@ -40,6 +41,10 @@ struct TrainOptions {
   long max_iterations = 100000;
   long eval_interval = 0;                // 0: one epoch of the training samples
   int patience = 5;                      // evaluations without improvement
+  // Warm-up: evaluations before this iteration still record the best parameters but do not count
+  // towards `patience`, so an early plateau of the validation loss cannot stop training. 0 (the
+  // default): early stopping counts from the first evaluation.
+  long min_iterations = 0;
   std::uint64_t seed = 1;
   std::vector<int> hidden{30, 30};
   bool train_zeta = true;
@@ -78,6 +83,7 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
   if (u.size() != m.size()) PGNN_THROW("train_pgnn: input and motion have different lengths");
   if (opt.batch_size < 1) PGNN_THROW("train_pgnn: batch size must be at least 1");
   if (opt.patience < 1) PGNN_THROW("train_pgnn: patience must be at least 1");
+  if (opt.min_iterations < 0) PGNN_THROW("train_pgnn: min_iterations must be >= 0");
   if (!(opt.lambda >= S(0))) PGNN_THROW("train_pgnn: lambda must be >= 0");
   if (split.train.size() < 2) PGNN_THROW("train_pgnn: too few training samples");
 
@@ -252,7 +258,7 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
         best = theta;
         res.best_iteration = it;
         bad = 0;
-      } else {
+      } else if (it > opt.min_iterations) {
         ++bad;
       }
       pi.best_val = best_val;
