@@ -63,7 +63,10 @@ struct Config {
   std::uint64_t monitor_trajectory_seed = 3;  // second collision-free run for false alarms
 
   // Data set: ILC refinement of the feedforward on the training trajectory. 0: feedback only.
-  int ilc_iterations = 4;
+  // 8 trials: the last trial tracks to ~0.004 deg RMS (4 trials: 0.0055) and the stiction holding
+  // force left in the dwells is smaller (PGNN-OP residual at standstill ~0.14 V instead of 0.17 V;
+  // 12 trials were not better, 0.15 V).
+  int ilc_iterations = 8;
   double ilc_cutoff_hz = 8.0;   // zero-phase Q filter of each ILC update (2nd order, forward-backward)
 
   // Training (lambda and subspace are set per feedforward).
