@@ -6,7 +6,7 @@
 //   |x| <  0.625: x + x*s*P(s)/Q(s), s = x*x          (odd rational, no cancellation near 0)
 //   |x| >= 0.625: sign(x) * (1 - 2/(exp(2|x|) + 1))   (|x| clamped so exp cannot overflow)
 // For double both branches end in one shared division (selected before it). exp is pgnn's own
-// (detail::exp_bounded): a polynomial, no division, and 2^n made from the bits of n plus a
+// (detail::exp2x_plus_one): a polynomial, no division, and 2^n made from the bits of n plus a
 // shifter, which is valid because the argument is bounded ([0, 44] double, [0, 20] float); Eigen's
 // pexp spends a floor, a division (double) and a general ldexp there.
 // Every element, including the tail of an array, goes through the same packet code (the tail is
@@ -89,10 +89,10 @@ struct TanhPacket<Scalar, false> {
   static constexpr int size = 1;
 };
 
-// 2^n * p for an integer n in [0, 64], given t = n + ExpShifter<Scalar>::value: the low bits
-// of t's mantissa hold n + bias, so shifting t's bits left by the mantissa width (52 for double,
-// 23 for float) gives 2^n exactly. One integer shift where the instruction set has it, Eigen's
-// pldexp elsewhere.
+// 2^n for an integer n in [0, 64], given t = n + ExpShifter<Scalar>::value: the low bits of t's
+// mantissa hold n + bias, so shifting t's bits left by the mantissa width (52 for double, 23 for
+// float) gives 2^n exactly. One integer shift where the instruction set has it, Eigen's pldexp
+// elsewhere.
 template <class Scalar>
 struct ExpShifter;
 template <>
@@ -105,61 +105,64 @@ struct ExpShifter<float> {
 };
 
 template <class Packet>
-EIGEN_STRONG_INLINE Packet scale_pow2(const Packet& p, const Packet& /*t*/, const Packet& n) {
-  return Eigen::internal::pldexp(p, n);
+EIGEN_STRONG_INLINE Packet pow2_of(const Packet& /*t*/, const Packet& n) {
+  using namespace Eigen::internal;
+  return pldexp(pset1<Packet>(typename unpacket_traits<Packet>::type(1)), n);
 }
-EIGEN_STRONG_INLINE double scale_pow2(double p, double t, double /*n*/) {
+EIGEN_STRONG_INLINE double pow2_of(double t, double /*n*/) {
   std::uint64_t b;
   std::memcpy(&b, &t, sizeof b);
   b <<= 52;
   double s;
   std::memcpy(&s, &b, sizeof s);
-  return p * s;
+  return s;
 }
-EIGEN_STRONG_INLINE float scale_pow2(float p, float t, float /*n*/) {
+EIGEN_STRONG_INLINE float pow2_of(float t, float /*n*/) {
   std::uint32_t b;
   std::memcpy(&b, &t, sizeof b);
   b <<= 23;
   float s;
   std::memcpy(&s, &b, sizeof s);
-  return p * s;
+  return s;
 }
 #if defined(__SSE2__)
-EIGEN_STRONG_INLINE __m128d scale_pow2(__m128d p, __m128d t, __m128d /*n*/) {
-  return _mm_mul_pd(p, _mm_castsi128_pd(_mm_slli_epi64(_mm_castpd_si128(t), 52)));
+EIGEN_STRONG_INLINE __m128d pow2_of(__m128d t, __m128d /*n*/) {
+  return _mm_castsi128_pd(_mm_slli_epi64(_mm_castpd_si128(t), 52));
 }
-EIGEN_STRONG_INLINE __m128 scale_pow2(__m128 p, __m128 t, __m128 /*n*/) {
-  return _mm_mul_ps(p, _mm_castsi128_ps(_mm_slli_epi32(_mm_castps_si128(t), 23)));
+EIGEN_STRONG_INLINE __m128 pow2_of(__m128 t, __m128 /*n*/) {
+  return _mm_castsi128_ps(_mm_slli_epi32(_mm_castps_si128(t), 23));
 }
 #endif
 #if defined(__AVX2__)
-EIGEN_STRONG_INLINE __m256d scale_pow2(__m256d p, __m256d t, __m256d /*n*/) {
-  return _mm256_mul_pd(p, _mm256_castsi256_pd(_mm256_slli_epi64(_mm256_castpd_si256(t), 52)));
+EIGEN_STRONG_INLINE __m256d pow2_of(__m256d t, __m256d /*n*/) {
+  return _mm256_castsi256_pd(_mm256_slli_epi64(_mm256_castpd_si256(t), 52));
 }
-EIGEN_STRONG_INLINE __m256 scale_pow2(__m256 p, __m256 t, __m256 /*n*/) {
-  return _mm256_mul_ps(p, _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_castps_si256(t), 23)));
+EIGEN_STRONG_INLINE __m256 pow2_of(__m256 t, __m256 /*n*/) {
+  return _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_castps_si256(t), 23));
 }
 #endif
 #if defined(__AVX512F__)
-EIGEN_STRONG_INLINE __m512d scale_pow2(__m512d p, __m512d t, __m512d /*n*/) {
-  return _mm512_mul_pd(p, _mm512_castsi512_pd(_mm512_slli_epi64(_mm512_castpd_si512(t), 52)));
+EIGEN_STRONG_INLINE __m512d pow2_of(__m512d t, __m512d /*n*/) {
+  return _mm512_castsi512_pd(_mm512_slli_epi64(_mm512_castpd_si512(t), 52));
 }
-EIGEN_STRONG_INLINE __m512 scale_pow2(__m512 p, __m512 t, __m512 /*n*/) {
-  return _mm512_mul_ps(p, _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_castps_si512(t), 23)));
+EIGEN_STRONG_INLINE __m512 pow2_of(__m512 t, __m512 /*n*/) {
+  return _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_castps_si512(t), 23));
 }
 #endif
 
-// exp(y) for double y in [0, 44] (the tanh kernel's 2|x|, clamped): n = rint(y log2 e) (an
-// instruction, not an add-subtract trick, so -ffast-math cannot fold it away), two-constant Cody-Waite reduction r = y - n ln2 (|r| <= ln2/2; n*C1 is exact), the
-// Taylor series to r^13 (truncation < 5e-18), evaluated as 1 + (r + r^2 q(r)) so the leading 1 is
-// added last, then 2^n. Max error about 1 ulp; no division.
+// exp(2a) + 1 for a in [0, 22] (double; the tanh kernel's |x|, clamped): n = rint(2a log2 e) (an
+// instruction, not an add-subtract trick, so -ffast-math cannot fold it away), two-constant
+// Cody-Waite reduction r = 2a - n ln2 (|r| <= ln2/2; n*C1 is exact), the Taylor series of e^r to
+// r^13 (truncation < 5e-18) evaluated as 1 + (r + r^2 q(r)) so the leading 1 is added last, and
+// finally 2^n e^r + 1 in one fused multiply-add. No division; e^(2a) has a max error of about
+// 1 ulp.
 template <class Packet>
-EIGEN_STRONG_INLINE Packet exp_bounded(const Packet& y, double) {
+EIGEN_STRONG_INLINE Packet exp2x_plus_one(const Packet& a, double) {
   using namespace Eigen::internal;
   auto c = [](double v) { return pset1<Packet>(v); };
-  const Packet n = print(pmul(y, c(1.4426950408889634074)));
+  const Packet n = print(pmul(a, c(2.0 * 1.4426950408889634074)));
   const Packet t = padd(n, c(ExpShifter<double>::value));
-  Packet r = pmadd(n, c(-0.693145751953125), y);
+  Packet r = pmadd(n, c(-0.693145751953125), padd(a, a));
   r = pmadd(n, c(-1.42860682030941723212e-6), r);
   const Packet r2 = pmul(r, r), r4 = pmul(r2, r2);
   // q(r) = 1/2! + r/3! + ... + r^11/13!, Estrin in r^2 and r^4.
@@ -172,18 +175,18 @@ EIGEN_STRONG_INLINE Packet exp_bounded(const Packet& y, double) {
   const Packet b1 = pmadd(r2, a2, a1), b2 = pmadd(r2, a4, a3), b3 = pmadd(r2, a6, a5);
   const Packet q = pmadd(r4, pmadd(r4, b3, b2), b1);
   const Packet p = padd(c(1.0), pmadd(r2, q, r));
-  return scale_pow2(p, t, n);
+  return pmadd(p, pow2_of(t, n), c(1.0));
 }
 
-// exp(y) for float y in [0, 20], the same way: Cephes' two-constant ln 2, Taylor to r^7
+// exp(2a) + 1 for float a in [0, 10], the same way: Cephes' two-constant ln 2, Taylor to r^7
 // (truncation < 6e-9).
 template <class Packet>
-EIGEN_STRONG_INLINE Packet exp_bounded(const Packet& y, float) {
+EIGEN_STRONG_INLINE Packet exp2x_plus_one(const Packet& a, float) {
   using namespace Eigen::internal;
   auto c = [](float v) { return pset1<Packet>(v); };
-  const Packet n = print(pmul(y, c(1.44269504088896341f)));
+  const Packet n = print(pmul(a, c(2.0f * 1.44269504088896341f)));
   const Packet t = padd(n, c(ExpShifter<float>::value));
-  Packet r = pmadd(n, c(-0.693359375f), y);
+  Packet r = pmadd(n, c(-0.693359375f), padd(a, a));
   r = pmadd(n, c(2.12194440e-4f), r);
   const Packet r2 = pmul(r, r);
   // q(r) = 1/2! + r/3! + ... + r^5/7!
@@ -192,7 +195,7 @@ EIGEN_STRONG_INLINE Packet exp_bounded(const Packet& y, float) {
   const Packet a3 = pmadd(r, c(1.0f / 5040), c(1.0f / 720));
   const Packet q = pmadd(r2, pmadd(r2, a3, a2), a1);
   const Packet p = padd(c(1.0f), pmadd(r2, q, r));
-  return scale_pow2(p, t, n);
+  return pmadd(p, pow2_of(t, n), c(1.0f));
 }
 
 // |tanh| of ax = |x| (not NaN). Large branch: |x| clamped so exp cannot overflow; the small
@@ -205,12 +208,12 @@ EIGEN_STRONG_INLINE Packet tanh_abs(const Packet& ax, double) {
   const Packet p = pmadd(pmadd(pset1<Packet>(C::p0), s, pset1<Packet>(C::p1)), s, pset1<Packet>(C::p2));
   const Packet q = pmadd(pmadd(padd(s, pset1<Packet>(C::q0)), s, pset1<Packet>(C::q1)), s,
                          pset1<Packet>(C::q2));
-  const Packet e = exp_bounded(pmul(pset1<Packet>(2.0), pmin(ax, pset1<Packet>(C::clamp))), double());
+  const Packet e1 = exp2x_plus_one(pmin(ax, pset1<Packet>(C::clamp)), double());
   // Both branches are base + num/den; selecting before the division saves one division.
   const Packet small = pcmp_lt(ax, pset1<Packet>(0.625));
   const Packet base = pselect(small, ax, pset1<Packet>(1.0));
   const Packet num = pselect(small, pmul(pmul(ax, s), p), pset1<Packet>(-2.0));
-  const Packet den = pselect(small, q, padd(e, pset1<Packet>(1.0)));
+  const Packet den = pselect(small, q, e1);
   return padd(base, pdiv(num, den));
 }
 
@@ -224,8 +227,8 @@ EIGEN_STRONG_INLINE Packet tanh_abs(const Packet& ax, float) {
   r = pmadd(r, s, pset1<Packet>(C::c3));
   r = pmadd(r, s, pset1<Packet>(C::c4));
   const Packet small = pmadd(pmul(r, s), ax, ax);
-  const Packet e = exp_bounded(pmul(pset1<Packet>(2.0f), pmin(ax, pset1<Packet>(C::clamp))), float());
-  const Packet large = psub(pset1<Packet>(1.0f), pdiv(pset1<Packet>(2.0f), padd(e, pset1<Packet>(1.0f))));
+  const Packet e1 = exp2x_plus_one(pmin(ax, pset1<Packet>(C::clamp)), float());
+  const Packet large = psub(pset1<Packet>(1.0f), pdiv(pset1<Packet>(2.0f), e1));
   return pselect(pcmp_lt(ax, pset1<Packet>(0.625f)), small, large);
 }
 

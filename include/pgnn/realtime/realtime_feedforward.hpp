@@ -74,15 +74,13 @@ public:
     auto input = input_;
     S t[kPhysicsGuidedInputs], x[kPhysicsGuidedInputs];
     input(q, qd, qdd, t);
-    // The network first: it is the long dependency chain, and the physical model (a libm sincos)
-    // can then run in its shadow.
+    for (std::size_t j = 0; j < state_.effects.size(); ++j) scratch_.effects[j] = state_.effects[j];
+    const S fM = model_.eval(q, qd, qdd, P.zeta.data(), scratch_);
     S fC = S(0);
     if (has_net_) {
       P.standardizer.apply_one(t, x);
       fC = P.net(x);
     }
-    for (std::size_t j = 0; j < state_.effects.size(); ++j) scratch_.effects[j] = state_.effects[j];
-    const S fM = model_.eval(q, qd, qdd, P.zeta.data(), scratch_);
     const bool outside = !P.envelope.contains(q, qd, qdd, opt_.envelope_margin);
     S w = st_.nn_weight;
     if (opt_.fade_outside_envelope) {
