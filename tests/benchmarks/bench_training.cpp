@@ -11,6 +11,12 @@
 // Flags: --json (JSON lines), --n=N samples, --dump=DIR (writes the training problem for
 // compare_pytorch.py: standardised inputs, targets, U1, zeta0, zscale, free directions, initial
 // weights), --no-train (steps only), --no-exact (skip the exact-OP step timing). PGNN_BENCH_SMOKE=1: 5,000 samples, few steps, 300 iterations.
+// --seeds=K (default 1: nothing extra): also the lambda = 0 train-to-early-stop for seeds 1..K
+// (TrainOptions::seed sets the Glorot initial weights and the minibatch shuffle), per seed and as
+// median and min-max of seconds, iterations and validation loss; with --dump also
+// params0_s<seed>.bin (the initial weights of that seed) and final_s<seed>.bin (the best network
+// weights followed by the trained zeta, for compare_pytorch.py to recompute the validation loss).
+// --seeds-only: only the set-up, --dump and the seed runs (no step timings, no default runs).
 // Google Benchmark flags (--benchmark_*) are accepted and ignored.
 // Eigen's GEMV inlines AVX-512 intrinsics on which GCC 12 reports a false (maybe-)uninitialized
 // use (GCC PR 105593, see pgnn/nn/tanh.hpp); it is reported at the point of instantiation.
@@ -24,6 +30,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -110,12 +117,19 @@ double step_time(const Problem& P, double lambda, bool exact, long steps, int re
   return t[t.size() / 2];
 }
 
+void write_bin(const std::string& path, const double* p, std::size_t n) {
+  std::ofstream f(path, std::ios::binary);
+  f.write(reinterpret_cast<const char*>(p), std::streamsize(n * sizeof(double)));
+  if (!f) throw std::runtime_error("cannot write " + path);
+}
+
 struct Quality {
   TrainResult res;
   double test_rms = 0, rms_fc = 0, inside = 0;
 };
 
-Quality train(const Problem& P, double lambda, bool exact, long max_it) {
+Quality train(const Problem& P, double lambda, bool exact, long max_it, std::uint64_t seed = TrainOptions<double>{}.seed,
+              const std::string& final_path = "") {
   PgnnFeedforward<Model> ff;
   ff.model = P.model;
   ff.zeta = P.zeta0;
@@ -123,8 +137,14 @@ Quality train(const Problem& P, double lambda, bool exact, long max_it) {
   o.lambda = lambda;
   o.op_exact = exact;
   o.max_iterations = max_it;
+  o.seed = seed;
   Quality q;
   q.res = train_pgnn(ff, P.rec.m, P.rec.u, P.split, o);
+  if (!final_path.empty()) {  // best network weights, then zeta
+    VectorX<double> w(ff.net.num_params() + ff.zeta.size());
+    w << ff.net.params(), ff.zeta;
+    write_bin(final_path, w.data(), std::size_t(w.size()));
+  }
   const auto out = ff.evaluate(P.rec.m);
   q.test_rms = rms(gather<double>(P.rec.u - out.f, P.split.test));
   const VectorX<double> fc = gather<double>(out.f_C, P.split.train);
@@ -133,14 +153,14 @@ Quality train(const Problem& P, double lambda, bool exact, long max_it) {
   return q;
 }
 
-void write_bin(const std::string& path, const double* p, std::size_t n) {
-  std::ofstream f(path, std::ios::binary);
-  f.write(reinterpret_cast<const char*>(p), std::streamsize(n * sizeof(double)));
-  if (!f) throw std::runtime_error("cannot write " + path);
+// Problem files for compare_pytorch.py: little-endian float64, C order as in meta.json.
+void write_params0(const std::string& path, std::uint64_t seed) {
+  Mlp<double> net(kPhysicsGuidedInputs, TrainOptions<double>{}.hidden);  // as train_pgnn initialises it
+  net.init_glorot(seed);
+  write_bin(path, net.params().data(), std::size_t(net.num_params()));
 }
 
-// Problem files for compare_pytorch.py: little-endian float64, C order as in meta.json.
-void dump(const Problem& P, const std::string& dir) {
+void dump(const Problem& P, const std::string& dir, long seeds) {
   auto part = [&](const std::vector<Index>& idx, const std::string& name) {
     const Index n = Index(idx.size());
     MatrixX<double> X(7, n);  // per sample: T (4, standardised), q, qd, qdd
@@ -161,12 +181,13 @@ void dump(const Problem& P, const std::string& dir) {
   part(P.split.test, "test");
   const MatrixX<double> U1t = P.basis.U1.transpose();  // r x N col-major = N x r C order
   write_bin(dir + "/U1.bin", U1t.data(), std::size_t(U1t.size()));
-  Mlp<double> net(kPhysicsGuidedInputs, {30, 30});
-  net.init_glorot(TrainOptions<double>{}.seed);
-  write_bin(dir + "/params0.bin", net.params().data(), std::size_t(net.num_params()));
+  write_params0(dir + "/params0.bin", TrainOptions<double>{}.seed);
+  if (seeds > 1)
+    for (long s = 1; s <= seeds; ++s) write_params0(dir + "/params0_s" + std::to_string(s) + ".bin", std::uint64_t(s));
   const MatrixX<double> Nt = P.nullD.transpose();
   write_bin(dir + "/nullD.bin", Nt.data(), std::size_t(Nt.size()));
   std::ofstream m(dir + "/meta.json");
+  m.precision(17);  // phi (20 degrees in radians) would be cut to 6 digits
   auto vec = [](const VectorX<double>& v) {
     std::string s = "[";
     char b[40];
@@ -185,16 +206,69 @@ void dump(const Problem& P, const std::string& dir) {
     << ",\"patience\":" << o.patience << ",\"lambda\":0.1}\n";
 }
 
+// Median of a sample (mean of the two middle values for an even count), min and max.
+struct Spread {
+  double median = 0, min = 0, max = 0;
+};
+Spread spread(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t k = v.size();
+  return {k % 2 ? v[k / 2] : 0.5 * (v[k / 2 - 1] + v[k / 2]), v.front(), v.back()};
+}
+
+// lambda = 0 from start to early stop for seeds 1..K.
+void seed_runs(const Problem& P, long seeds, long max_it, bool json, const std::string& dir) {
+  std::vector<double> secs, its, vals;
+  if (!json) std::printf("train_pgnn lambda = 0 from start to stop, seeds 1..%ld (seed: initial weights and shuffle):\n", seeds);
+  for (long s = 1; s <= seeds; ++s) {
+    const Quality q = train(P, 0.0, false, max_it, std::uint64_t(s), dir.empty() ? "" : dir + "/final_s" + std::to_string(s) + ".bin");
+    secs.push_back(q.res.elapsed_s);
+    its.push_back(double(q.res.iterations));
+    vals.push_back(q.res.best_val);
+    if (json)
+      std::printf("{\"bench\":\"train_to_stop_seed\",\"mode\":\"lambda0\",\"n\":%ld,\"seed\":%ld,\"seconds\":%.4f,\"iterations\":%ld,"
+                  "\"best_iteration\":%ld,\"val_loss\":%.6e,\"test_rms\":%.6e,\"stop\":\"%s\"}\n",
+                  long(P.rec.u.size()), s, q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms,
+                  q.res.stop_reason.c_str());
+    else
+      std::printf("  seed %3ld  %7.2f s  %6ld it (best %6ld)  val loss %.4e  test RMS %.4e  %s\n", s, q.res.elapsed_s, q.res.iterations,
+                  q.res.best_iteration, q.res.best_val, q.test_rms, q.res.stop_reason.c_str());
+    std::fflush(stdout);
+  }
+  const Spread t = spread(secs), i = spread(its), v = spread(vals);
+  if (json)
+    std::printf("{\"bench\":\"train_to_stop_seeds\",\"mode\":\"lambda0\",\"n\":%ld,\"seeds\":%ld,\"seconds_median\":%.4f,\"seconds_min\":%.4f,"
+                "\"seconds_max\":%.4f,\"iterations_median\":%.1f,\"iterations_min\":%.0f,\"iterations_max\":%.0f,\"val_loss_median\":%.6e,"
+                "\"val_loss_min\":%.6e,\"val_loss_max\":%.6e}\n",
+                long(P.rec.u.size()), seeds, t.median, t.min, t.max, i.median, i.min, i.max, v.median, v.min, v.max);
+  else
+    std::printf("  median    %7.2f s  %6.0f it  val loss %.4e   (min-max: %.2f-%.2f s, %.0f-%.0f it, val loss %.4e-%.4e)\n", t.median,
+                i.median, v.median, t.min, t.max, i.min, i.max, v.min, v.max);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const bool smoke = bench::smoke(), json = bench::has_flag(argc, argv, "--json");
   const Index n = Index(bench::flag_value(argc, argv, "--n", smoke ? 5000 : 50000));
+  const long seeds = bench::flag_value(argc, argv, "--seeds", 1);
+  if (seeds < 1) {
+    std::fprintf(stderr, "bench_training: --seeds must be >= 1\n");
+    return 2;
+  }
+  const bool seeds_only = bench::has_flag(argc, argv, "--seeds-only");
+  const long max_it = smoke ? 300 : 100000;
   const auto t0 = Clock::now();
   const Problem P = make_problem(n);
   const double setup_s = std::chrono::duration<double>(Clock::now() - t0).count();
   const std::string dir = bench::flag_string(argc, argv, "--dump", "");
-  if (!dir.empty()) dump(P, dir);
+  if (!dir.empty()) dump(P, dir, seeds);
+  if (seeds_only) {
+    if (!json)
+      std::printf("bench_training: roll-axis record of %ld samples (%zu train), set-up %.2f s\n", long(n), P.split.train.size(), setup_s);
+    seed_runs(P, seeds, max_it, json, dir);
+    return 0;
+  }
   const long steps = smoke ? 50 : 2000;
   const int reps = smoke ? 1 : 5;
   const double t_ls = step_time(P, 0.0, false, steps, reps);
@@ -212,7 +286,6 @@ int main(int argc, char** argv) {
     std::printf("  lambda = 0.1 exact OP   %8.1f us/step  %9.0f steps/s   ratio to plain %.1f\n", 1e6 * t_ex, 1 / t_ex, t_ex / t_ls);
   }
   if (bench::has_flag(argc, argv, "--no-train")) return 0;
-  const long max_it = smoke ? 300 : 100000;
   std::vector<std::pair<std::string, Quality>> runs;
   runs.emplace_back("lambda0", train(P, 0.0, false, max_it));
   runs.emplace_back("lambda0.1_cached", train(P, 0.1, false, max_it));
@@ -229,5 +302,6 @@ int main(int argc, char** argv) {
                   name.c_str(), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc, q.inside,
                   q.res.stop_reason.c_str());
   }
+  if (seeds > 1) seed_runs(P, seeds, max_it, json, dir);
   return 0;
 }
