@@ -10,6 +10,7 @@
 #include <catch2/catch.hpp>
 
 #include <pgnn/input/derivatives.hpp>
+#include <pgnn/models/effect_registry.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/nn/random.hpp>
 #include <pgnn/realtime/realtime_feedforward.hpp>
@@ -71,9 +72,18 @@ PgnnFeedforward<RollAxisModel<S>> make_ff(bool with_effects = true) {
     c.kind = EffectKind::one_sided_spring;
     c.p = {S(-0.5), S(-1), S(0)};
     ff.model.add_effect(c);
+    // A stateful user effect (first-order lag of the velocity, time constant p[0] samples) runs on
+    // the same real-time path.
+    static const auto lag = EffectRegistry<S>{}.add(
+        {"velocity_lag", {"samples"}, {"a"}, [](S, S qd, S, const std::array<S, 3>& p, EffectState<S>& st, S* out) noexcept {
+           st.x[0] += (qd - st.x[0]) / p[0];
+           out[0] = st.x[0];
+         },
+         {}});
+    ff.model.add_effect(make_user_effect(lag, {S(20), S(0), S(0)}));
   }
   ff.zeta.resize(ff.model.num_params());
-  if (with_effects) ff.zeta << S(10), S(2), S(2.5), S(0.3), S(2.0), S(0.022), S(-0.013);
+  if (with_effects) ff.zeta << S(10), S(2), S(2.5), S(0.3), S(2.0), S(0.7), S(0.022), S(-0.013);
   else ff.zeta << S(10), S(2), S(2.5), S(0.022), S(-0.013);
   ff.net = Mlp<S>(4, {30, 30});
   ff.net.init_glorot(9);

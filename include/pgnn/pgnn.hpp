@@ -8,6 +8,7 @@
 #include "models/roll_axis_model.hpp"
 #include "models/linear_axis_model.hpp"
 #include "models/effects.hpp"
+#include "models/effect_registry.hpp"
 #include "models/augmented_model.hpp"
 
 #include "input/relay.hpp"

@@ -1,13 +1,16 @@
 #pragma once
 // The candidate library of the discovery workflow: physically named effects, each a regressor
 // with linear amplitude(s) and, where needed, nonlinear parameters searched over a grid that is
-// derived from the data range. Built-in candidates map to an EffectKind (so a found effect is
-// added to an AugmentedModel and saved in model files); user candidates supply their own column
-// generator through the same interface (they are reported but cannot be added to a model file).
+// derived from the data range. Built-in candidates map to an EffectKind; user candidates made from
+// a UserEffect definition (user_candidate(def, grid)) map to EffectKind::user. Both are added to
+// an AugmentedModel when found and saved in model files. A candidate made from a bare column
+// generator (the other user_candidate overload) is searched and reported only: it has no per-sample
+// form a model could evaluate, so the discovery loop stops after naming it.
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -24,7 +27,8 @@ using ParamPoint = std::array<S, 3>;
 template <class S>
 struct Candidate {
   std::string name;                        // reported name (built-in: effect_name(kind))
-  std::optional<EffectKind> kind;          // built-in effect, or empty for a user candidate
+  std::optional<EffectKind> kind;          // effect kind (user: see `user`); empty: report-only
+  std::shared_ptr<const UserEffect<S>> user;  // the definition of a user effect kind
   int columns = 1;                         // number of linear amplitudes
   std::vector<std::string> parameter_names;  // names of p[0..] (nonlinear parameters)
   std::vector<std::string> amplitude_names;
@@ -35,8 +39,10 @@ struct Candidate {
   // N x columns regressor of a time-ordered record at parameter point p.
   std::function<MatrixX<S>(const Motion<S>&, const ParamPoint<S>&)> generate;
 
+  bool addable() const noexcept { return kind.has_value(); }
   Effect<S> effect(const ParamPoint<S>& p) const {
-    if (!kind) PGNN_THROW("candidate '" + name + "' is user-defined and has no built-in effect");
+    if (!kind) PGNN_THROW("candidate '" + name + "' is a bare column generator and cannot be added to a model");
+    if (*kind == EffectKind::user) return make_user_effect(user, p);
     Effect<S> e;
     e.kind = *kind;
     e.p = p;
@@ -79,7 +85,33 @@ Candidate<S> builtin_candidate(EffectKind k, std::vector<ParamPoint<S>> grid, in
   return c;
 }
 
-// A user candidate: name, number of columns, parameter names, grid and generator.
+// A user effect kind as a candidate: searched over `grid` (p[refine_index] then refined by golden
+// section, on a log scale if refine_log), and added to the model when found.
+template <class S>
+Candidate<S> user_candidate(std::shared_ptr<const UserEffect<S>> def, std::vector<ParamPoint<S>> grid = {}, int refine_index = -1,
+                            bool refine_log = false) {
+  if (!def) PGNN_THROW("user_candidate: no definition");
+  def->validate_definition();
+  const int np = int(def->parameter_names.size());
+  if (refine_index >= np) PGNN_THROW("user_candidate '" + def->name + "': refine_index beyond its parameters");
+  Candidate<S> c;
+  c.name = def->name;
+  c.kind = EffectKind::user;
+  c.user = def;
+  c.columns = int(def->amplitude_names.size());
+  c.parameter_names = def->parameter_names;
+  c.amplitude_names = def->amplitude_names;
+  c.grid = grid.empty() ? std::vector<ParamPoint<S>>{ParamPoint<S>{}} : std::move(grid);
+  for (const auto& p : c.grid) make_user_effect(def, p).validate("user_candidate '" + def->name + "' grid");
+  c.refine_index = refine_index;
+  c.refine_log = refine_log;
+  for (int i = 0; i < np; ++i) c.report_parameters.push_back(i);
+  c.generate = [def](const Motion<S>& m, const ParamPoint<S>& p) { return effect_regressor(make_user_effect(def, p), m); };
+  return c;
+}
+
+// A report-only user candidate: name, number of columns, parameter names, grid and a generator of
+// the whole record's columns.
 template <class S>
 Candidate<S> user_candidate(std::string name, int columns, std::vector<std::string> parameter_names,
                             std::vector<ParamPoint<S>> grid,
@@ -174,6 +206,8 @@ std::vector<Candidate<S>> default_candidates(const Motion<S>& m, const Candidate
         for (S qc : detail::logspace<S>(range * S(0.002), range * S(0.1), o.hysteresis_grid)) g.push_back({qc, 0, 0});
         out.push_back(builtin_candidate<S>(k, g, 0, true, {0}));
         break;
+      case EffectKind::user:
+        PGNN_THROW("default_candidates: 'user' is not a built-in kind (pass user candidates as extra candidates)");
     }
   }
   return out;

@@ -73,7 +73,7 @@ struct DiscoveryOptions {
   NamingOptions naming{};
   CandidateOptions candidates{};
   LocalisationOptions localisation{};
-  std::vector<Candidate<S>> extra_candidates;  // user candidates (reported; the loop stops at one, see README)
+  std::vector<Candidate<S>> extra_candidates;  // user candidates (a report-only one stops the loop, see candidates.hpp)
   PhysicalFitOptions<S> fit{};                 // fit.fixed: indices of the initial model held fixed
   int max_effects = 6;
   double confirm_alpha = 0.01;                 // held-out confirmation, one-sided
@@ -325,8 +325,8 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     fe.heldout_rms_before = rms(detail::rows_of(r_all, ho));
     fe.sim_error_before = sim_now;
     fe.base_before = base_values(model, zeta, se_now);
-    if (!cand.kind) {
-      // A user candidate cannot be added to an AugmentedModel: report it and stop.
+    if (!cand.addable()) {
+      // A bare column generator cannot be added to an AugmentedModel: report it and stop.
       fe.parameters.clear();
       for (int i : cand.report_parameters) fe.parameters.push_back({cand.parameter_names[std::size_t(i)], double(sc.p[std::size_t(i)]), NAN});
       rep.effects.push_back(fe);

@@ -5,6 +5,7 @@
 // f_C in place of u - f_M); absorb adds the named effects to the physical model, refits it and
 // retrains the PGNN, and reports how much RMS(f_C) shrank.
 #include <cmath>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -22,6 +23,7 @@ template <class S>
 struct ExplainedEffect {
   std::string name;
   std::optional<EffectKind> kind;
+  std::shared_ptr<const UserEffect<S>> user;  // when kind == EffectKind::user
   ParamPoint<S> p{};
   double p_value = 1;
   double fraction = 0;    // share of the (remaining) f_C energy it explains
@@ -38,7 +40,8 @@ struct Explanation {
 template <class Base>
 Explanation<typename Base::Scalar> explain_network(const PgnnFeedforward<Base>& ff, const Motion<typename Base::Scalar>& m,
                                                    const std::vector<Index>& train, const NamingOptions& no = {},
-                                                   const CandidateOptions& co = {}, int max_effects = 4) {
+                                                   const CandidateOptions& co = {}, int max_effects = 4,
+                                                   const std::vector<Candidate<typename Base::Scalar>>& extra_candidates = {}) {
   using S = typename Base::Scalar;
   Explanation<S> ex;
   const VectorX<S> fc_all = ff.evaluate(m).f_C;
@@ -48,6 +51,7 @@ Explanation<typename Base::Scalar> explain_network(const PgnnFeedforward<Base>& 
   const MatrixX<S> T = detail::rows_of(ff.model.jacobian(m, ff.zeta), train);
   const auto names = ff.model.parameter_names();
   std::vector<Candidate<S>> cands = default_candidates(m, co);
+  for (const auto& c : extra_candidates) cands.push_back(c);
   MatrixX<S> Tcur = T;
   std::vector<std::string> ncur = names;
   VectorX<S> r = fc;
@@ -59,7 +63,7 @@ Explanation<typename Base::Scalar> explain_network(const PgnnFeedforward<Base>& 
     if (nr.winner < 0) break;
     const auto& sc = nr.scores[std::size_t(nr.winner)];
     const Candidate<S> c = cands[std::size_t(sc.candidate)];
-    ex.effects.push_back({c.name, c.kind, sc.p, nr.family_p, sc.fraction});
+    ex.effects.push_back({c.name, c.kind, c.user, sc.p, nr.family_p, sc.fraction});
     // Extend the explained span by the candidate's columns and take them out of f_C.
     const MatrixX<S> C = candidate_columns(c, m, train, sc.p);
     MatrixX<S> Tn(Tcur.rows(), Tcur.cols() + C.cols());
@@ -85,7 +89,7 @@ struct Absorption {
   std::vector<std::string> added;
 };
 
-// Adds the built-in effects of an explanation to ff's physical model, refits it on the training
+// Adds the effects of an explanation (built-in and user kinds) to ff's physical model, refits it on the training
 // rows of split and retrains the PGNN with the same options.
 template <class Base>
 Absorption<Base> absorb(const PgnnFeedforward<Base>& ff, const Explanation<typename Base::Scalar>& ex, const Motion<typename Base::Scalar>& m,
@@ -100,10 +104,11 @@ Absorption<Base> absorb(const PgnnFeedforward<Base>& ff, const Explanation<typen
   VectorX<S> z = ff.zeta;
   std::vector<int> fixed = fopt.fixed;
   for (const auto& e : ex.effects) {
-    if (!e.kind) continue;
+    if (!e.kind) continue;  // a report-only candidate
     Effect<S> eff;
     eff.kind = *e.kind;
     eff.p = e.p;
+    eff.user = e.user;
     const int nl = nf.model.num_linear(), cols = eff.columns();
     nf.model.add_effect(eff);
     VectorX<S> z1(nf.model.num_params());

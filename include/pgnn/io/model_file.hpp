@@ -5,7 +5,8 @@
 //
 // {"format": "pgnn-model", "format_version": 1, "pgnn_version": ..., "method": ...,
 //  "sample_time": Ts, "lambda": ..., "op_subspace": "regressor|tangent",
-//  "physical_model": {"kind": ..., "constants": {...}, "effects": [{"name": ..., "parameters": {...}}]},
+//  "physical_model": {"kind": ..., "constants": {...},
+//                     "effects": [{"name": ..., "user": true (user effects only), "parameters": {...}}]},
 //  "zeta": {"names": [...], "values": [...]},
 //  "network": null | {"inputs": 4, "hidden": [30, 30], "activation": "tanh", "output_bias": false,
 //              "layers": [{"weights": [n_l * n_{l-1}, column-major], "bias": [n_l]}], "output": [n_L]},
@@ -19,6 +20,7 @@
 #include <vector>
 
 #include "../feedforward/pgnn_feedforward.hpp"
+#include "../models/effect_registry.hpp"
 #include "../version.hpp"
 #include "atomic_file.hpp"
 #include "json.hpp"
@@ -75,8 +77,9 @@ json::Value model_to_json(const PgnnFeedforward<Base>& ff) {
   for (const auto& e : ff.model.effects) {
     Value ej = Value::object();
     ej["name"] = e.name();
+    if (e.kind == EffectKind::user) ej["user"] = true;
     Value pj = Value::object();
-    const auto names = effect_parameter_names(e.kind);
+    const auto names = e.parameter_names();
     for (std::size_t i = 0; i < names.size(); ++i) pj[names[i]] = static_cast<double>(e.p[i]);
     ej["parameters"] = pj;
     eff.push_back(ej);
@@ -139,9 +142,10 @@ void save_model(const PgnnFeedforward<Base>& ff, const std::string& path) {
 inline std::string model_kind(const json::Value& j) { return j.at("physical_model").at("kind").as_string(); }
 inline std::string peek_model_kind(const std::string& path) { return model_kind(json::parse_file(path)); }
 
+// User effects in the file are rebound by name to the definitions in `registry`.
 template <class Base>
-PgnnFeedforward<Base> model_from_json(const json::Value& j, std::optional<double> expected_sample_time = std::nullopt,
-                                      double sample_time_rel_tol = 1e-6) {
+PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry<typename Base::Scalar>& registry,
+                                      std::optional<double> expected_sample_time = std::nullopt, double sample_time_rel_tol = 1e-6) {
   using S = typename Base::Scalar;
   if (!j.is_object()) j.fail("expected a pgnn model object");
   if (j.at("format").as_string() != "pgnn-model") j.at("format").fail("expected \"pgnn-model\"");
@@ -180,12 +184,29 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, std::optional<double
   for (const auto& e : pm.at("effects").as_array()) {
     Effect<S> ef;
     const json::Value& nm = e.at("name");
-    try {
-      ef.kind = effect_kind_from_name(nm.as_string());
-    } catch (const Error& err) {
-      nm.fail(err.what());
+    const std::string name = nm.as_string();
+    const bool user = e.find("user") != nullptr && e.at("user").as_bool();
+    bool builtin = false;
+    for (int i = 0; i < kEffectKinds && !user; ++i)
+      if (name == effect_name(static_cast<EffectKind>(i))) {
+        ef.kind = static_cast<EffectKind>(i);
+        builtin = true;
+      }
+    if (!builtin) {
+      ef.user = registry.find(name);
+      if (!ef.user) {
+        if (user)
+          nm.fail("user effect '" + name + "' is not registered with the loader (registered: " + registry.names_text() +
+                  "); pass an EffectRegistry holding its definition to load_model");
+        try {
+          effect_kind_from_name(name);
+        } catch (const Error& err) {
+          nm.fail(std::string(err.what()) + ", or a user effect registered with the loader (registered: " + registry.names_text() + ")");
+        }
+      }
+      ef.kind = EffectKind::user;
     }
-    const auto pn = effect_parameter_names(ef.kind);
+    const auto pn = ef.parameter_names();
     for (std::size_t i = 0; i < pn.size(); ++i) ef.p[i] = finite(e.at("parameters").at(pn[i]));
     try {
       ef.validate("effect");
@@ -264,11 +285,22 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, std::optional<double
   return ff;
 }
 
+template <class Base>
+PgnnFeedforward<Base> model_from_json(const json::Value& j, std::optional<double> expected_sample_time = std::nullopt,
+                                      double sample_time_rel_tol = 1e-6) {
+  return model_from_json<Base>(j, EffectRegistry<typename Base::Scalar>{}, expected_sample_time, sample_time_rel_tol);
+}
+
 // Loads and validates a model file; with expected_sample_time, a model trained at another sample
-// time is rejected.
+// time is rejected. A file with user effects needs the registry that defines them.
+template <class Base>
+PgnnFeedforward<Base> load_model(const std::string& path, const EffectRegistry<typename Base::Scalar>& registry,
+                                 std::optional<double> expected_sample_time = std::nullopt) {
+  return model_from_json<Base>(json::parse_file(path), registry, expected_sample_time);
+}
 template <class Base>
 PgnnFeedforward<Base> load_model(const std::string& path, std::optional<double> expected_sample_time = std::nullopt) {
-  return model_from_json<Base>(json::parse_file(path), expected_sample_time);
+  return model_from_json<Base>(json::parse_file(path), EffectRegistry<typename Base::Scalar>{}, expected_sample_time);
 }
 
 }  // namespace pgnn

@@ -55,7 +55,7 @@ public:
     }
     int c = kBaseLinear;
     for (const auto& e : effects) {
-      const auto amp = effect_amplitude_names(e.kind);
+      const auto amp = e.amplitude_names();
       for (int j = 0; j < e.columns(); ++j, ++c)
         if (c == i) return e.name() + "." + amp[static_cast<std::size_t>(j)];
     }
