@@ -146,3 +146,53 @@ TEST_CASE("Cached OP estimator with B = N equals the exact regularizer gradient"
   CHECK(Jc == Approx(Je2).epsilon(1e-12));
   CHECK((gc - ge).norm() <= 1e-10 * (1 + ge.norm()));
 }
+
+TEST_CASE("Cached OP: a refresh gives U1^T g of fresh outputs; the pass-weighted batch correction removes the stale bias",
+          "[objective][op]") {
+  Fixture fx(false);
+  VectorX<double> zscale = VectorX<double>::Ones(fx.model.num_params());
+  PgnnObjective<RollAxisModeld> obj(fx.model, fx.m, fx.u, fx.T, fx.idx, fx.net, fx.zeta0, zscale, 0.1, &fx.basis, true);
+  const VectorX<double> th0 = obj.initial_theta(fx.net);
+  VectorX<double> th1 = th0;
+  for (Index i = 0; i < obj.num_net(); ++i) th1(i) += 0.05 * std::sin(1.3 * double(i) + 0.2);  // the network moved
+  MatrixX<double> Tt(fx.T.rows(), Index(fx.idx.size()));  // the training columns, in U1's row order
+  for (std::size_t k = 0; k < fx.idx.size(); ++k) Tt.col(Index(k)) = fx.T.col(fx.idx[k]);
+  auto fresh_s = [&](const VectorX<double>& th) {
+    Mlpd net = fx.net;
+    net.params() = th.head(obj.num_net());
+    return VectorX<double>(fx.basis.U1.transpose() * net.predict(Tt).transpose());
+  };
+  const VectorX<double> s0 = fresh_s(th0), s1 = fresh_s(th1);
+  REQUIRE((s1 - s0).norm() > 1e-2 * s1.norm());
+  obj.refresh_cache(th1);
+  CHECK((obj.op_cache_coefficients() - s1).norm() <= 1e-12 * (1 + s1.norm()));
+  // From a cache of th0 outputs, a first batch of B drawn from the N samples at th1: with weight
+  // N/B its s is an unbiased estimate of U1^T g(th1) (the mean over a partition of the samples
+  // into batches is exact); the plain cache (weight 1) keeps (1 - B/N) of the stale difference.
+  const std::vector<Index> all = obj.all_positions();
+  const std::size_t N = all.size(), B = N / 4;
+  REQUIRE(N % 4 == 0);
+  VectorX<double> mean_w = VectorX<double>::Zero(s1.size()), mean_1 = mean_w, g;
+  for (std::size_t b = 0; b < 4; ++b) {
+    const std::vector<Index> pos(all.begin() + long(b * B), all.begin() + long((b + 1) * B));
+    for (double w : {double(N) / double(B), 1.0}) {
+      obj.refresh_cache(th0);
+      obj.set_stale_weight(w);
+      obj.gradient(th1, pos, g);
+      (w == 1.0 ? mean_1 : mean_w) += obj.op_gradient_coefficients() / 4.0;
+      // The cache itself holds the batch's fresh outputs and the others' old ones, whatever w.
+      Mlpd net = fx.net;
+      net.params() = th1.head(obj.num_net());
+      const RowVectorX<double> g1 = net.predict(Tt);
+      net.params() = th0.head(obj.num_net());
+      RowVectorX<double> gc = net.predict(Tt);
+      for (Index k : pos) gc(k) = g1(k);
+      const VectorX<double> sc = fx.basis.U1.transpose() * gc.transpose();
+      CHECK((obj.op_cache_coefficients() - sc).norm() <= 1e-12 * (1 + sc.norm()));
+    }
+  }
+  CHECK((mean_w - s1).norm() <= 1e-12 * (1 + s1.norm()));
+  const VectorX<double> biased = s0 + 0.25 * (s1 - s0);
+  CHECK((mean_1 - biased).norm() <= 1e-12 * (1 + s1.norm()));
+  CHECK((mean_1 - s1).norm() > 0.5 * (s1 - s0).norm());
+}

@@ -1,6 +1,6 @@
 // Training behaviour: determinism (same seed, same bits), divergence handling, interruption,
 // early stopping and the restored best parameters, the tangent OP subspace, float training,
-// the split, and input validation.
+// the split, input validation, and the cached OP estimator against the exact OP term.
 #include <catch2/catch.hpp>
 
 #include <pgnn/io/model_file.hpp>
@@ -222,4 +222,33 @@ TEST_CASE("min_iterations: evaluations during the warm-up do not count towards p
   o.min_iterations = -1;
   auto c = start(d);
   CHECK_THROWS_WITH(train_pgnn(c, d.m, d.u, sp, o), Catch::Contains("min_iterations"));
+}
+
+// The cached OP estimator's default stale correction follows the exact OP term (recomputed over all
+// N samples each step): after training the part of f_C inside span(U1) agrees within 1.5x (seen:
+// 0.93-1.09x over seeds 1-4). The former default (the plain cache, refreshed at every validation)
+// gave 0.27x and 1.6x for these seeds.
+TEST_CASE("The cached OP estimator ends with as much of f_C inside span(U1) as the exact OP term", "[train][op]") {
+  const auto d = make_data<double>(6000);
+  const Split sp = make_split(d.m.size(), SplitOptions{});
+  const auto basis = [&] {
+    AugmentedModel<RollAxisModeld> model;
+    const Motion<double> mt{gather(d.m.q, sp.train), gather(d.m.qd, sp.train), gather(d.m.qdd, sp.train)};
+    return OpBasis<double>::from_columns(model.regressor(mt, d.zeta.tail(2)));
+  }();
+  auto inside = [&](bool exact, std::uint64_t seed) {
+    TrainOptions<double> o;
+    o.seed = seed;
+    o.max_iterations = 3000;
+    o.op_exact = exact;
+    auto ff = start(d);
+    train_pgnn(ff, d.m, d.u, sp, o);
+    return double(basis.fraction_inside(gather<double>(ff.evaluate(d.m).f_C, sp.train)));
+  };
+  for (std::uint64_t seed : {1, 4}) {
+    const double ex = inside(true, seed), cached = inside(false, seed);
+    INFO("seed " << seed << ": ||P_U1 f_C|| / ||f_C|| exact " << ex << ", cached " << cached);
+    CHECK(cached < 1.5 * ex);
+    CHECK(cached > ex / 1.5);
+  }
 }

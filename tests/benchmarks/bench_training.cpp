@@ -8,6 +8,12 @@
 //     validation loss and test residual RMS.
 //  3. --quality: the same training with the exact OP term, and the quality figures of both
 //     (test residual RMS, RMS(f_C), ||P_U1 f_C|| / ||f_C||): the cached estimator must match it.
+// The cached OP step timing includes the estimator's stale correction and the amortised exact
+// cache refreshes of its schedule (none by default); the exact refresh time is printed.
+// Cached OP estimator variants (TrainOptions::op_correction, op_refresh_interval):
+// --correction=none|sample|pass, --refresh=K (every K iterations; -1: every validation, the former
+// default). --only-cached: no lambda = 0 training; --no-cached: no cached lambda = 0.1 training (with
+// --quality: the exact run alone); --seed=S: the seed of the lambda = 0.1 trainings.
 // Flags: --json (JSON lines), --n=N samples, --dump=DIR (writes the training problem for
 // compare_pytorch.py: standardised inputs, targets, U1, zeta0, zscale, free directions, initial
 // weights), --no-train (steps only), --no-exact (skip the exact-OP step timing). PGNN_BENCH_SMOKE=1: 5,000 samples, few steps, 300 iterations.
@@ -83,8 +89,14 @@ Problem make_problem(Index n) {
   return P;
 }
 
-// Median seconds per Adam step over `reps` runs of `steps` steps.
-double step_time(const Problem& P, double lambda, bool exact, long steps, int reps) {
+// The cached OP estimator's options (--correction=none|sample|pass, --refresh=K; defaults: the
+// library's), used by the step timing and the training runs.
+TrainOptions<double> g_op{};
+
+// Median seconds per Adam step over `reps` runs of `steps` steps. The cached OP estimator's steps
+// include its stale correction and the amortised exact refreshes of its cache on the training
+// schedule (every g_op.op_refresh_interval steps; < 0: once per epoch, at the validation evaluation).
+double step_time(const Problem& P, double lambda, bool exact, long steps, int reps, double* refresh_s = nullptr) {
   Mlp<double> net(kPhysicsGuidedInputs, {30, 30});
   net.init_glorot(1);
   PgnnObjective<Model> obj(P.model, P.rec.m, P.rec.u, P.T, P.split.train, net, P.zeta0, P.zscale, lambda,
@@ -95,6 +107,11 @@ double step_time(const Problem& P, double lambda, bool exact, long steps, int re
   std::vector<Index> perm = obj.all_positions(), batch(256);
   std::size_t cursor = perm.size();
   obj.refresh_cache(theta);
+  const Index ntr = obj.samples(), B = Index(batch.size());
+  const long epoch = long((ntr + B - 1) / B);
+  const bool cached = lambda > 0 && !exact;
+  const long refresh = !cached ? 0 : g_op.op_refresh_interval < 0 ? epoch : g_op.op_refresh_interval;
+  long it = 0;
   auto one = [&] {
     for (auto& b : batch) {
       if (cursor >= perm.size()) {
@@ -103,8 +120,13 @@ double step_time(const Problem& P, double lambda, bool exact, long steps, int re
       }
       b = perm[cursor++];
     }
+    if (cached && g_op.op_correction != OpStaleCorrection::none) {  // as train_pgnn
+      const Index R = g_op.op_correction == OpStaleCorrection::sample ? ntr : std::max<Index>(B, Index(perm.size()) - Index(cursor) + B);
+      obj.set_stale_weight(double(std::min<Index>(R, ntr)) / double(B));
+    }
     obj.gradient(theta, batch, grad, exact);
     theta += adam.step(grad);
+    if (refresh > 0 && ++it % refresh == 0) obj.refresh_cache(theta);
   };
   for (long i = 0; i < std::max<long>(2, steps / 10); ++i) one();  // warm-up
   std::vector<double> t;
@@ -114,6 +136,16 @@ double step_time(const Problem& P, double lambda, bool exact, long steps, int re
     t.push_back(std::chrono::duration<double>(Clock::now() - t0).count() / double(steps));
   }
   std::sort(t.begin(), t.end());
+  if (cached && refresh_s) {  // one exact refresh of the cache (all N outputs), median of 5
+    std::vector<double> r;
+    for (int i = 0; i < 5; ++i) {
+      const auto t0 = Clock::now();
+      obj.refresh_cache(theta);
+      r.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
+    }
+    std::sort(r.begin(), r.end());
+    *refresh_s = r[2];
+  }
   return t[t.size() / 2];
 }
 
@@ -134,6 +166,8 @@ Quality train(const Problem& P, double lambda, bool exact, long max_it, std::uin
   ff.model = P.model;
   ff.zeta = P.zeta0;
   TrainOptions<double> o;
+  o.op_correction = g_op.op_correction;
+  o.op_refresh_interval = g_op.op_refresh_interval;
   o.lambda = lambda;
   o.op_exact = exact;
   o.max_iterations = max_it;
@@ -257,6 +291,17 @@ int main(int argc, char** argv) {
     return 2;
   }
   const bool seeds_only = bench::has_flag(argc, argv, "--seeds-only");
+  const std::string corr = bench::flag_string(argc, argv, "--correction", "");
+  if (corr == "none") g_op.op_correction = OpStaleCorrection::none;
+  else if (corr == "sample") g_op.op_correction = OpStaleCorrection::sample;
+  else if (corr == "pass") g_op.op_correction = OpStaleCorrection::pass;
+  else if (!corr.empty()) {
+    std::fprintf(stderr, "bench_training: --correction must be none, sample or pass\n");
+    return 2;
+  }
+  g_op.op_refresh_interval = bench::flag_value(argc, argv, "--refresh", g_op.op_refresh_interval);
+  const std::uint64_t cached_seed = std::uint64_t(bench::flag_value(argc, argv, "--seed", long(TrainOptions<double>{}.seed)));
+  const bool only_cached = bench::has_flag(argc, argv, "--only-cached");
   const long max_it = smoke ? 300 : 100000;
   const auto t0 = Clock::now();
   const Problem P = make_problem(n);
@@ -272,7 +317,8 @@ int main(int argc, char** argv) {
   const long steps = smoke ? 50 : 2000;
   const int reps = smoke ? 1 : 5;
   const double t_ls = step_time(P, 0.0, false, steps, reps);
-  const double t_op = step_time(P, 0.1, false, steps, reps);
+  double t_refresh = 0;
+  const double t_op = step_time(P, 0.1, false, steps, reps, &t_refresh);
   const double t_ex = bench::has_flag(argc, argv, "--no-exact") ? 0.0 : step_time(P, 0.1, true, smoke ? 3 : 20, smoke ? 1 : 3);
   const std::size_t ntr = P.split.train.size();
   if (json) {
@@ -282,14 +328,14 @@ int main(int argc, char** argv) {
     std::printf("bench_training: roll-axis record of %ld samples (%zu train), OP rank %d, set-up %.2f s\n", long(n), ntr, P.basis.rank, setup_s);
     std::printf("Adam minibatch step, batch 256 (median of %d runs):\n", reps);
     std::printf("  lambda = 0              %8.1f us/step  %9.0f steps/s\n", 1e6 * t_ls, 1 / t_ls);
-    std::printf("  lambda = 0.1 cached OP  %8.1f us/step  %9.0f steps/s   OP cost ratio %.2f\n", 1e6 * t_op, 1 / t_op, t_op / t_ls);
+    std::printf("  lambda = 0.1 cached OP  %8.1f us/step  %9.0f steps/s   OP cost ratio %.2f (exact cache refresh %.2f ms)\n", 1e6 * t_op, 1 / t_op, t_op / t_ls, 1e3 * t_refresh);
     std::printf("  lambda = 0.1 exact OP   %8.1f us/step  %9.0f steps/s   ratio to plain %.1f\n", 1e6 * t_ex, 1 / t_ex, t_ex / t_ls);
   }
   if (bench::has_flag(argc, argv, "--no-train")) return 0;
   std::vector<std::pair<std::string, Quality>> runs;
-  runs.emplace_back("lambda0", train(P, 0.0, false, max_it));
-  runs.emplace_back("lambda0.1_cached", train(P, 0.1, false, max_it));
-  if (bench::has_flag(argc, argv, "--quality")) runs.emplace_back("lambda0.1_exact", train(P, 0.1, true, max_it));
+  if (!only_cached) runs.emplace_back("lambda0", train(P, 0.0, false, max_it));
+  if (!bench::has_flag(argc, argv, "--no-cached")) runs.emplace_back("lambda0.1_cached", train(P, 0.1, false, max_it, cached_seed));
+  if (bench::has_flag(argc, argv, "--quality")) runs.emplace_back("lambda0.1_exact", train(P, 0.1, true, max_it, cached_seed));
   if (!json) std::printf("train_pgnn from start to stop (default options):\n");
   for (const auto& [name, q] : runs) {
     if (json)

@@ -6,8 +6,13 @@
 //   J_B = (N/B) sum_{k in B} eps_k^2 + lambda ||s||^2,
 //   dJ_B/dg_k = (N/B) (-2 eps_k + 2 lambda U1[k,:] s),
 // where s = U1^T g is kept up to date from a per-sample cache of network outputs (O(B r) per
-// step). With B = N the estimate is the exact J and gradient. The exact mode recomputes s and
+// step). The cache entries outside the batch are stale (up to a pass over the data old); the
+// gradient's s adds (w - 1) d, d = U1[batch,:]^T (g_batch - cache_batch), to the cache sum, with a
+// weight w set by the trainer (set_stale_weight; train_pgnn's default: R/B, R the samples not yet
+// drawn in the current pass, which removes the staleness bias of those samples in expectation).
+// With B = N (and w = 1) the estimate is the exact J and gradient. The exact mode recomputes s and
 // the penalty gradient over all N samples every step instead (reference, O(N) per step).
+#include <algorithm>
 #include <vector>
 
 #include "../error.hpp"
@@ -90,11 +95,22 @@ public:
   }
 
   // Recomputes the network-output cache and s = U1^T g at theta (cached OP mode).
+  // In column blocks that keep the activations in cache, with persistent work buffers (no
+  // allocation after the first refresh).
   void refresh_cache(const VectorX<S>& th) {
     if (!(lambda_ > S(0))) return;
     net_.params() = th.head(num_net());
-    gcache_ = net_.predict(T_).transpose();
-    s_ = basis_->U1.transpose() * gcache_;
+    const Index N = samples();
+    gcache_.resize(N);
+    for (Index c0 = 0; c0 < N; c0 += kRefreshBlock) {
+      const Index nc = std::min<Index>(kRefreshBlock, N - c0);
+      const bool full = nc == kRefreshBlock;
+      RowVectorX<S>& y = full ? gr_ : gr_tail_;
+      net_.forward(T_.middleCols(c0, nc), y, full ? wsr_ : wsr_tail_);
+      gcache_.segment(c0, nc) = y.transpose();
+    }
+    s_.resize(basis_->U1.cols());
+    s_.noalias() = basis_->U1.transpose() * gcache_;
   }
 
   // Minibatch estimate of J and its gradient at theta; pos are distinct training positions.
@@ -119,23 +135,31 @@ public:
     grad.setZero(num_params());
     if (lambda_ > S(0)) {
       if (exact_op) {
-        RowVectorX<S> gall;
-        typename Mlp<S>::Workspace w2;
-        net_.forward(T_, gall, w2);
-        const VectorX<S> s = basis_->U1.transpose() * gall.transpose();
-        J += lambda_ * s.squaredNorm();
-        const RowVectorX<S> dyall = (S(2) * lambda_) * (basis_->U1 * s).transpose();
-        VectorX<S> gR(num_net());
-        net_.backward(T_, dyall, w2, gR);
-        grad.head(num_net()) += gR;
+        // Persistent buffers: fresh large allocations each step cost more than the arithmetic.
+        net_.forward(T_, gall_, wse_);
+        se_.resize(basis_->U1.cols());
+        se_.noalias() = basis_->U1.transpose() * gall_.transpose();
+        J += lambda_ * se_.squaredNorm();
+        dyall_.resize(N);
+        dyall_.noalias() = (S(2) * lambda_) * (basis_->U1 * se_).transpose();
+        gR_.resize(num_net());
+        net_.backward(T_, dyall_, wse_, gR_);
+        grad.head(num_net()) += gR_;
       } else {
+        // d = U1[batch,:]^T (g_batch - gcache_batch): the batch's part of the cache's staleness.
+        d_.setZero(s_.size());
         for (Index b = 0; b < B; ++b) {
           const Index k = pos[std::size_t(b)];
-          s_ += basis_->U1.row(k).transpose() * (g_(b) - gcache_(k));
+          d_ += basis_->U1.row(k).transpose() * (g_(b) - gcache_(k));
           gcache_(k) = g_(b);
         }
-        J += lambda_ * s_.squaredNorm();
-        for (Index b = 0; b < B; ++b) dy_(b) += c * S(2) * lambda_ * basis_->U1.row(pos[std::size_t(b)]).dot(s_);
+        s_ += d_;
+        // The gradient's s: the updated cache sum plus (w - 1) d, the batch's staleness
+        // extrapolated to the samples it stands for (w = 1: the plain cache).
+        sh_ = s_;
+        if (op_w_ != S(1)) sh_ += (op_w_ - S(1)) * d_;
+        J += lambda_ * sh_.squaredNorm();
+        for (Index b = 0; b < B; ++b) dy_(b) += c * S(2) * lambda_ * basis_->U1.row(pos[std::size_t(b)]).dot(sh_);
       }
     }
     if (num_net() > 0) {
@@ -162,6 +186,17 @@ public:
     return J;
   }
 
+  // Cached OP mode: the weight w of the batch's staleness d = U1[batch,:]^T (g - gcache) in the
+  // gradient's s = U1^T gcache + (w - 1) d (after the cache update). 1 (default): the plain cache;
+  // R/B, with the batch drawn uniformly from R samples whose cache entries are all older than the
+  // batch's, estimates U1^T g over those R without bias. With B = N and w = 1 the gradient is exact.
+  void set_stale_weight(S w) noexcept { op_w_ = w; }
+  S stale_weight() const noexcept { return op_w_; }
+  // s = U1^T gcache (cached OP mode; empty before the first refresh or gradient).
+  const VectorX<S>& op_cache_coefficients() const noexcept { return s_; }
+  // The s of the last cached-mode gradient (the cache sum with the stale correction).
+  const VectorX<S>& op_gradient_coefficients() const noexcept { return sh_; }
+
   std::vector<Index> all_positions() const {
     std::vector<Index> a(static_cast<std::size_t>(samples()));
     for (Index k = 0; k < samples(); ++k) a[std::size_t(k)] = k;
@@ -181,8 +216,13 @@ private:
   // work buffers
   MatrixX<S> Tb_;
   RowVectorX<S> g_, dy_;
-  typename Mlp<S>::Workspace ws_;
-  VectorX<S> gcache_, s_;
+  typename Mlp<S>::Workspace ws_, wsr_, wsr_tail_;
+  RowVectorX<S> gr_, gr_tail_, gall_, dyall_;
+  typename Mlp<S>::Workspace wse_;
+  VectorX<S> se_, gR_;
+  static constexpr Index kRefreshBlock = 2048;
+  VectorX<S> gcache_, s_, d_, sh_;
+  S op_w_ = S(1);
   VectorX<S> zeta_, fM_, eps_, gn_, gz_;
 };
 
