@@ -15,6 +15,7 @@
 //  - publish(ff) from one non-real-time thread swaps in new parameters (same architecture) through
 //    a triple buffer; the real-time thread picks them up at its next step, without locks.
 // Net is MlpEvaluator<S> (run-time sized) or FixedMlp<S, 4, ...> (compile-time sized).
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -78,7 +79,7 @@ public:
     const S fM = model_.eval(q, qd, qdd, P.zeta.data(), scratch_);
     S fC = S(0);
     if (has_net_) {
-      P.standardizer.apply_one(t, x);
+      for (int i = 0; i < kPhysicsGuidedInputs; ++i) x[i] = (t[i] - P.mean[i]) * P.inv_scale[i];
       fC = P.net(x);
     }
     const bool outside = !P.envelope.contains(q, qd, qdd, opt_.envelope_margin);
@@ -132,8 +133,7 @@ public:
     if (ff.zeta.size() != b.zeta.size() || ff.has_network() != has_net_) return false;
     if (has_net_ && !b.net.set_params(ff.net.params())) return false;
     b.zeta = ff.zeta;
-    b.standardizer.mean = ff.standardizer.mean;
-    b.standardizer.scale = ff.standardizer.scale;
+    set_standardization(b, ff.standardizer);
     b.envelope = ff.envelope;
     buf_.publish();
     return true;
@@ -142,14 +142,22 @@ public:
 private:
   struct Params {
     VectorX<S> zeta;
-    Standardizer<S> standardizer;
+    // Standardisation as fixed-size arrays with the reciprocal scale: no division per sample.
+    std::array<S, kPhysicsGuidedInputs> mean{}, inv_scale{};
     Envelope<S> envelope;
     Net net;
   };
+  static void set_standardization(Params& p, const Standardizer<S>& st) {
+    for (int i = 0; i < kPhysicsGuidedInputs; ++i) {
+      const bool have = st.mean.size() == kPhysicsGuidedInputs && st.scale.size() == kPhysicsGuidedInputs;
+      p.mean[std::size_t(i)] = have ? st.mean(i) : S(0);
+      p.inv_scale[std::size_t(i)] = have ? S(1) / st.scale(i) : S(1);
+    }
+  }
   static Params make_params(const PgnnFeedforward<Base>& ff) {
     Params p;
     p.zeta = ff.zeta;
-    p.standardizer = ff.standardizer;
+    set_standardization(p, ff.standardizer);
     p.envelope = ff.envelope;
     if (ff.has_network()) p.net = Net(ff.net);
     return p;
