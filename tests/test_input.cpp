@@ -4,6 +4,8 @@
 #include <pgnn/input/derivatives.hpp>
 #include <pgnn/input/physics_guided_input.hpp>
 #include <pgnn/input/standardizer.hpp>
+#include <pgnn/models/augmented_model.hpp>
+#include <pgnn/models/linear_axis_model.hpp>
 
 using namespace pgnn;
 
@@ -80,4 +82,34 @@ TEST_CASE("Standardizer maps training statistics to zero mean and unit scale", "
   s.apply_one(x, out);
   CHECK(out(0) == Y(0, 2));
   CHECK(out(1) == Y(1, 2));
+}
+
+TEMPLATE_TEST_CASE("Records joined back to back restart the relay and effect states at each seam", "[input][records]", double,
+                   float) {
+  using S = TestType;
+  const S Ts = S(0.01);
+  VectorX<S> qa(30), qb(20);
+  for (Index k = 0; k < qa.size(); ++k) qa(k) = S(0.02) * S(k);          // moving up: relay ends at +1
+  for (Index k = 0; k < qb.size(); ++k) qb(k) = S(0.3);                   // at rest: a fresh relay stays 0
+  const Motion<S> a = central_differences(qa, Ts), b = central_differences(qb, Ts);
+  const Motion<S> ab = concatenate(std::vector<Motion<S>>{a, b});
+  REQUIRE(ab.size() == 50);
+  REQUIRE(ab.starts == std::vector<Index>{30});
+  CHECK(ab.starts_record(0));
+  CHECK(ab.starts_record(30));
+  CHECK_FALSE(ab.starts_record(29));
+  const MatrixX<S> T = physics_guided_input(ab), Tb = physics_guided_input(b);
+  CHECK(T(3, 29) == S(1));
+  for (Index k = 0; k < b.size(); ++k) CHECK(T(3, 30 + k) == Tb(3, k));  // not held over from record a
+  // A stateful effect (Dahl hysteresis) sees each record as if it were alone.
+  AugmentedModel<LinearAxisModel<S>> model;
+  Effect<S> h;
+  h.kind = EffectKind::hysteresis;
+  h.p[0] = S(0.05);
+  model.add_effect(h);
+  VectorX<S> qc(20);
+  for (Index k = 0; k < qc.size(); ++k) qc(k) = S(0.3) + S(0.01) * S(k);
+  const Motion<S> c = central_differences(qc, Ts);
+  const MatrixX<S> E = model.effect_columns(concatenate(std::vector<Motion<S>>{a, c})), Ec = model.effect_columns(c);
+  for (Index k = 0; k < c.size(); ++k) CHECK(E(30 + k, 0) == Ec(k, 0));
 }

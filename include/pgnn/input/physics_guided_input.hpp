@@ -7,14 +7,19 @@ namespace pgnn {
 
 inline constexpr int kPhysicsGuidedInputs = 4;
 
-// T over a time-ordered record: 4 x N. The relay runs in time order, before any shuffling.
+// T over a time-ordered record: 4 x N. The relay runs in time order, before any shuffling, and
+// restarts at every record seam (m.starts).
 template <class S>
 MatrixX<S> physics_guided_input(const Motion<S>& m) {
   MatrixX<S> T(kPhysicsGuidedInputs, m.size());
   T.row(0) = m.q.transpose();
   T.row(1) = m.qd.transpose();
   T.row(2) = m.qdd.transpose();
-  T.row(3) = relay_of(m.qd).transpose();
+  Relay<S> relay;
+  for (Index k = 0; k < m.size(); ++k) {
+    if (m.starts_record(k)) relay.reset();
+    T(3, k) = relay(m.qd(k));
+  }
   return T;
 }
 

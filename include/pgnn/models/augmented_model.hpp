@@ -85,12 +85,14 @@ public:
     for (auto& e : st.effects) e = EffectState<S>{};
   }
 
-  // Effect columns of a whole time-ordered record: N x num_effect_columns.
+  // Effect columns of a whole time-ordered record: N x num_effect_columns. Effect states restart
+  // at every record seam (m.starts).
   MatrixX<S> effect_columns(const Motion<S>& m) const {
     MatrixX<S> E(m.size(), num_effect_columns());
     State st = make_state();
     S buf[kMaxEffectColumns];
     for (Index k = 0; k < m.size(); ++k) {
+      if (k > 0 && m.starts_record(k)) reset(st);
       int c = 0;
       for (std::size_t j = 0; j < effects.size(); ++j) {
         effects[j].eval(m.q(k), m.qd(k), m.qdd(k), st.effects[j], buf);
