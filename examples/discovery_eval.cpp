@@ -6,7 +6,7 @@
 //     noise.
 //  3. Real and closed-loop records: EMPS from mass + viscous friction, the roll-axis simulator.
 // Writes detection_rates.md, detection_rates.csv, power.gp and power.png (if gnuplot is found)
-// into the output directory (default examples/docs/discovery).
+// into the output directory (default docs/discovery).
 //
 // The real and closed-loop records (3.) go to real_records.md; --real-only runs only those.
 //
@@ -204,7 +204,7 @@ std::string real_records(const std::string& emps) {
 
 int main(int argc, char** argv) {
   int n_null = 200, n_seeds = 20;
-  std::string out = "examples/docs/discovery";
+  std::string out = "docs/discovery";
   std::string emps = "/work/shared/data/emps/emps_train.csv";
   bool real_only = false;
   for (int i = 1; i < argc; ++i)

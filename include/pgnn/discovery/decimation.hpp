@@ -7,7 +7,7 @@
 // computed on these decimated rows. Sampling every r-th row without the filter keeps the force
 // noise above the new Nyquist frequency in the error, and filtering only the force and the motion
 // (not the sign column) mismatches the friction step; both are measurably worse (see
-// examples/docs/discovery/emps_preprocessing.md).
+// docs/discovery/emps_preprocessing.md).
 //
 //   const auto f = cheby1_lowpass(8, 0.05, 0.8 / 10);   // == Matlab cheby1(8, 0.05, 0.08)
 //   const auto y = matlab_decimate(x, 10);              // == Matlab decimate(x, 10)
