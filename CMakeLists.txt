@@ -1,5 +1,13 @@
 cmake_minimum_required(VERSION 3.16)
-project(pgnn VERSION 0.1.0 LANGUAGES CXX)
+# The version has one source: the PGNN_VERSION_MAJOR/MINOR/PATCH lines of include/pgnn/version.hpp.
+foreach(part MAJOR MINOR PATCH)
+  file(STRINGS ${CMAKE_CURRENT_LIST_DIR}/include/pgnn/version.hpp PGNN_VERSION_LINE REGEX "^#define PGNN_VERSION_${part} +[0-9]+$")
+  if(NOT PGNN_VERSION_LINE MATCHES "([0-9]+)$")
+    message(FATAL_ERROR "include/pgnn/version.hpp: expected a line '#define PGNN_VERSION_${part} <number>'")
+  endif()
+  set(PGNN_VERSION_${part} ${CMAKE_MATCH_1})
+endforeach()
+project(pgnn VERSION ${PGNN_VERSION_MAJOR}.${PGNN_VERSION_MINOR}.${PGNN_VERSION_PATCH} LANGUAGES CXX)
 
 # Options default to ON only when pgnn is the top-level project.
 set(PGNN_IS_TOP_LEVEL OFF)
