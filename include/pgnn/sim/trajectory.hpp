@@ -288,4 +288,34 @@ inline Trajectory<double> make_evaluation_trajectory(std::uint64_t seed, double 
   return sample(PointToPointProfile<double>(0.0, 0.5, moves), Ts);
 }
 
+// About 45 s for choosing hyper-parameters, so that the evaluation trajectory is never used for a
+// choice: the evaluation trajectory's kinds of motion mirrored and re-drawn (a sweep from the other
+// end at other limits, a step-and-shoot series upwards, then random moves from a third stream).
+inline Trajectory<double> make_selection_trajectory(std::uint64_t seed, double Ts = 1.0 / 500.0) {
+  std::mt19937_64 rng(seed ^ 0xC2B2AE3D27D4EB4FULL);
+  rng.discard(13);
+  using L = TrajectoryLimits;
+  std::vector<Move<double>> moves;
+  auto add = [&](double target_deg, double v_deg, double a_deg, double dwell) {
+    moves.push_back({deg2rad(target_deg), deg2rad(v_deg), deg2rad(a_deg), deg2rad(L::j_max_deg), dwell});
+  };
+  add(52.0, 14.0, 26.0, 0.6);
+  add(-57.0, L::v_max_deg, L::a_max_deg, 0.7);
+  double pos = -57.0;
+  for (int i = 0; i < 8; ++i) {
+    pos += detail::uniform(rng, 2.0, 6.0);
+    add(pos, 11.0, 22.0, detail::uniform(rng, 0.2, 0.5));
+  }
+  double t = PointToPointProfile<double>(0.0, 0.5, moves).duration();
+  while (t < 38.0) {
+    const double target = detail::random_target_deg(rng, pos, 0.25);
+    const Move<double> m = detail::random_limits_move(rng, target);
+    t += std::abs(target - pos) / rad2deg(m.v_max) + 2.0 * rad2deg(m.v_max) / rad2deg(m.a_max) + m.dwell;
+    moves.push_back(m);
+    pos = target;
+  }
+  moves.push_back(detail::random_limits_move(rng, 0.0));
+  return sample(PointToPointProfile<double>(0.0, 0.5, moves), Ts);
+}
+
 }  // namespace pgnn::sim
