@@ -1,14 +1,17 @@
 // Fast test of the roll-axis experiment pipeline (examples/common/roll_axis_experiment.hpp) on a
 // shortened training trajectory and one seed: data set by feedback + ILC, physical fit, PGNN-OP,
-// closed loop and the anomaly monitor; plus the plotting path's CSV and script output.
+// closed loop and the anomaly monitor; plus the plotting path's CSV and script output, and the pieces of the
+// hyper-parameter selection (selection trajectory, seeds, choice rule).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "../examples/common/plot.hpp"
 #include "../examples/common/roll_axis_experiment.hpp"
@@ -184,4 +187,66 @@ TEST_CASE("standstill floor on a hand-made record", "[experiment][floor]") {
   const SplitNorms sn = split_norms(u - o, m, idx);
   CHECK(sn.standstill_fraction == Approx(0.8));
   CHECK(sn.moving.rms == Approx(4.0));
+}
+
+TEST_CASE("the selection trajectory is a third trajectory, within the limits", "[experiment][selection]") {
+  const Config c;
+  const Trajectory sel = sim::make_selection_trajectory(c.selection_trajectory_seed);
+  const Trajectory eval = sim::make_evaluation_trajectory(c.evaluation_trajectory_seed);
+  const Trajectory mon = sim::make_evaluation_trajectory(c.monitor_trajectory_seed);
+  const Trajectory train = sim::make_training_trajectory(c.training_trajectory_seed);
+  REQUIRE(sel.size() > 0);
+  CHECK(sel.Ts == eval.Ts);
+  CHECK(sel.duration() > 35.0);
+  CHECK(sel.duration() < 60.0);
+  const double deg = 180.0 / 3.14159265358979323846;
+  double vmax = 0, amax = 0, thmax = 0;
+  for (std::size_t k = 0; k < sel.size(); ++k) {
+    thmax = std::max(thmax, std::abs(sel.theta[k]) * deg);
+    vmax = std::max(vmax, std::abs(sel.dtheta[k]) * deg);
+    amax = std::max(amax, std::abs(sel.ddtheta[k]) * deg);
+  }
+  CHECK(thmax <= sim::TrajectoryLimits::range_deg + 1e-9);
+  CHECK(vmax <= sim::TrajectoryLimits::v_max_deg + 1e-6);
+  CHECK(amax <= sim::TrajectoryLimits::a_max_deg + 1e-6);
+  CHECK(sel.dtheta.back() == 0.0);  // ends at rest
+  CHECK(sel.theta.front() == 0.0);
+  // No stretch in common with the trajectories that the tables use: over every 5 s window the
+  // references differ by more than 5 deg somewhere.
+  for (const Trajectory* other : {&eval, &mon, &train}) {
+    const std::size_t w = std::size_t(5.0 / sel.Ts), n = std::min(sel.size(), other->size());
+    for (std::size_t a = 0; a + w <= n; a += w) {
+      double d = 0;
+      for (std::size_t k = a; k < a + w; ++k) d = std::max(d, std::abs(sel.theta[k] - other->theta[k]) * deg);
+      INFO("window starting at " << double(a) * sel.Ts << " s");
+      CHECK(d > 5.0);
+    }
+  }
+}
+
+TEST_CASE("selection and report seeds are disjoint", "[experiment][selection]") {
+  const Config c;
+  REQUIRE_FALSE(c.selection_seeds.empty());
+  for (std::uint64_t s : c.selection_seeds) CHECK(s > 100);  // the report runs seeds 1..N, N <= 100
+  for (std::uint64_t t : {c.training_trajectory_seed, c.evaluation_trajectory_seed, c.monitor_trajectory_seed})
+    CHECK(t != c.selection_trajectory_seed);
+}
+
+TEST_CASE("choose_row: best selection tracking, ties broken by the validation residual", "[experiment][selection]") {
+  auto row = [](long w, std::vector<double> val, std::vector<double> track) {
+    SelectionRow r;
+    r.warmup = w;
+    r.val_rms = std::move(val);
+    r.track_rms_deg = std::move(track);
+    return r;
+  };
+  // Row 1 tracks best; row 2 is within 5 % of it with a lower validation residual; row 0 has the
+  // lowest validation residual but tracks 20 % worse.
+  std::vector<SelectionRow> rows = {row(0, {0.05, 0.05}, {0.012, 0.012}), row(1, {0.09, 0.09}, {0.010, 0.010}),
+                                    row(2, {0.07, 0.08}, {0.0102, 0.0104})};
+  CHECK(choose_row(rows) == 2);
+  CHECK(choose_row(rows, 0.0) == 1);
+  CHECK(choose_row(rows, 0.25) == 0);
+  CHECK(mean_of({1.0, 2.0, 6.0}) == Approx(3.0));
+  CHECK_THROWS_AS(choose_row({}), Error);
 }

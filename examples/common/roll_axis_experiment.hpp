@@ -61,6 +61,12 @@ struct Config {
   std::uint64_t training_trajectory_seed = 1;
   std::uint64_t evaluation_trajectory_seed = 2;
   std::uint64_t monitor_trajectory_seed = 3;  // second collision-free run for false alarms
+  // Hyper-parameters are chosen (roll_axis_experiment --select) on the validation split and on the
+  // selection trajectory (sim::make_selection_trajectory) with the selection seeds; the tables use
+  // the test split, the evaluation trajectory and the report seeds 1..N (N <= 100), never used for
+  // a choice.
+  std::uint64_t selection_trajectory_seed = 4;
+  std::vector<std::uint64_t> selection_seeds = {101, 102};
 
   // Data set: ILC refinement of the feedforward on the training trajectory. 0: feedback only.
   // 8 trials: the last trial tracks to ~0.004 deg RMS (4 trials: 0.0055) and the stiction holding
@@ -99,6 +105,39 @@ struct Config {
     train.hidden = {30, 30};
   }
 };
+
+// ------------------------------------------------------------------------------------------------
+// Hyper-parameter selection: one grid point (batch size fixed) and its figures per selection seed.
+struct SelectionRow {
+  long warmup = 0;           // TrainOptions::min_iterations
+  int ilc_trials = 0;        // Config::ilc_iterations
+  double learning_rate = 0;  // Adam
+  std::vector<double> val_rms;        // PGNN-OP: RMS(u_hat - f) on the validation split [V]
+  std::vector<double> track_rms_deg;  // PGNN-OP: tracking RMS on the selection trajectory [deg]
+  std::vector<long> best_iteration;
+};
+
+inline double mean_of(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0.0 : s / double(v.size());
+}
+
+// The rule: the lowest mean tracking RMS on the selection trajectory (the demo's purpose); among the
+// rows within `tolerance` (relative) of it, which seed-to-seed scatter cannot separate, the lowest
+// mean validation residual; on an exact tie the first row (the grid is listed cheapest first).
+// Returns the index of the chosen row.
+inline std::size_t choose_row(const std::vector<SelectionRow>& rows, double tolerance = 0.05) {
+  if (rows.empty()) throw Error("choose_row: no selection rows");
+  double best = mean_of(rows[0].track_rms_deg);
+  for (const auto& r : rows) best = std::min(best, mean_of(r.track_rms_deg));
+  std::size_t pick = rows.size();
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    if (mean_of(rows[i].track_rms_deg) > best * (1 + tolerance)) continue;
+    if (pick == rows.size() || mean_of(rows[i].val_rms) < mean_of(rows[pick].val_rms)) pick = i;
+  }
+  return pick;
+}
 
 // Plays back a stored input sequence through the real-time feedforward interface.
 struct PlaybackFeedforward {
@@ -269,6 +308,12 @@ inline Residual residual_of(const Feedforward& ff, const DataSet& ds, const Fitt
   r.inside = f.basis_regressor.fraction_inside(fc_tr);
   r.inside_tangent = f.basis_tangent.fraction_inside(fc_tr);
   return r;
+}
+
+// RMS(u_hat - f) on the validation split: the residual that may be used to choose hyper-parameters.
+inline double validation_rms(const Feedforward& ff, const DataSet& ds, const Fitted& f) {
+  const auto out = ff.evaluate(ds.motion);
+  return rms(gather<double>(VectorX<double>(ds.u - out.f), f.split.validation));
 }
 
 inline Fitted fit_physical_model(const DataSet& ds, const Config& c) {
