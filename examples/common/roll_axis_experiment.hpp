@@ -69,9 +69,7 @@ struct Config {
   std::vector<std::uint64_t> selection_seeds = {101, 102};
 
   // Data set: ILC refinement of the feedforward on the training trajectory. 0: feedback only.
-  // 8 trials: the last trial tracks to ~0.004 deg RMS (4 trials: 0.0055) and the stiction holding
-  // force left in the dwells is smaller (PGNN-OP residual at standstill ~0.14 V instead of 0.17 V;
-  // 12 trials were not better, 0.15 V).
+  // Chosen by --select from {4, 8} (see docs/roll_axis_selection.md).
   int ilc_iterations = 8;
   double ilc_cutoff_hz = 8.0;   // zero-phase Q filter of each ILC update (2nd order, forward-backward)
 
@@ -87,21 +85,16 @@ struct Config {
 
   Config() {
     gains = demo_gains();
+    // Batch size fixed; learning rate and warm-up (evaluations before min_iterations do not count
+    // towards patience) chosen by --select from {1e-3, 3e-3} x {0, 2000, 8000} on the selection
+    // seeds and trajectory: with lr 3e-3 the warm-up changed no network there.
     train.batch_size = 256;
-    train.adam.learning_rate = 1e-3;
+    train.adam.learning_rate = 3e-3;
     train.max_iterations = 60000;
-    // Validation every epoch (the trainer's default). Checking every ~2 epochs instead did not
-    // cure the occasional early plateau of PGNN-OP (seed 2) and let f_C drift further into
-    // span(X_zn0) (||P_U1 f_C|| / ||f_C|| median 0.14 instead of 0.055).
+    // Validation every epoch (the trainer's default), patience 5 epochs.
     train.eval_interval = 0;
     train.patience = 5;
-    // Warm-up: the validation loss of PGNN-OP often plateaus for a few hundred to ~2000
-    // iterations before it falls again; with patience 5 (epochs of ~145 steps) two of five seeds
-    // stopped there (RMS(eps) 0.14 V, tracking 1/2 of the physical model's instead of 1/5-1/7).
-    // Evaluations before 8000 iterations (~55 epochs, ~2-10 s per network) therefore do not count
-    // towards patience; the best iteration was below 8000 on every seed, and 15000 gave identical
-    // networks.
-    train.min_iterations = 8000;
+    train.min_iterations = 0;
     train.hidden = {30, 30};
   }
 };
