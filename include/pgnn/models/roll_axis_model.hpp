@@ -39,6 +39,15 @@ struct RollAxisModel {
   // The structural free direction: f depends on [m, J_xx, y, z] only through M, m y, m z.
   static constexpr int kStructuralNullity = 1;
 
+  // The default start [m, J_xx, d, y, z] of a fit (the one place it is written). m only sets the
+  // scale along the structurally free direction; fit/starting_fit.hpp replaces J_xx, d, y, z by the
+  // solution of the problem linear in (M, d, m y, m z).
+  static Eigen::Matrix<Scalar, 5, 1> initial_guess() {
+    Eigen::Matrix<Scalar, 5, 1> z;
+    z << Scalar(10), Scalar(1), Scalar(1), Scalar(0.05), Scalar(0.05);
+    return z;
+  }
+
   LinearRow row(Scalar q, Scalar qd, Scalar qdd, const NonlinearVec& zn) const noexcept {
     const Scalar y = zn(0), z = zn(1);
     LinearRow r;
