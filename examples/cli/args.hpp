@@ -9,7 +9,8 @@
 //   p.add_choice("--method", &method, {"physical", "pgnn-ls", "pgnn-op"}, "what to fit");
 //   if (!p.parse(argc, argv, 2)) return 0;   // --help was printed
 //   if (p.given("--lambda")) ...
-// Options are `--name VALUE` or `--name=VALUE`; an option may be given once.
+// Options are `--name VALUE` or `--name=VALUE`; an option may be given once, except a list
+// (add_list): it may be repeated, and each value may be a comma list.
 #include <pgnn/error.hpp>
 
 #include <algorithm>
@@ -81,12 +82,29 @@ public:
   ArgParser(std::string command, std::string summary) : command_(std::move(command)), summary_(std::move(summary)) {}
 
   const std::string& command() const { return command_; }
-  void section(const std::string& title) { items_.push_back(Item{true, title, "", "", {}, false}); }
+  void section(const std::string& title) { items_.push_back(Item{true, title, "", "", {}, false, false}); }
   void note(const std::string& text) { notes_.push_back(text); }
 
   // The generic form: setter gets the raw text and throws UsageError via bad() on a bad value.
   void add(const std::string& name, const std::string& metavar, const std::string& help, Setter setter) {
-    items_.push_back(Item{false, name, metavar, help, std::move(setter), metavar.empty()});
+    items_.push_back(Item{false, name, metavar, help, std::move(setter), metavar.empty(), false});
+  }
+  // A repeatable option: every value (or comma-separated item) is appended to target. If `name`
+  // is already registered (e.g. by a shared option group) it is turned into this list in place.
+  void add_list(const std::string& name, const std::string& metavar, std::vector<std::string>* target,
+                const std::string& help) {
+    Setter set = [this, name, metavar, target](const std::string& v) {
+      for (const std::string& item : split_list(v)) {
+        if (item.empty()) bad(name, "expected " + metavar + " (repeat the option or separate with commas), got " + quote_arg(v));
+        target->push_back(item);
+      }
+    };
+    for (Item& it : items_)
+      if (!it.is_section && it.name == name) {
+        it = Item{false, name, metavar, help, std::move(set), false, true};
+        return;
+      }
+    items_.push_back(Item{false, name, metavar, help, std::move(set), false, true});
   }
   void add_flag(const std::string& name, bool* target, const std::string& help) {
     add(name, "", help, [target](const std::string&) { *target = true; });
@@ -165,7 +183,7 @@ public:
       }
       const Item* item = find(arg);
       if (item == nullptr) fail("unknown option " + quote_arg(arg) + suggestion(arg) + " (see " + command_ + " --help)");
-      if (given_.count(arg)) bad(arg, "given more than once");
+      if (given_.count(arg) && !item->repeatable) bad(arg, "given more than once");
       if (item->is_flag) {
         if (has_value) bad(arg, "is a flag and takes no value, got " + quote_arg(value));
       } else if (!has_value) {
@@ -209,6 +227,7 @@ private:
     std::string name, metavar, help;
     Setter setter;
     bool is_flag;
+    bool repeatable;
   };
 
   static std::string with_default(const std::string& help, const std::string& def) {

@@ -1,5 +1,6 @@
 #pragma once
-// Pieces shared by the `pgnn` subcommands: exit codes, report helpers, the physical-model choice.
+// Pieces shared by the `pgnn` subcommands: exit codes, report helpers, and the preprocessing
+// stored in a model file's provenance (written by fit, reused by eval).
 #include <pgnn/io/atomic_file.hpp>
 #include <pgnn/io/json.hpp>
 #include <pgnn/metrics.hpp>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "args.hpp"
+#include "data.hpp"
 
 namespace pgnn::cli {
 
@@ -60,6 +62,90 @@ inline std::string default_report_path(const std::string& out) {
 
 inline void print_note(bool quiet, const std::string& text) {
   if (!quiet) std::fprintf(stderr, "%s\n", text.c_str());
+}
+
+// Provenance::options of a model written by `pgnn fit`: a JSON object
+//   {"command_line": "...", "preprocessing": {"--time": "t", "--cutoff": 100, ...}}
+// keyed by the option that sets each value, so eval can reuse it. The cut-off stored is the one
+// used (not 0 for "sample rate / 10"). Older model files hold the command line as plain text.
+inline std::string provenance_options(const std::string& command_line, const LoadedData& d) {
+  const DataOptions& o = d.options;
+  json::Value pre = json::Value::object();
+  pre["--time"] = o.time_column;
+  pre["--dt"] = o.dt;
+  pre["--time-tolerance"] = o.time_tolerance;
+  pre["--position"] = o.position_column;
+  pre["--input"] = o.input_column;
+  pre["--reference"] = o.reference_column;
+  pre["--position-unit"] = o.position_unit;
+  pre["--input-scale"] = o.input_scale;
+  pre["--filter-order"] = o.filter_order;
+  pre["--cutoff"] = d.cutoff_hz;
+  pre["--edge-samples"] = static_cast<double>(o.edge_samples);
+  pre["--decimate"] = o.decimate;
+  pre["--features"] = o.features;
+  json::Value j = json::Value::object();
+  j["command_line"] = command_line;
+  j["preprocessing"] = pre;
+  return json::dump(j);
+}
+
+// Which data options came from the model file and which from the command line.
+struct PreprocessingSource {
+  bool stored = false;                 // the model file has stored preprocessing
+  std::vector<std::string> from_model, overridden;
+  json::Value to_json() const {
+    json::Value j = json::Value::object();
+    j["stored_in_model"] = stored;
+    json::Value a = json::Value::array(), b = json::Value::array();
+    for (const auto& s : from_model) a.push_back(s);
+    for (const auto& s : overridden) b.push_back(s);
+    j["from_model"] = a;
+    j["overridden"] = b;
+    return j;
+  }
+};
+
+// Sets every data option not given on the command line from the model file's stored
+// preprocessing. `options` is Provenance::options; `source` names the model file for errors.
+inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const std::string& options,
+                                                      const std::string& source, DataOptions& d) {
+  PreprocessingSource out;
+  json::Value j;
+  try {
+    j = json::parse(options, source + ": provenance.options");
+  } catch (const Error&) {
+    return out;  // an older model file: the command line as plain text
+  }
+  if (!j.is_object() || !j.contains("preprocessing")) return out;
+  const json::Value& pre = j.at("preprocessing");
+  out.stored = true;
+  auto take = [&](const char* opt, auto apply) {
+    if (!pre.contains(opt)) return;
+    if (p.given(opt)) {
+      out.overridden.push_back(opt);
+      return;
+    }
+    // --time and --dt are one choice: giving either replaces the stored one.
+    const std::string o = opt;
+    if ((o == "--time" && p.given("--dt")) || (o == "--dt" && p.given("--time"))) return;
+    apply(pre.at(opt));
+    out.from_model.push_back(opt);
+  };
+  take("--time", [&](const json::Value& v) { d.time_column = v.as_string(); });
+  take("--dt", [&](const json::Value& v) { d.dt = v.as_number(); });
+  take("--time-tolerance", [&](const json::Value& v) { d.time_tolerance = v.as_number(); });
+  take("--position", [&](const json::Value& v) { d.position_column = v.as_string(); });
+  take("--input", [&](const json::Value& v) { d.input_column = v.as_string(); });
+  take("--reference", [&](const json::Value& v) { d.reference_column = v.as_string(); });
+  take("--position-unit", [&](const json::Value& v) { d.position_unit = v.as_string(); });
+  take("--input-scale", [&](const json::Value& v) { d.input_scale = v.as_number(); });
+  take("--filter-order", [&](const json::Value& v) { d.filter_order = v.as_int(0, 8); });
+  take("--cutoff", [&](const json::Value& v) { d.cutoff_hz = v.as_number(); });
+  take("--edge-samples", [&](const json::Value& v) { d.edge_samples = static_cast<long>(v.as_number()); });
+  take("--decimate", [&](const json::Value& v) { d.decimate = v.as_int(1, 100000); });
+  take("--features", [&](const json::Value& v) { d.features = v.as_string(); });
+  return out;
 }
 
 }  // namespace pgnn::cli

@@ -6,6 +6,7 @@
 // --out, the augmented physical model as a model file.
 #include <pgnn/discovery/discovery.hpp>
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
+#include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/io/atomic_file.hpp>
 #include <pgnn/io/csv.hpp>
 #include <pgnn/io/json.hpp>
@@ -20,6 +21,7 @@
 #include "args.hpp"
 #include "common.hpp"
 #include "data.hpp"
+#include "models.hpp"
 #include "plots.hpp"
 
 namespace pgnn::cli {
@@ -27,7 +29,7 @@ namespace pgnn::cli {
 struct DiscoverOptions {
   DataOptions data;
   std::string model = "linear-axis";
-  double phi_deg = 0.0, v_eps = 0.0;
+  ModelOptions model_options;
   std::string initial, fix;
   double heldout = 0.3, alpha = 0.01;
   int segments = 10, replicates = 199, max_effects = 6;
@@ -61,33 +63,28 @@ inline std::string fmt(double v, int prec = 3) {
   return b;
 }
 
-template <class Base>
+template <class Entry>
 int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData& d) {
+  using Base = typename Entry::Base;
   using Model = AugmentedModel<Base>;
-  Model model;
-  if constexpr (Base::kNonlinear > 0) model.base.set_phi(o.phi_deg * 3.14159265358979323846 / 180.0);
-  else model.base.v_eps = o.v_eps;
+  Model model(Entry::make(o.model_options));
   const auto names = model.parameter_names();
-  VectorX<double> z0 = VectorX<double>::Zero(model.num_params());
-  if constexpr (Base::kNonlinear > 0) z0 << 10.0, 1.0, 1.0, 0.05, 0.05;
+  VectorX<double> z0 = Entry::initial_guess();
+  std::vector<bool> nonneg;
+  for (int i = 0; i < model.num_params(); ++i) nonneg.push_back(model.nonnegative(i));
+  parse_initial(p, "--initial", o.initial, names, nonneg, z0);
   auto index_of = [&](const std::string& opt, const std::string& n) {
     for (std::size_t i = 0; i < names.size(); ++i)
       if (names[i] == n) return int(i);
     p.bad(opt, "unknown parameter " + quote_arg(n));
   };
-  for (const std::string& item : o.initial.empty() ? std::vector<std::string>{} : split_list(o.initial)) {
-    const std::size_t eq = item.find('=');
-    double v = 0;
-    if (eq == std::string::npos || !parse_double(item.substr(eq + 1), v)) p.bad("--initial", "expected NAME=VALUE, got " + quote_arg(item));
-    z0(index_of("--initial", item.substr(0, eq))) = v;
-  }
   discovery::DiscoveryOptions<double> opt;
   for (const std::string& n : o.fix.empty() ? std::vector<std::string>{} : split_list(o.fix)) opt.fit.fixed.push_back(index_of("--fix", n));
   opt.naming.alpha = o.alpha;
   opt.naming.replicates = o.replicates;
   opt.naming.seed = std::uint64_t(o.seed);
   opt.max_effects = o.max_effects;
-  if constexpr (Base::kNonlinear == 0) opt.candidates.v_eps = o.v_eps;  // the Coulomb candidates use the model's sign
+  opt.candidates.v_eps = o.model_options.v_eps;  // the Coulomb candidates use the linear axis's sign (0: exact)
   if (!o.effects.empty()) {
     opt.candidates.kinds.clear();
     for (const std::string& n : split_list(o.effects)) {
@@ -142,6 +139,12 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       for (Index k = 0; k < s.q.size(); ++k) e += std::pow(s.q(k) - qmeas[std::size_t(k)], 2);
       return std::sqrt(e / double(s.q.size()));
     };
+  }
+  // The same robust start as pgnn fit, on the training rows.
+  {
+    std::vector<Index> tr(split.train.begin(), split.train.end());
+    const Motion<double> mtr{gather(motion->q, tr), gather(motion->qd, tr), gather(motion->qdd, tr)};
+    z0 = starting_point(model, mtr, VectorX<double>(gather(*input, tr)), z0, opt.fit.fixed);
   }
   const auto rep = discovery::discover(model, z0, *motion, *input, split, opt, simerr);
 
@@ -228,7 +231,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   if (!o.report.empty()) write_file_atomic(o.report, json::dump(j) + "\n");
 
   // Text summary.
-  const bool angular = Base::kNonlinear > 0 || o.data.position_unit != "m";
+  const bool angular = Entry::kAngular || o.data.position_unit != "m";
   std::ostringstream os;
   if (rep.effects.empty()) os << "nothing missing: no effect is significant (family-wise alpha " << o.alpha << ")\n";
   for (const auto& e : rep.effects) {
@@ -298,9 +301,9 @@ inline int run_discover(int argc, char** argv) {
                                "refits; reports both gap views (equation error and, with --controller, simulation error).");
   add_data_options(p, o.data);
   p.section("Model");
-  p.add_choice("--model", &o.model, {"linear-axis", "roll-axis"}, "the starting physical model");
-  p.add_double("--phi", "DEG", &o.phi_deg, "roll-axis: tilt of the roll axis in degrees", -90.0, 90.0);
-  p.add_double("--v-eps", "V", &o.v_eps, "linear-axis: velocity scale of the smoothed Coulomb sign; 0 = exact sign", 0.0, 1e12);
+  add_model_option(p, &o.model, "the starting physical model");
+  p.add_double("--phi", "DEG", &o.model_options.phi_deg, "roll-axis: tilt of the roll axis in degrees", -90.0, 90.0);
+  p.add_double("--v-eps", "V", &o.model_options.v_eps, "linear-axis: velocity scale of the smoothed Coulomb sign; 0 = exact sign", 0.0, 1e12);
   p.add_string("--initial", "NAME=V,...", &o.initial, "initial physical parameters");
   p.add_string("--fix", "NAME,...", &o.fix,
                "parameters held at their initial value, e.g. Fc,offset to start the linear axis from mass and viscous friction only");
@@ -332,13 +335,13 @@ inline int run_discover(int argc, char** argv) {
          "    --controller emps-cascade --report discover.json --plot plots");
   if (!p.parse(argc, argv, 2)) return kExitOk;
   finish_data_options(p, o.data);
+  check_model_options(p, o.model);
   if (o.controller != "none" && o.data.reference_column.empty()) p.bad("--controller", "needs --reference (the logged reference column)");
   if (o.idim_ls && o.model != "linear-axis") p.bad("--idim-ls", "needs --model linear-axis (a model linear in its parameters)");
   if (!o.report.empty()) prepare_output(p, "--report", o.report);
   if (!o.out.empty()) prepare_output(p, "--out", o.out);
   const LoadedData d = load_data(o.data);
-  if (o.model == "roll-axis") return discover_detail::discover_with<RollAxisModel<double>>(p, o, d);
-  return discover_detail::discover_with<LinearAxisModel<double>>(p, o, d);
+  return with_model(o.model, [&](auto entry) { return discover_detail::discover_with<decltype(entry)>(p, o, d); });
 }
 
 }  // namespace pgnn::cli

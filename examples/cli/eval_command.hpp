@@ -1,6 +1,9 @@
 #pragma once
 // `pgnn eval`: applies a saved model to a log (norms against its input) or to a reference
-// trajectory (no input column), writing the feedforward as CSV (t, f, f_M, f_C) and a JSON report.
+// trajectory (no input column), writing the feedforward as CSV (t, f, f_M, f_C; with --fade also w) and a JSON report.
+// The data options default to the preprocessing stored in the model file at fit time (options
+// given on the command line override, and the report says which); --fade applies the real-time
+// path's fade of the network outside the training envelope.
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
 #include <pgnn/io/model_file.hpp>
 #include <pgnn/version.hpp>
@@ -11,6 +14,7 @@
 #include "args.hpp"
 #include "common.hpp"
 #include "data.hpp"
+#include "models.hpp"
 #include "plots.hpp"
 
 namespace pgnn::cli {
@@ -19,40 +23,86 @@ struct EvalOptions {
   DataOptions data;
   std::string model_file, out, report, plot_dir;
   bool quiet = false;
+  // As RealtimeOptions: off by default, so eval shows what the real-time path does by default.
+  bool fade = false;
+  double fade_time = 0.2;        // [s]
+  double envelope_margin = 0.05; // fraction of each range's width
+  PreprocessingSource preprocessing;
 };
+
+// The network's share per sample as the real-time path computes it with fade_outside_envelope:
+// it ramps by Ts / fade_time towards 0 outside the envelope (widened by margin) and back towards
+// 1 inside; it restarts at 1 at every record. Without fading it is 1 everywhere.
+template <class S>
+VectorX<double> network_share(const Envelope<S>& env, const Motion<double>& m, double Ts, const EvalOptions& o) {
+  VectorX<double> w = VectorX<double>::Ones(m.size());
+  if (!o.fade) return w;
+  const double dw = o.fade_time > 0 ? Ts / o.fade_time : 1.0;
+  double x = 1.0;
+  for (Index k = 0; k < m.size(); ++k) {
+    if (m.starts_record(k)) x = 1.0;
+    const bool outside = !env.contains(S(m.q(k)), S(m.qd(k)), S(m.qdd(k)), S(o.envelope_margin));
+    x = outside ? std::max(0.0, x - dw) : std::min(1.0, x + dw);
+    w(k) = x;
+  }
+  return w;
+}
 
 inline void add_eval_options(ArgParser& p, EvalOptions& o) {
   o.data.input_required = false;
   add_data_options(p, o.data);
   p.section("Model and output");
   p.add_string("--model", "FILE", &o.model_file, "the model file written by pgnn fit (required)");
-  p.add_string("--out", "FILE", &o.out, "the feedforward as CSV with columns t, f, f_M, f_C (required)");
+  p.add_string("--out", "FILE", &o.out, "the feedforward as CSV with columns t, f, f_M, f_C (and w, the network's share, with --fade) (required)");
   p.add_string("--report", "FILE", &o.report, "the JSON report (default: the --out name with .report.json)");
   p.add_string("--plot", "DIR", &o.plot_dir, "write figures to DIR: feedforward (and residual when the log has an input)");
   p.add_flag("--quiet", &o.quiet, "no summary on stderr");
+  p.section("Outside the training envelope");
+  p.add_flag("--fade", &o.fade,
+             "fade the network out outside the training envelope, as the real-time evaluator's "
+             "fade_outside_envelope (default: off, as there): f = f_M + w f_C");
+  p.add_double("--fade-time", "SECONDS", &o.fade_time, "with --fade: the network share ramps 1 -> 0 over this time", 0.0,
+               1e9);
+  p.add_double("--envelope-margin", "F", &o.envelope_margin,
+               "the envelope is widened by this fraction of each range's width (samples outside are counted)", 0.0, 1e6);
   p.note("The input column (--input, default u) is optional: without it the model is applied to a trajectory and the\n"
-         "report has no norms (\"residual\": null). The data options must match those the model was fitted with (see its\n"
-         "provenance); the log's sample time must equal the model's (the controller rate). Use --features reference with\n"
+         "report has no norms (\"residual\": null). The data options default to those stored in the model file by pgnn fit\n"
+         "(columns, units, input scale, filter, cut-off, edges, decimation, features); any given here overrides, and the\n"
+         "report lists both (\"preprocessing_source\"). The log's sample time must equal the model's (the controller\n"
+         "rate). Use --features reference with\n"
          "--reference NAME to apply the model to a reference trajectory. Exit codes: 0 ok, 1 data or file error,\n"
          "2 bad command line.");
+}
+
+// Provenance::options of a model file ("" when absent).
+inline std::string stored_options(const std::string& path) {
+  const json::Value j = json::parse_file(path);
+  const json::Value* pv = j.is_object() ? j.find("provenance") : nullptr;
+  const json::Value* op = pv != nullptr && pv->is_object() ? pv->find("options") : nullptr;
+  return op != nullptr && op->is_string() ? op->as_string() : std::string();
 }
 
 template <class Base>
 int eval_with(const EvalOptions& o, const LoadedData& d) {
   const PgnnFeedforward<Base> ff = load_model<Base>(o.model_file, d.sample_time);
-  const auto out = ff.evaluate(d.motion);
+  auto out = ff.evaluate(d.motion);
   Index outside = 0;
   for (Index k = 0; k < d.size(); ++k)
-    if (!ff.envelope.contains(d.motion.q(k), d.motion.qd(k), d.motion.qdd(k))) ++outside;
+    if (!ff.envelope.contains(d.motion.q(k), d.motion.qd(k), d.motion.qdd(k), o.envelope_margin)) ++outside;
+  const VectorX<double> w = network_share(ff.envelope, d.motion, d.kept_sample_time, o);
+  out.f_C = out.f_C.cwiseProduct(w);
+  out.f = out.f_M + out.f_C;
 
-  std::string csv = "t,f,f_M,f_C\n";
+  // With --fade, a column w: the network's share in f.
+  std::string csv = o.fade ? "t,f,f_M,f_C,w\n" : "t,f,f_M,f_C\n";
   for (Index k = 0; k < d.size(); ++k) {
     csv += json::detail::format_number(d.time(k)) + "," + json::detail::format_number(out.f(k)) + "," +
-           json::detail::format_number(out.f_M(k)) + "," + json::detail::format_number(out.f_C(k)) + "\n";
+           json::detail::format_number(out.f_M(k)) + "," + json::detail::format_number(out.f_C(k)) +
+           (o.fade ? "," + json::detail::format_number(w(k)) : std::string()) + "\n";
   }
   json::Value r = json::Value::object();
   r["format"] = "pgnn-eval-report";
-  r["report_version"] = 1;
+  r["report_version"] = 2;
   r["command"] = "eval";
   r["status"] = "ok";
   r["pgnn_version"] = kVersion;
@@ -68,6 +118,14 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
   r["rms_fc"] = rms(out.f_C);
   r["rms_f"] = rms(out.f);
   r["samples_outside_training_envelope"] = static_cast<double>(outside);
+  json::Value fade = json::Value::object();
+  fade["enabled"] = o.fade;
+  fade["fade_time"] = o.fade_time;
+  fade["envelope_margin"] = o.envelope_margin;
+  fade["mean_network_share"] = w.size() > 0 ? w.mean() : 1.0;
+  fade["min_network_share"] = w.size() > 0 ? w.minCoeff() : 1.0;
+  r["fade"] = fade;
+  r["preprocessing_source"] = o.preprocessing.to_json();
   r["split"] = json::Value();
   r["data"] = d.describe();
   write_file_atomic(o.out, csv);
@@ -109,7 +167,19 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
       s += "\n  relative error " + format_number(100 * r.at("residual").at("relative").as_number()) + " %, rms " +
            format_number(r.at("residual").at("rms").as_number());
     s += ", rms f_C " + format_number(r.at("rms_fc").as_number());
-    if (outside > 0) s += "\n  note: " + std::to_string(outside) + " samples lie outside the training envelope";
+    if (outside > 0)
+      s += "\n  note: " + std::to_string(outside) + " samples lie outside the training envelope" +
+           (o.fade ? " (network faded there; mean share " + format_number(w.mean()) + ")" : " (--fade fades the network there)");
+    const PreprocessingSource& ps = o.preprocessing;
+    if (!ps.stored) {
+      s += "\n  note: the model file stores no preprocessing (written by an older pgnn): the data options given here "
+           "and their defaults apply";
+    } else {
+      s += "\n  preprocessing from the model file";
+      std::string ov;
+      for (const auto& x : ps.overridden) ov += (ov.empty() ? "" : ", ") + x;
+      if (!ov.empty()) s += "; overridden on the command line: " + ov;
+    }
     s += "\n  wrote " + o.out + " and " + o.report;
     std::fprintf(stderr, "%s\n", s.c_str());
   }
@@ -123,9 +193,14 @@ inline int run_eval(int argc, char** argv) {
                            "and a JSON report with the norms against the logged input when there is one.");
   add_eval_options(p, o);
   if (!p.parse(argc, argv, 2)) return kExitOk;
-  finish_data_options(p, o.data);
   if (o.model_file.empty()) p.bad("--model", "missing: the model file is required (--model FILE)");
   if (o.out.empty()) p.bad("--out", "missing: the output CSV is required (--out FILE)");
+  const std::string kind = peek_model_kind(o.model_file);
+  if (canonical_model_name(kind).empty())
+    throw Error(o.model_file + ": field 'physical_model.kind': expected one of the kinds of " + model_names() +
+                ", got \"" + kind + "\"");
+  o.preprocessing = apply_stored_preprocessing(p, stored_options(o.model_file), o.model_file, o.data);
+  finish_data_options(p, o.data);
   if (o.report.empty()) {
     std::filesystem::path rp(o.out);
     rp.replace_extension("");
@@ -135,11 +210,8 @@ inline int run_eval(int argc, char** argv) {
   if (o.out == o.model_file || o.report == o.model_file) p.bad("--out", "must not overwrite the model file");
   prepare_output(p, "--out", o.out);
   prepare_output(p, "--report", o.report);
-  const std::string kind = peek_model_kind(o.model_file);
   const LoadedData d = load_data(o.data);
-  if (kind == RollAxisModel<double>::kKind) return eval_with<RollAxisModel<double>>(o, d);
-  if (kind == LinearAxisModel<double>::kKind) return eval_with<LinearAxisModel<double>>(o, d);
-  throw Error(o.model_file + ": field 'physical_model.kind': expected \"linear_axis\" or \"roll_axis\", got \"" + kind + "\"");
+  return with_model(kind, [&](auto entry) { return eval_with<typename decltype(entry)::Base>(o, d); });
 }
 
 }  // namespace pgnn::cli

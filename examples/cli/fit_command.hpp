@@ -1,9 +1,17 @@
 #pragma once
-// `pgnn fit`: reads a CSV log, fits the physical model on the training samples, optionally trains
-// a PGNN (default PGNN, lambda = 0, or PGNN-OP) from it, and writes the model file, a JSON report
-// and, with --plot, figures. See fit_help_notes below and the README for the report schema.
+// `pgnn fit`: reads one or more CSV logs, fits the physical model on the training samples,
+// optionally trains a PGNN (default PGNN, lambda = 0, or PGNN-OP) from it, and writes the model
+// file, a JSON report and, with --plot, figures. The steps, in order: load_records, make_fit_split,
+// fit_physical_model, train_network, fit_report, write_fit_outputs. See fit_notes and
+// docs/cli_records.md.
+//
+// Several records: every --data / --validation-data / --test-data file is loaded on its own
+// (filter, derivatives, edges and decimation per file, so nothing straddles a seam) and the logs
+// are joined with concatenate(): Motion::starts marks the seams, where the relay of the network
+// input restarts. Whole records given with --validation-data / --test-data are the validation /
+// test set; the --split method then splits each --data record on its own into the remaining parts.
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
-#include <pgnn/fit/physical_fit.hpp>
+#include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/io/model_file.hpp>
 #include <pgnn/train/split.hpp>
 #include <pgnn/train/trainer.hpp>
@@ -17,17 +25,18 @@
 #include "args.hpp"
 #include "common.hpp"
 #include "data.hpp"
+#include "models.hpp"
 #include "plots.hpp"
 #include "progress.hpp"
 
 namespace pgnn::cli {
 
 struct FitOptions {
-  DataOptions data;
+  DataOptions data;                   // the data options shared by every file
+  std::vector<std::string> data_files, validation_files, test_files;
   std::string method = "pgnn-op";
   std::string model = "linear-axis";
-  double phi_deg = 0.0;
-  double v_eps = 0.0;
+  ModelOptions model_options;
   std::string initial;        // NAME=VALUE,...
   bool fix_mass = false;
   double lambda = 0.1;
@@ -50,13 +59,19 @@ struct FitOptions {
   std::string command_line;
 };
 
-inline const char* fit_notes() {
-  return "The physical model is fitted first (least squares on the training samples, with standard errors and an\n"
-         "identifiability check); PGNN training starts from it. The norms in the report are on the test samples\n"
-         "(on the training samples when --test is 0).\n"
-         "Models: linear-axis  u = M qdd + Fv qd + Fc sgn(qd) + offset   (parameters M, Fv, Fc, offset)\n"
-         "        roll-axis    u = (m (y^2+z^2) + J_xx) qdd + m g (y cos q - z sin q) cos phi + d qd\n"
-         "                     (parameters m, J_xx, d, y, z; m is structurally free: --fix-mass holds it)\n"
+inline std::string fit_notes() {
+  return "The physical model is fitted first (least squares on the training samples from the start given by the\n"
+         "model's linear sub-problem, with standard errors and an identifiability check); PGNN training starts from\n"
+         "it. The norms in the report are on the test samples (on the training samples when there are none), and\n"
+         "per --test-data record next to the physical model's.\n"
+         "Several records: --data, --validation-data and --test-data may be repeated (or take comma lists). Each\n"
+         "file is preprocessed on its own and the records are joined at seams where nothing is differenced or\n"
+         "filtered across. --validation-data makes the validation set whole records (early stopping then measures\n"
+         "the error on new trajectories) and sets --validation to 0; --test-data does the same for the test set.\n"
+         "The --split method splits every --data record on its own into the remaining fractions.\n"
+         "Models:\n" +
+         model_help() +
+         "  (roll-axis: m is structurally free: --fix-mass holds it)\n"
          "Exit codes: 0 ok, 1 data or file error (also: data that cannot identify the model), 2 bad command line,\n"
          "3 training diverged (best parameters saved, report status \"diverged\"), 130 interrupted by SIGINT (best\n"
          "model so far saved, report status \"interrupted\"). Every output file is written atomically.\n"
@@ -68,17 +83,23 @@ inline const char* fit_notes() {
 
 inline void add_fit_options(ArgParser& p, FitOptions& o) {
   add_data_options(p, o.data);
+  p.add_list("--data", "FILE", &o.data_files,
+             "a training CSV log (required; repeat it, or give a comma list, for several records)");
+  p.add_list("--validation-data", "FILE", &o.validation_files,
+             "a whole record for validation (early stopping); repeatable; sets --validation to 0");
+  p.add_list("--test-data", "FILE", &o.test_files,
+             "a whole record held out for the test (norms per record); repeatable; sets --test to 0");
   p.section("Model");
   p.add_choice("--method", &o.method, {"physical", "pgnn-ls", "pgnn-op"},
                "physical model only, default PGNN (lambda = 0), or PGNN-OP");
-  p.add_choice("--model", &o.model, {"linear-axis", "roll-axis"}, "the physical model");
-  p.add_double("--phi", "DEG", &o.phi_deg, "roll-axis: tilt of the roll axis in degrees", -90.0, 90.0);
-  p.add_double("--v-eps", "V", &o.v_eps,
+  add_model_option(p, &o.model, "the physical model");
+  p.add_double("--phi", "DEG", &o.model_options.phi_deg, "roll-axis: tilt of the roll axis in degrees", -90.0, 90.0);
+  p.add_double("--v-eps", "V", &o.model_options.v_eps,
                "linear-axis: velocity scale of the smoothed Coulomb sign tanh(qd/V); 0 = exact sign (as IDIM-LS)",
                0.0, 1e12);
   p.add_string("--initial", "NAME=V,...", &o.initial,
-               "initial physical parameters, e.g. m=10,J_xx=1,d=1,y=0.05,z=0.05 (the roll-axis defaults; the "
-               "linear-axis fit is linear and starts from 0)");
+               "initial physical parameters, e.g. m=1 (roll-axis: the scale of the structurally free mass; the other "
+               "parameters start from the linear sub-problem; the linear-axis fit is linear and needs no start)");
   p.add_flag("--fix-mass", &o.fix_mass, "roll-axis: hold m at its initial value (the structurally free direction)");
   p.section("Network and training (pgnn-ls, pgnn-op)");
   p.add_double("--lambda", "L", &o.lambda, "OP weight, pgnn-op only", 0.0, 1e12, true);
@@ -93,14 +114,15 @@ inline void add_fit_options(ArgParser& p, FitOptions& o) {
   p.add_int("--max-iterations", "N", &o.max_iterations, "maximum number of Adam iterations", 1, 1000000000000LL);
   p.add_int("--seed", "N", &o.seed, "seed of the initialisation, the minibatches and the random split", 0,
             9007199254740991LL);
-  p.section("Split of the samples (in record order)");
-  p.add_double("--train", "F", &o.train, "fraction for training", 0.0, 1.0, true);
+  p.section("Split of the samples of every --data record (in record order)");
+  p.add_double("--train", "F", &o.train, "fraction for training (default: 1 - validation - test)", 0.0, 1.0, true,
+               false);
   p.add_double("--validation", "F", &o.validation, "fraction for validation (early stopping)", 0.0, 1.0);
   p.add_double("--test", "F", &o.test, "fraction for the test (the report's norms)", 0.0, 1.0);
   p.add_choice("--split", &o.split, {"interleaved", "block", "random"},
                "interleaved: each of --segments segments split train|validation|test; block: one contiguous block "
                "each (the test block is held out at the end); random: per sample");
-  p.add_int("--segments", "N", &o.segments, "segments of the interleaved split", 1, 1000000);
+  p.add_int("--segments", "N", &o.segments, "segments of the interleaved split, per record", 1, 1000000);
   p.add_int("--guard", "N", &o.guard, "samples dropped at each split boundary; -1 = 0.1 % of the record", -1,
             1000000000);
   p.section("Output");
@@ -116,6 +138,8 @@ inline void add_fit_options(ArgParser& p, FitOptions& o) {
 }
 
 inline void finish_fit_options(const ArgParser& p, FitOptions& o) {
+  if (o.data_files.empty()) p.bad("--data", "missing: a CSV log is required (--data FILE)");
+  o.data.file = o.data_files.front();
   finish_data_options(p, o.data);
   if (o.out.empty()) p.bad("--out", "missing: the model file to write is required (--out FILE)");
   if (p.given("--lambda") && o.method != "pgnn-op")
@@ -123,20 +147,36 @@ inline void finish_fit_options(const ArgParser& p, FitOptions& o) {
   if (p.given("--op-subspace") && o.method != "pgnn-op") p.bad("--op-subspace", "goes with --method pgnn-op only");
   if (o.method == "physical") {
     for (const char* opt : {"--hidden", "--learning-rate", "--batch-size", "--patience", "--eval-interval",
-                            "--max-iterations"})
+                            "--max-iterations", "--validation-data"})
       if (p.given(opt)) p.bad(opt, "has no effect with --method physical (no network is trained)");
   }
-  if (p.given("--phi") && o.model != "roll-axis") p.bad("--phi", "goes with --model roll-axis only");
-  if (p.given("--fix-mass") && o.model != "roll-axis") p.bad("--fix-mass", "goes with --model roll-axis only");
-  if (p.given("--v-eps") && o.model != "linear-axis") p.bad("--v-eps", "goes with --model linear-axis only");
-  if (o.model == "roll-axis" && o.data.position_unit == "m")
-    p.bad("--position-unit", "m is a linear position; the roll-axis model needs rad or deg");
+  check_model_options(p, o.model);
+  with_model(o.model, [&](auto entry) {
+    using E = decltype(entry);
+    if (p.given("--fix-mass") && E::structurally_free().empty())
+      p.bad("--fix-mass", "goes with a model that has a structurally free mass (" + std::string(RollAxisEntry::kName) +
+                              "), not " + o.model);
+    if (E::kAngular && o.data.position_unit == "m")
+      p.bad("--position-unit", "m is a linear position; the " + o.model + " model needs rad or deg");
+    return 0;
+  });
   if (p.given("--segments") && o.split != "interleaved") p.bad("--segments", "goes with --split interleaved only");
+  // Whole records replace the corresponding fraction of every --data record.
+  if (!o.validation_files.empty()) {
+    if (p.given("--validation")) p.bad("--validation", "give --validation or --validation-data, not both");
+    o.validation = 0.0;
+  }
+  if (!o.test_files.empty()) {
+    if (p.given("--test")) p.bad("--test", "give --test or --test-data, not both");
+    o.test = 0.0;
+  }
+  if (!p.given("--train")) o.train = 1.0 - o.validation - o.test;
   const double sum = o.train + o.validation + o.test;
-  if (std::abs(sum - 1.0) > 1e-9)
-    p.fail("--train, --validation, --test: expected fractions that sum to 1, got " + format_number(o.train) + " + " +
-           format_number(o.validation) + " + " + format_number(o.test) + " = " + format_number(sum));
-  if (o.method != "physical" && o.validation == 0.0 && !o.quiet)
+  if (std::abs(sum - 1.0) > 1e-9 || !(o.train > 0))
+    p.fail("--train, --validation, --test: expected fractions that sum to 1 with --train > 0, got " +
+           format_number(o.train) + " + " + format_number(o.validation) + " + " + format_number(o.test) + " = " +
+           format_number(sum));
+  if (o.method != "physical" && o.validation == 0.0 && o.validation_files.empty() && !o.quiet)
     std::fprintf(stderr, "%s: note: --validation 0: no early stopping; the last parameters are kept\n",
                  p.command().c_str());
   o.hidden_widths.clear();
@@ -153,32 +193,114 @@ inline void finish_fit_options(const ArgParser& p, FitOptions& o) {
   prepare_output(p, "--report", o.report);
 }
 
-namespace detail {
+// One log of the fit and where it sits in the joined data.
+struct FitRecord {
+  LoadedData data;
+  std::string role;  // "train" | "validation" | "test"
+  Index begin = 0;   // first sample in FitData
+  Index size() const { return data.size(); }
+};
 
-template <class Base>
-VectorX<double> initial_parameters(const ArgParser& p, const FitOptions& o, const AugmentedModel<Base>& model) {
-  const std::vector<std::string> names = model.parameter_names();
-  VectorX<double> z = VectorX<double>::Zero(model.num_params());
-  if constexpr (Base::kNonlinear > 0) z << 10.0, 1.0, 1.0, 0.05, 0.05;  // roll axis: m, J_xx, d, y, z
-  if (o.initial.empty()) return z;
-  for (const std::string& item : split_list(o.initial)) {
-    const std::size_t eq = item.find('=');
-    double v = 0;
-    if (eq == std::string::npos || !parse_double(item.substr(eq + 1), v))
-      p.bad("--initial", "expected NAME=VALUE items separated by commas, got " + quote_arg(item));
-    const std::string name = item.substr(0, eq);
-    std::size_t i = 0;
-    while (i < names.size() && names[i] != name) ++i;
-    if (i == names.size()) {
-      std::string list;
-      for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
-      p.bad("--initial", "unknown parameter " + quote_arg(name) + " (this model has: " + list + ")");
+// All records back to back.
+struct FitData {
+  std::vector<FitRecord> records;
+  Motion<double> motion;   // motion.starts: the seams
+  VectorX<double> input;
+  VectorX<double> time;    // each record's own time, shifted to follow the previous record (plots)
+  double sample_time = 0;
+  Index size() const { return motion.size(); }
+  const LoadedData& first() const { return records.front().data; }
+};
+
+// Step 1: every file loaded on its own with the shared data options, then joined.
+inline FitData load_records(const FitOptions& o) {
+  FitData fd;
+  auto add = [&](const std::vector<std::string>& files, const char* role) {
+    for (const std::string& f : files) {
+      DataOptions d = o.data;
+      d.file = f;
+      FitRecord r;
+      r.data = load_data(d);
+      r.role = role;
+      fd.records.push_back(std::move(r));
     }
-    if (model.nonnegative(int(i)) && v < 0) p.bad("--initial", "parameter " + name + " must be >= 0, got " + quote_arg(item));
-    z(Index(i)) = v;
+  };
+  add(o.data_files, "train");
+  add(o.validation_files, "validation");
+  add(o.test_files, "test");
+  const LoadedData& d0 = fd.first();
+  fd.sample_time = d0.sample_time;
+  std::vector<Motion<double>> motions;
+  Index n = 0;
+  for (FitRecord& r : fd.records) {
+    const double ts = r.data.sample_time;
+    // The model runs at one rate (the controller's), so every record must have it.
+    if (std::abs(ts - d0.sample_time) > 1e-6 * d0.sample_time)
+      throw Error(r.data.options.file + ": sample time " + format_number(ts) + " s differs from " +
+                  format_number(d0.sample_time) + " s of " + d0.options.file +
+                  "; every record of a fit must have the controller's sample time (resample the log)");
+    r.begin = n;
+    n += r.size();
+    motions.push_back(r.data.motion);
   }
-  return z;
+  fd.motion = concatenate(motions);
+  fd.input.resize(n);
+  fd.time.resize(n);
+  double shift = 0;
+  for (const FitRecord& r : fd.records) {
+    fd.input.segment(r.begin, r.size()) = r.data.input;
+    if (r.size() > 0) {
+      fd.time.segment(r.begin, r.size()) = r.data.time.array() + (shift - r.data.time(0));
+      shift += r.data.time(r.size() - 1) - r.data.time(0) + r.data.kept_sample_time;
+    }
+  }
+  return fd;
 }
+
+// Step 2: the split. Whole validation / test records go to their set; every training record is
+// split on its own by --split into the fractions (all its samples train when the others are 0).
+inline Split make_fit_split(const FitOptions& o, const FitData& fd) {
+  SplitOptions so;
+  so.train = o.train;
+  so.validation = o.validation;
+  so.test = o.test;
+  so.method = o.split == "block" ? SplitMethod::block : (o.split == "random" ? SplitMethod::random : SplitMethod::interleaved);
+  so.segments = o.segments;
+  so.guard = o.guard;
+  Split split;
+  std::size_t train_record = 0;
+  for (const FitRecord& r : fd.records) {
+    auto all = [&](std::vector<Index>& dst) {
+      for (Index k = 0; k < r.size(); ++k) dst.push_back(r.begin + k);
+    };
+    if (r.role == "validation") {
+      all(split.validation);
+      continue;
+    }
+    if (r.role == "test") {
+      all(split.test);
+      continue;
+    }
+    if (o.validation == 0.0 && o.test == 0.0) {  // make_split's guards would still drop samples
+      all(split.train);
+      continue;
+    }
+    so.seed = static_cast<std::uint64_t>(o.seed) + train_record++;
+    Split s;
+    try {
+      s = make_split(r.size(), so);
+    } catch (const Error& e) {
+      throw Error(r.data.options.file + ": " + e.what() + " (after edge removal and decimation: " +
+                  std::to_string(r.size()) + " samples)");
+    }
+    for (Index k : s.train) split.train.push_back(r.begin + k);
+    for (Index k : s.validation) split.validation.push_back(r.begin + k);
+    for (Index k : s.test) split.test.push_back(r.begin + k);
+  }
+  return split;
+}
+
+namespace detail {
 
 inline Motion<double> gather_motion(const Motion<double>& m, const std::vector<Index>& idx) {
   return Motion<double>{gather(m.q, idx), gather(m.qd, idx), gather(m.qdd, idx)};
@@ -190,136 +312,164 @@ inline json::Value params_json(const std::vector<std::string>& names, const Vect
   return j;
 }
 
+inline std::string files_of(const FitData& fd) {
+  std::string s;
+  for (const FitRecord& r : fd.records)
+    if (r.role == "train") s += (s.empty() ? "" : ", ") + r.data.options.file;
+  return s;
+}
+
 }  // namespace detail
 
-template <class Base>
-int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
-  using FF = PgnnFeedforward<Base>;
-  const std::string& src = d.options.file;
-  FF ff;
-  if constexpr (Base::kNonlinear > 0) {
-    ff.model.base.set_phi(o.phi_deg * 3.14159265358979323846 / 180.0);
-  } else {
-    ff.model.base.v_eps = o.v_eps;
-  }
-  ff.sample_time = d.sample_time;
-  ff.provenance.data_file = src;
-  ff.provenance.data_hash = d.hash;
-  ff.provenance.options = o.command_line;
-  ff.provenance.version = kVersion;
-  const std::vector<std::string> names = ff.model.parameter_names();
-  const VectorX<double> z0 = detail::initial_parameters<Base>(p, o, ff.model);
-
-  SplitOptions so;
-  so.train = o.train;
-  so.validation = o.validation;
-  so.test = o.test;
-  so.method = o.split == "block" ? SplitMethod::block : (o.split == "random" ? SplitMethod::random : SplitMethod::interleaved);
-  so.segments = o.segments;
-  so.guard = o.guard;
-  so.seed = static_cast<std::uint64_t>(o.seed);
-  Split split;
-  try {
-    split = make_split(d.size(), so);
-    // All samples for training: make_split's interleaved guards would still drop samples.
-    if (o.validation == 0.0 && o.test == 0.0) {
-      split.train.resize(std::size_t(d.size()));
-      for (Index k = 0; k < d.size(); ++k) split.train[std::size_t(k)] = k;
-    }
-  } catch (const Error& e) {
-    throw Error(src + ": " + e.what() + " (after edge removal and decimation: " + std::to_string(d.size()) +
-                " samples)");
-  }
-
-  // 1. Physical fit on the training samples.
-  const Motion<double> mtr = detail::gather_motion(d.motion, split.train);
-  const VectorX<double> utr = gather(d.input, split.train);
+// Step 3: the physical fit on the training samples, from the entry's initial guess (with
+// --initial) through the robust start of fit/starting_fit.hpp.
+template <class Entry>
+PhysicalFit<double> fit_physical_model(const ArgParser& p, const FitOptions& o, const FitData& fd, const Split& split,
+                                       const AugmentedModel<typename Entry::Base>& model) {
+  VectorX<double> z0 = Entry::initial_guess();
+  std::vector<bool> nonneg;
+  for (int i = 0; i < model.num_params(); ++i) nonneg.push_back(model.nonnegative(i));
+  parse_initial(p, "--initial", o.initial, model.parameter_names(), nonneg, z0);
   PhysicalFitOptions<double> po;
-  if (o.fix_mass) po.fixed = {0};
-  if constexpr (Base::kNonlinear > 0) {
-    for (double y : {-0.2, -0.05, 0.0, 0.05, 0.2})
-      for (double z : {-0.2, -0.05, 0.0, 0.05, 0.2}) {
-        VectorX<double> c(2);
-        c << y, z;
-        po.zn_candidates.push_back(c);
-      }
-  }
-  PhysicalFit<double> fit;
+  if (o.fix_mass) po.fixed = Entry::structurally_free();
+  const Motion<double> mtr = detail::gather_motion(fd.motion, split.train);
+  const VectorX<double> utr = gather(fd.input, split.train);
   try {
-    fit = fit_physical(ff.model, mtr, utr, z0, po);
+    return starting_fit(model, mtr, utr, z0, po);
   } catch (const Error& e) {
-    throw Error(src + ": " + e.what());
+    throw Error(detail::files_of(fd) + ": " + e.what());
   }
-  ff.zeta = fit.zeta;
-  ff.method = "physical";
-  ff.envelope = Envelope<double>::of(d.motion, split.train);
-  const FF phys = ff;
+}
 
-  // 2. PGNN training.
+// The training and how it ended; `report` is the "training" object of the fit report.
+struct TrainOutcome {
+  TrainResult result;
   std::string status = "ok", message;
-  TrainResult tr;
-  const bool trained = o.method != "physical";
-  if (trained) {
-    TrainOptions<double> to;
-    to.lambda = o.method == "pgnn-op" ? o.lambda : 0.0;
-    to.subspace = o.subspace == "tangent" ? OpSubspace::tangent : OpSubspace::regressor;
-    to.adam.learning_rate = o.learning_rate;
-    to.batch_size = o.batch_size;
-    to.max_iterations = o.max_iterations;
-    to.eval_interval = o.eval_interval;
-    to.patience = o.patience;
-    to.seed = static_cast<std::uint64_t>(o.seed);
-    to.hidden = o.hidden_widths;
-    if (o.fix_mass) to.fixed_zeta = {0};
-    to.stop_flag = interrupt_flag();
-    Progress progress(o.quiet, o.progress_every);
-    {
-      InterruptGuard guard;
-      tr = train_pgnn(ff, d.motion, d.input, split, to, [&](const ProgressInfo& pi) {
-        progress.update(pi);
-        return !interrupted();
-      });
-    }
-    progress.finish();
-    if (tr.stop_reason == "interrupted") {
-      status = "interrupted";
-      message = "interrupted by SIGINT at iteration " + std::to_string(tr.iterations) +
-                "; the best model so far (iteration " + std::to_string(tr.best_iteration) + ") was saved";
-    } else if (tr.stop_reason.rfind("diverged", 0) == 0) {
-      status = "diverged";
-      message = "training " + tr.stop_reason + " Setting to change: --learning-rate (now " +
-                format_number(o.learning_rate) + "; try 10x smaller); also check --input-scale and --position-unit";
-    }
-  }
+  json::Value report;
+};
 
-  // 3. Norms on the test samples (the training samples when there is no test split).
+// Step 4: the network training and the report of it (kept together in this one function).
+template <class Base>
+TrainOutcome train_network(PgnnFeedforward<Base>& ff, const FitOptions& o, const FitData& fd, const Split& split,
+                           const std::vector<int>& fixed_zeta) {
+  TrainOptions<double> to;
+  to.lambda = o.method == "pgnn-op" ? o.lambda : 0.0;
+  to.subspace = o.subspace == "tangent" ? OpSubspace::tangent : OpSubspace::regressor;
+  to.adam.learning_rate = o.learning_rate;
+  to.batch_size = o.batch_size;
+  to.max_iterations = o.max_iterations;
+  to.eval_interval = o.eval_interval;
+  to.patience = o.patience;
+  to.seed = static_cast<std::uint64_t>(o.seed);
+  to.hidden = o.hidden_widths;
+  to.fixed_zeta = fixed_zeta;
+  to.stop_flag = interrupt_flag();
+  TrainOutcome out;
+  TrainResult& tr = out.result;
+  Progress progress(o.quiet, o.progress_every);
+  {
+    InterruptGuard guard;
+    tr = train_pgnn(ff, fd.motion, fd.input, split, to, [&](const ProgressInfo& pi) {
+      progress.update(pi);
+      return !interrupted();
+    });
+  }
+  progress.finish();
+  if (tr.stop_reason == "interrupted") {
+    out.status = "interrupted";
+    out.message = "interrupted by SIGINT at iteration " + std::to_string(tr.iterations) +
+                  "; the best model so far (iteration " + std::to_string(tr.best_iteration) + ") was saved";
+  } else if (tr.stop_reason.rfind("diverged", 0) == 0) {
+    out.status = "diverged";
+    out.message = "training " + tr.stop_reason + " Setting to change: --learning-rate (now " +
+                  format_number(o.learning_rate) + "; try 10x smaller); also check --input-scale and --position-unit";
+  }
+  json::Value t = json::Value::object();
+  t["lambda"] = to.lambda;
+  t["op_subspace"] = o.subspace;
+  json::Value h = json::Value::array();
+  for (int w : o.hidden_widths) h.push_back(w);
+  t["hidden"] = h;
+  t["learning_rate"] = o.learning_rate;
+  t["batch_size"] = static_cast<double>(o.batch_size);
+  t["patience"] = o.patience;
+  t["eval_interval"] = static_cast<double>(o.eval_interval);
+  t["max_iterations"] = static_cast<double>(o.max_iterations);
+  t["seed"] = static_cast<double>(o.seed);
+  t["iterations"] = static_cast<double>(tr.iterations);
+  t["best_iteration"] = static_cast<double>(tr.best_iteration);
+  t["best_validation_loss"] = number_or_null(tr.best_val);
+  t["stop_reason"] = tr.stop_reason;
+  t["elapsed_s"] = tr.elapsed_s;
+  t["op_rank"] = tr.op_rank;
+  json::Value hist = json::Value::array();
+  for (const auto& pi : tr.history) {
+    json::Value e = json::Value::array();
+    e.push_back(static_cast<double>(pi.iteration));
+    e.push_back(number_or_null(pi.train_loss));
+    e.push_back(number_or_null(pi.val_loss));
+    hist.push_back(e);
+  }
+  t["history"] = hist;
+  t["history_columns"] = "[iteration, train_loss, validation_loss]";
+  out.report = t;
+  return out;
+}
+
+// Everything the report and the figures need.
+template <class Base>
+struct FitResult {
+  PgnnFeedforward<Base> ff, phys;         // the model written, and the physical model alone
+  PhysicalFit<double> fit;
+  typename PgnnFeedforward<Base>::Output out, out_phys;  // over all samples
+  bool trained = false;
+  TrainOutcome training;
+};
+
+// Step 5: the JSON report.
+template <class Base>
+json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& split, const FitResult<Base>& R) {
+  const std::vector<std::string> names = R.ff.model.parameter_names();
   const bool on_test = !split.test.empty();
   const std::vector<Index>& eval_idx = on_test ? split.test : split.train;
-  const auto out = ff.evaluate(d.motion);
-  const auto out_phys = phys.evaluate(d.motion);
-  const VectorX<double> ue = gather(d.input, eval_idx);
+  const VectorX<double> ue = gather(fd.input, eval_idx);
 
   json::Value r = json::Value::object();
   r["format"] = "pgnn-fit-report";
-  r["report_version"] = 1;
+  r["report_version"] = 2;
   r["command"] = "fit";
-  r["status"] = status;
-  r["message"] = message.empty() ? json::Value() : json::Value(message);
+  r["status"] = R.training.status;
+  r["message"] = R.training.message.empty() ? json::Value() : json::Value(R.training.message);
   r["pgnn_version"] = kVersion;
-  r["samples"] = static_cast<double>(d.size());
+  r["samples"] = static_cast<double>(fd.size());
   r["method"] = o.method;
   r["model"] = Base::kKind;
   json::Value consts = json::Value::object();
-  for (const auto& kv : ff.model.base.constants()) consts[kv.first] = kv.second;
+  for (const auto& kv : R.ff.model.base.constants()) consts[kv.first] = kv.second;
   r["model_constants"] = consts;
   r["model_file"] = o.out;
-  r["parameters"] = detail::params_json(names, ff.zeta);
+  r["parameters"] = detail::params_json(names, R.ff.zeta);
   json::Value comb = json::Value::object();
-  for (const auto& kv : Base::combinations(ff.zeta)) comb[kv.first] = number_or_null(kv.second);
+  for (const auto& kv : Base::combinations(R.ff.zeta)) comb[kv.first] = number_or_null(kv.second);
   r["combinations"] = comb;
   r["norms_on"] = on_test ? "test" : "train";
-  r["residual"] = residual_json(ue, gather(out.f, eval_idx));
-  r["rms_fc"] = rms(gather(out.f_C, eval_idx));
+  r["residual"] = residual_json(ue, gather(R.out.f, eval_idx));
+  r["rms_fc"] = rms(gather(R.out.f_C, eval_idx));
+
+  // Per held-out record: the model's norms next to the physical model's.
+  json::Value tests = json::Value::array();
+  for (const FitRecord& rec : fd.records) {
+    if (rec.role != "test") continue;
+    json::Value t = json::Value::object();
+    t["file"] = rec.data.options.file;
+    t["samples"] = static_cast<double>(rec.size());
+    t["residual"] = residual_json(rec.data.input, R.out.f.segment(rec.begin, rec.size()));
+    t["physical_residual"] = residual_json(rec.data.input, R.out_phys.f.segment(rec.begin, rec.size()));
+    t["rms_fc"] = rms(VectorX<double>(R.out.f_C.segment(rec.begin, rec.size())));
+    tests.push_back(t);
+  }
+  r["test_records"] = tests;
+
   json::Value sp = json::Value::object();
   sp["method"] = o.split;
   sp["train"] = static_cast<double>(split.train.size());
@@ -330,30 +480,32 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
   fr["validation"] = o.validation;
   fr["test"] = o.test;
   sp["fractions"] = fr;
+  sp["validation_from"] = o.validation_files.empty() ? "fraction of every --data record" : "--validation-data records";
+  sp["test_from"] = o.test_files.empty() ? "fraction of every --data record" : "--test-data records";
   if (o.split == "interleaved") sp["segments"] = o.segments;
-  if (!split.test.empty()) {
+  if (fd.records.size() == 1 && !split.test.empty()) {
     json::Value tb = json::Value::array();
-    tb.push_back(d.time(split.test.front()));
-    tb.push_back(d.time(split.test.back()));
+    tb.push_back(fd.time(split.test.front()));
+    tb.push_back(fd.time(split.test.back()));
     sp["test_time_range"] = tb;
   }
   r["split"] = sp;
 
   json::Value pf = json::Value::object();
-  pf["parameters"] = detail::params_json(names, fit.zeta);
-  pf["std_errors"] = detail::params_json(names, fit.std_error);
+  pf["parameters"] = detail::params_json(names, R.fit.zeta);
+  pf["std_errors"] = detail::params_json(names, R.fit.std_error);
   pf["fitted_on"] = "train";
-  pf["residual"] = residual_json(ue, gather(out_phys.f, eval_idx));
-  pf["rank"] = fit.identifiability.rank;
-  pf["free_parameters"] = fit.identifiability.num_free;
-  pf["identifiability"] = fit.identifiability.report();
-  pf["iterations"] = fit.iterations;
+  pf["residual"] = residual_json(ue, gather(R.out_phys.f, eval_idx));
+  pf["rank"] = R.fit.identifiability.rank;
+  pf["free_parameters"] = R.fit.identifiability.num_free;
+  pf["identifiability"] = R.fit.identifiability.report();
+  pf["iterations"] = R.fit.iterations;
   r["physical_fit"] = pf;
 
-  if (trained) {
+  if (R.trained) {
     json::Value ch = json::Value::object();
     for (std::size_t i = 0; i < names.size(); ++i) {
-      const double a = fit.zeta(Index(i)), b = ff.zeta(Index(i));
+      const double a = R.fit.zeta(Index(i)), b = R.ff.zeta(Index(i));
       json::Value c = json::Value::object();
       c["physical"] = a;
       c["value"] = b;
@@ -361,45 +513,31 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
       ch[names[i]] = c;
     }
     r["parameter_change"] = ch;
-    json::Value t = json::Value::object();
-    t["lambda"] = o.method == "pgnn-op" ? o.lambda : 0.0;
-    t["op_subspace"] = o.subspace;
-    json::Value h = json::Value::array();
-    for (int w : o.hidden_widths) h.push_back(w);
-    t["hidden"] = h;
-    t["learning_rate"] = o.learning_rate;
-    t["batch_size"] = static_cast<double>(o.batch_size);
-    t["patience"] = o.patience;
-    t["eval_interval"] = static_cast<double>(o.eval_interval);
-    t["max_iterations"] = static_cast<double>(o.max_iterations);
-    t["seed"] = static_cast<double>(o.seed);
-    t["iterations"] = static_cast<double>(tr.iterations);
-    t["best_iteration"] = static_cast<double>(tr.best_iteration);
-    t["best_validation_loss"] = number_or_null(tr.best_val);
-    t["stop_reason"] = tr.stop_reason;
-    t["elapsed_s"] = tr.elapsed_s;
-    t["op_rank"] = tr.op_rank;
-    json::Value hist = json::Value::array();
-    for (const auto& pi : tr.history) {
-      json::Value e = json::Value::array();
-      e.push_back(static_cast<double>(pi.iteration));
-      e.push_back(number_or_null(pi.train_loss));
-      e.push_back(number_or_null(pi.val_loss));
-      hist.push_back(e);
-    }
-    t["history"] = hist;
-    t["history_columns"] = "[iteration, train_loss, validation_loss]";
-    r["training"] = t;
+    r["training"] = R.training.report;
   } else {
     r["training"] = json::Value();
   }
-  r["data"] = d.describe();
+  r["data"] = fd.first().describe();
+  json::Value recs = json::Value::array();
+  for (const FitRecord& rec : fd.records) {
+    json::Value x = json::Value::object();
+    x["role"] = rec.role;
+    x["first_sample"] = static_cast<double>(rec.begin);
+    x["data"] = rec.data.describe();
+    recs.push_back(x);
+  }
+  r["records"] = recs;
+  return r;
+}
 
-  // 4. Outputs: the model, the figures, then the report (last: it says the run is complete).
-  save_model(ff, o.out);
+// Step 6: the model, the figures, then the report (last: it says the run is complete).
+template <class Base>
+void write_fit_outputs(const FitOptions& o, const FitData& fd, const Split& split, const FitResult<Base>& R,
+                       json::Value& r) {
+  save_model(R.ff, o.out);
   json::Value files = json::Value::array();
   if (!o.plot_dir.empty()) {
-    const Index n = d.size();
+    const Index n = fd.size();
     VectorX<double> set = VectorX<double>::Constant(n, -1.0);
     for (Index k : split.train) set(k) = 0;
     for (Index k : split.validation) set(k) = 1;
@@ -410,7 +548,7 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
     fig.xlabel = "time [s]";
     fig.ylabel = "input";
     fig.columns = {"t", "u", "f", "f_M", "f_C", "f_physical", "set"};
-    fig.data = {d.time, d.input, out.f, out.f_M, out.f_C, out_phys.f, set};
+    fig.data = {fd.time, fd.input, R.out.f, R.out.f_M, R.out.f_C, R.out_phys.f, set};
     fig.series = {{"u", "u (measured)"}, {"f", "f"}, {"f_M", "f_M"}, {"f_C", "f_C"}};
     Figure res;
     res.name = "residual";
@@ -418,23 +556,24 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
     res.xlabel = "time [s]";
     res.ylabel = "residual";
     res.columns = {"t", "residual", "residual_physical", "set"};
-    res.data = {d.time, d.input - out.f, d.input - out_phys.f, set};
+    res.data = {fd.time, fd.input - R.out.f, fd.input - R.out_phys.f, set};
     res.series = {{"residual_physical", "u - f (physical model)"}, {"residual", "u - f (" + o.method + ")"}};
     std::vector<Figure> figs{fig, res};
-    if (trained && !tr.history.empty()) {
+    const auto& hist = R.training.result.history;
+    if (R.trained && !hist.empty()) {
       Figure loss;
       loss.name = "loss";
       loss.title = "training and validation loss";
       loss.xlabel = "iteration";
       loss.ylabel = "mean squared error";
       loss.columns = {"iteration", "train_loss", "validation_loss", "best_validation_loss"};
-      const Index h = Index(tr.history.size());
+      const Index h = Index(hist.size());
       VectorX<double> it(h), a(h), b(h), c(h);
       for (Index k = 0; k < h; ++k) {
-        it(k) = double(tr.history[std::size_t(k)].iteration);
-        a(k) = tr.history[std::size_t(k)].train_loss;
-        b(k) = tr.history[std::size_t(k)].val_loss;
-        c(k) = tr.history[std::size_t(k)].best_val;
+        it(k) = double(hist[std::size_t(k)].iteration);
+        a(k) = hist[std::size_t(k)].train_loss;
+        b(k) = hist[std::size_t(k)].val_loss;
+        c(k) = hist[std::size_t(k)].best_val;
       }
       loss.data = {it, a, b, c};
       loss.series = {{"train_loss", "training"}, {"validation_loss", "validation"}, {"best_validation_loss", "best"}};
@@ -446,45 +585,83 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
   }
   r["plots"] = files;
   json::write_file(o.report, r);
+}
 
-  // 5. Summary.
+// The summary on stderr and the exit code.
+template <class Base>
+int fit_summary(const FitOptions& o, const FitData& fd, const FitResult<Base>& R, const json::Value& r) {
+  const std::string& status = R.training.status;
+  const std::vector<std::string> names = R.ff.model.parameter_names();
   const auto& res_j = r.at("residual");
   if (!o.quiet || status != "ok") {
-    std::string s = "pgnn fit: " + o.method + " on " + std::to_string(d.size()) + " samples of " + src + "\n  parameters:";
-    for (std::size_t i = 0; i < names.size(); ++i) s += " " + names[i] + "=" + format_number(ff.zeta(Index(i)));
-    s += "\n  " + std::string(on_test ? "test" : "training") + " samples: relative error " +
-         format_number(100 * res_j.at("relative").as_number()) + " % (physical model: " +
-         format_number(100 * pf.at("residual").at("relative").as_number()) + " %), rms " +
+    std::string s = "pgnn fit: " + o.method + " on " + std::to_string(fd.size()) + " samples of " +
+                    std::to_string(fd.records.size()) + " record(s): " + detail::files_of(fd) + "\n  parameters:";
+    for (std::size_t i = 0; i < names.size(); ++i) s += " " + names[i] + "=" + format_number(R.ff.zeta(Index(i)));
+    s += "\n  " + std::string(r.at("norms_on").as_string() == "test" ? "test" : "training") +
+         " samples: relative error " + format_number(100 * res_j.at("relative").as_number()) + " % (physical model: " +
+         format_number(100 * r.at("physical_fit").at("residual").at("relative").as_number()) + " %), rms " +
          format_number(res_j.at("rms").as_number()) + ", rms f_C " + format_number(r.at("rms_fc").as_number());
-    if (trained) s += "\n  training: " + tr.stop_reason + " after " + std::to_string(tr.iterations) + " iterations";
+    for (const json::Value& t : r.at("test_records").as_array())
+      s += "\n  test record " + t.at("file").as_string() + ": relative error " +
+           format_number(100 * t.at("residual").at("relative").as_number()) + " % (physical model: " +
+           format_number(100 * t.at("physical_residual").at("relative").as_number()) + " %)";
+    if (R.trained)
+      s += "\n  training: " + R.training.result.stop_reason + " after " +
+           std::to_string(R.training.result.iterations) + " iterations";
     s += "\n  wrote " + o.out + " and " + o.report;
     if (!o.plot_dir.empty()) s += " and figures in " + o.plot_dir;
     std::fprintf(stderr, "%s\n", s.c_str());
   }
   if (status == "interrupted") {
-    std::fprintf(stderr, "pgnn fit: %s; report status \"interrupted\"\n", message.c_str());
+    std::fprintf(stderr, "pgnn fit: %s; report status \"interrupted\"\n", R.training.message.c_str());
     return kExitInterrupted;
   }
   if (status == "diverged") {
     std::fprintf(stderr, "pgnn fit: error: %s; the model file holds the best parameters before divergence\n",
-                 message.c_str());
+                 R.training.message.c_str());
     return kExitDiverged;
   }
   return kExitOk;
 }
 
+template <class Entry>
+int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
+  using Base = typename Entry::Base;
+  const Split split = make_fit_split(o, fd);
+  FitResult<Base> R;
+  PgnnFeedforward<Base>& ff = R.ff;
+  ff.model = AugmentedModel<Base>(Entry::make(o.model_options));
+  ff.sample_time = fd.sample_time;
+  ff.provenance.data_file = detail::files_of(fd);
+  ff.provenance.data_hash = fd.first().hash;
+  ff.provenance.options = provenance_options(o.command_line, fd.first());
+  ff.provenance.version = kVersion;
+
+  R.fit = fit_physical_model<Entry>(p, o, fd, split, ff.model);
+  ff.zeta = R.fit.zeta;
+  ff.method = "physical";
+  ff.envelope = Envelope<double>::of(fd.motion, split.train);
+  R.phys = ff;
+  R.trained = o.method != "physical";
+  if (R.trained) R.training = train_network(ff, o, fd, split, o.fix_mass ? Entry::structurally_free() : std::vector<int>{});
+  R.out = ff.evaluate(fd.motion);
+  R.out_phys = R.phys.evaluate(fd.motion);
+  json::Value r = fit_report(o, fd, split, R);
+  write_fit_outputs(o, fd, split, R, r);
+  return fit_summary(o, fd, R, r);
+}
+
 // argv[1] == "fit".
 inline int run_fit(int argc, char** argv) {
   FitOptions o;
-  ArgParser p("pgnn fit", "Fits a feedforward (physical model, default PGNN or PGNN-OP) to a CSV log and writes the "
-                          "model file and a JSON report.");
+  ArgParser p("pgnn fit", "Fits a feedforward (physical model, default PGNN or PGNN-OP) to one or more CSV logs and "
+                          "writes the model file and a JSON report.");
   add_fit_options(p, o);
   if (!p.parse(argc, argv, 2)) return kExitOk;
   finish_fit_options(p, o);
   o.command_line = join_args(argc, argv);
-  const LoadedData d = load_data(o.data);
-  if (o.model == "roll-axis") return fit_with<RollAxisModel<double>>(p, o, d);
-  return fit_with<LinearAxisModel<double>>(p, o, d);
+  const FitData fd = load_records(o);
+  return with_model(o.model, [&](auto entry) { return fit_with<decltype(entry)>(p, o, fd); });
 }
 
 }  // namespace pgnn::cli

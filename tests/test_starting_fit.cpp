@@ -1,0 +1,76 @@
+// The robust starting fit (fit/starting_fit.hpp): on a pendulum-like roll-axis record (phi = 0,
+// y = 0) the default initial guess alone leaves fit_physical rank-deficient at y = z = 0; the start
+// from the linear sub-problem in (M, d, m y, m z) recovers the identifiable combinations exactly,
+// with J_xx >= 0, for float and double, with and without m held.
+#include <catch2/catch.hpp>
+
+#include <pgnn/fit/starting_fit.hpp>
+
+#include <cmath>
+
+namespace {
+
+template <class S>
+pgnn::Motion<S> swing(int n, S dt) {
+  pgnn::Motion<S> m;
+  m.q.resize(n);
+  m.qd.resize(n);
+  m.qdd.resize(n);
+  for (int k = 0; k < n; ++k) {
+    const double t = k * double(dt), w1 = 1.3, w2 = 3.1;
+    m.q(k) = S(2.5 * std::sin(w1 * t) + 0.7 * std::sin(w2 * t));
+    m.qd(k) = S(2.5 * w1 * std::cos(w1 * t) + 0.7 * w2 * std::cos(w2 * t));
+    m.qdd(k) = S(-2.5 * w1 * w1 * std::sin(w1 * t) - 0.7 * w2 * w2 * std::sin(w2 * t));
+  }
+  return m;
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("starting_fit recovers a pendulum-like roll axis from the default guess", "[fit][starting_fit]", float,
+                   double) {
+  using S = TestType;
+  using Model = pgnn::AugmentedModel<pgnn::RollAxisModel<S>>;
+  Model model;  // phi = 0
+  const auto m = swing<S>(2000, S(0.002));
+  // A pendulum: tau = J qdd + m c g sin(q) + Fv qd, i.e. y = 0, m z = -m c.
+  pgnn::VectorX<S> truth(5);
+  truth << S(0.6), S(0.0626 - 0.6 * 0.17 * 0.17), S(0.047), S(0), S(-0.17);
+  const pgnn::VectorX<S> u = model.evaluate(m, truth);
+  const pgnn::VectorX<S> z0 = pgnn::RollAxisModel<S>::initial_guess();
+  const double tol = std::is_same<S, float>::value ? 2e-3 : 1e-8;
+
+  SECTION("the default guess alone is rank-deficient") {
+    CHECK_THROWS_WITH(pgnn::fit_physical(model, m, u, z0), Catch::Contains("rank 3 of 5"));
+  }
+  SECTION("from the start of the linear sub-problem") {
+    const auto fit = pgnn::starting_fit(model, m, u, z0);
+    const auto c = pgnn::RollAxisModel<S>::combinations(fit.zeta);
+    CHECK(c[0].second == Approx(0.0626).epsilon(tol));  // M
+    CHECK(c[1].second == Approx(0.047).epsilon(tol));   // d
+    CHECK(std::abs(c[2].second) < tol);                 // m y
+    CHECK(c[3].second == Approx(-0.102).epsilon(tol));  // m z
+    CHECK(fit.zeta(1) >= S(0));
+    CHECK(fit.zeta(0) == Approx(double(z0(0))));  // m keeps the guess's scale: J_xx >= 0 there
+    CHECK(fit.identifiability.rank == 4);
+  }
+  SECTION("m held: y and z follow from m y, m z") {
+    pgnn::PhysicalFitOptions<S> po;
+    po.fixed = {0};
+    pgnn::VectorX<S> z = z0;
+    z(0) = S(10);
+    const pgnn::VectorX<S> start = pgnn::starting_point(model, m, u, z, po.fixed);
+    CHECK(start(0) == S(10));
+    CHECK(double(start(0) * start(4)) == Approx(-0.102).epsilon(tol));
+    const auto fit = pgnn::starting_fit(model, m, u, z, po);
+    CHECK(pgnn::RollAxisModel<S>::combinations(fit.zeta)[0].second == Approx(0.0626).epsilon(tol));
+  }
+  SECTION("a small guessed m is raised so that J_xx >= 0") {
+    pgnn::VectorX<S> z = z0;
+    z(0) = S(0.01);
+    const pgnn::VectorX<S> start = pgnn::starting_point(model, m, u, z, {});
+    CHECK(start(0) > S(0.01));
+    CHECK(start(1) >= S(0));
+    CHECK(double(start(0) * (start(3) * start(3) + start(4) * start(4)) + start(1)) == Approx(0.0626).epsilon(tol));
+  }
+}
