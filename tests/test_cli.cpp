@@ -113,12 +113,13 @@ void write(const std::string& path, const std::string& text) {
 }
 
 // A linear axis moving both ways: u = M qdd + Fv qd + Fc sgn(qd) + offset + a small unmodelled term.
-std::string synthetic_log(int n, double dt = 1e-3, const char* eol = "\n") {
-  std::string s = std::string("t,q,u") + eol;
+std::string synthetic_log(int n, double dt = 1e-3, const char* eol = "\n", double q0 = 0.0,
+                          const char* header = "t,q,u") {
+  std::string s = std::string(header) + eol;
   char buf[128];
   for (int k = 0; k < n; ++k) {
     const double t = k * dt, w1 = 2 * M_PI * 0.7, w2 = 2 * M_PI * 1.9;
-    const double q = 0.1 * std::sin(w1 * t) + 0.03 * std::sin(w2 * t);
+    const double q = q0 + 0.1 * std::sin(w1 * t) + 0.03 * std::sin(w2 * t);
     const double qd = 0.1 * w1 * std::cos(w1 * t) + 0.03 * w2 * std::cos(w2 * t);
     const double qdd = -0.1 * w1 * w1 * std::sin(w1 * t) - 0.03 * w2 * w2 * std::sin(w2 * t);
     const double u = 20 * qdd + 50 * qd + 5 * (qd > 0 ? 1 : -1) - 1 + 2 * std::sin(40 * q) + 0.05 * std::sin(997.0 * k);
@@ -405,4 +406,214 @@ TEST_CASE("pgnn CLI: SIGINT during a fit saves the best model so far and says so
   CHECK(rep.at("status").as_string() == "interrupted");
   CHECK(rep.at("training").at("stop_reason").as_string() == "interrupted");
   for (const auto& f : dir.outputs({"log.csv"})) CHECK(f.find(".tmp") == std::string::npos);
+}
+
+namespace {
+
+// A pendulum-like roll axis (phi = 0, y = 0): u = M qdd + m z g (-sin q) + d qd with M = 0.0626,
+// m z = -0.1022, d = 0.047 (the published values of a real pendulum), a swing growing to 3 rad, at
+// 500 Hz, with deterministic pseudo-noise on the input.
+std::string pendulum_log(int n = 3000, double dt = 2e-3) {
+  std::string s = "t,q,u\n";
+  char buf[128];
+  const double T = n * dt, w = 2 * M_PI * 0.9, amp = 3.0;
+  for (int k = 0; k < n; ++k) {
+    const double t = k * dt, A = amp * t / T;
+    const double q = A * std::sin(w * t);
+    const double qd = amp / T * std::sin(w * t) + A * w * std::cos(w * t);
+    const double qdd = 2 * amp / T * w * std::cos(w * t) - A * w * w * std::sin(w * t);
+    const double u = 0.0626 * qdd + 9.81 * 0.1022 * std::sin(q) + 0.047 * qd + 0.02 * std::sin(997.0 * k);
+    std::snprintf(buf, sizeof buf, "%.9g,%.12g,%.12g\n", t, q, u);
+    s += buf;
+  }
+  return s;
+}
+
+bool contains(const pgnn::json::Value& list, const std::string& x) {
+  for (const auto& v : list.as_array())
+    if (v.as_string() == x) return true;
+  return false;
+}
+
+}  // namespace
+
+TEST_CASE("pgnn CLI: several records are preprocessed each on its own and joined at a seam", "[cli][records]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  // Record b sits 1 rad away: joined before differencing, the jump would be a derivative spike.
+  write(dir / "a.csv", synthetic_log(3000));
+  write(dir / "b.csv", synthetic_log(3000, 1e-3, "\n", 1.0));
+  const Run r = run(dir, {"fit", "--data", dir / "a.csv", "--data", dir / "b.csv", "--method", "physical",
+                          "--validation", "0", "--test", "0", "--out", dir / "m.json", "--quiet"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
+  CHECK(rep.at("samples").as_number() == 2 * 2900);
+  CHECK(rep.at("records").size() == 2);
+  CHECK(rep.at("records").at(1).at("first_sample").as_number() == 2900);
+  CHECK(rep.at("parameters").at("M").as_number() == Approx(20).epsilon(0.05));
+  // The unmodelled 2 sin(40 q) and the Coulomb sign at velocity reversals (2 Fc = 10) bound the
+  // residual (about 9); the two logs joined into one file before filtering and differencing give
+  // a spike at the jump (inf about 140) and M near 0.
+  CHECK(rep.at("residual").at("inf").as_number() < 15.0);
+
+  // A comma list is the same as the repeated option.
+  const Run r2 = run(dir, {"fit", "--data", dir / "a.csv," + dir / "b.csv", "--method", "physical", "--validation", "0",
+                           "--test", "0", "--out", dir / "m2.json", "--quiet"});
+  REQUIRE(r2.exit_code == 0);
+  CHECK(pgnn::json::parse_file(dir / "m2.report.json").at("samples").as_number() == 2 * 2900);
+}
+
+TEST_CASE("pgnn CLI: --test-data and --validation-data hold whole records out", "[cli][records]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  write(dir / "a.csv", synthetic_log(3000));
+  write(dir / "v.csv", synthetic_log(2000, 1e-3, "\n", 0.02));
+  write(dir / "b.csv", synthetic_log(2500, 1e-3, "\n", 0.05));
+  write(dir / "c.csv", synthetic_log(3000, 1e-3, "\n", -0.05));
+  const Run r = run(dir, {"fit", "--data", dir / "a.csv", "--validation-data", dir / "v.csv", "--test-data", dir / "b.csv",
+                          "--test-data", dir / "c.csv", "--method", "pgnn-ls", "--hidden", "4", "--max-iterations", "200",
+                          "--out", dir / "m.json", "--quiet"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
+  const auto& sp = rep.at("split");
+  CHECK(sp.at("train").as_number() == 2900);  // all of a: validation and test are whole records
+  CHECK(sp.at("validation").as_number() == 1900);
+  CHECK(sp.at("test").as_number() == 2400 + 2900);
+  CHECK(rep.at("norms_on").as_string() == "test");
+  const auto& tests = rep.at("test_records");
+  REQUIRE(tests.size() == 2);
+  CHECK(tests.at(0).at("file").as_string() == dir / "b.csv");
+  CHECK(tests.at(0).at("samples").as_number() == 2400);
+  CHECK(tests.at(1).at("file").as_string() == dir / "c.csv");
+  for (std::size_t i = 0; i < 2; ++i) {
+    CHECK(tests.at(i).at("residual").at("relative").as_number() < 0.2);
+    CHECK(tests.at(i).at("physical_residual").at("relative").as_number() < 0.2);
+  }
+
+  // --test and --test-data together are a usage error.
+  const Run bad = run(dir, {"fit", "--data", dir / "a.csv", "--test-data", dir / "b.csv", "--test", "0.1", "--out",
+                            dir / "x.json"});
+  CHECK(bad.exit_code == 2);
+  CHECK(bad.err.find("--test or --test-data") != std::string::npos);
+}
+
+TEST_CASE("pgnn CLI: eval reuses the model's preprocessing; options given override it", "[cli][records]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  write(dir / "log.csv", synthetic_log(3000, 1e-3, "\n", 0.0, "time_s,pos,tau"));
+  Run r = run(dir, {"fit", "--data", dir / "log.csv", "--time", "time_s", "--position", "pos", "--input", "tau",
+                    "--cutoff", "30", "--edge-samples", "20", "--method", "physical", "--out", dir / "m.json", "--quiet"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  // Nothing but the model and the log: the column names, cut-off and edges come from the model.
+  r = run(dir, {"eval", "--model", dir / "m.json", "--data", dir / "log.csv", "--out", dir / "ff.csv"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  pgnn::json::Value ev = pgnn::json::parse_file(dir / "ff.report.json");
+  CHECK(ev.at("samples").as_number() == 3000 - 40);
+  CHECK(ev.at("data").at("preprocessing").at("cutoff_hz").as_number() == 30);
+  const auto& src = ev.at("preprocessing_source");
+  CHECK(src.at("stored_in_model").as_bool());
+  for (const char* o : {"--time", "--position", "--input", "--cutoff", "--edge-samples"}) CHECK(contains(src.at("from_model"), o));
+  CHECK(src.at("overridden").size() == 0);
+  CHECK(ev.at("residual").at("relative").as_number() < 0.2);
+  CHECK(r.err.find("preprocessing from the model file") != std::string::npos);
+
+  r = run(dir, {"eval", "--model", dir / "m.json", "--data", dir / "log.csv", "--cutoff", "40", "--out", dir / "f2.csv"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  ev = pgnn::json::parse_file(dir / "f2.report.json");
+  CHECK(ev.at("data").at("preprocessing").at("cutoff_hz").as_number() == 40);
+  CHECK(contains(ev.at("preprocessing_source").at("overridden"), "--cutoff"));
+  CHECK(!contains(ev.at("preprocessing_source").at("from_model"), "--cutoff"));
+  CHECK(r.err.find("overridden on the command line: --cutoff") != std::string::npos);
+}
+
+TEST_CASE("pgnn CLI: eval --fade fades the network outside the training envelope", "[cli][records]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  write(dir / "a.csv", synthetic_log(3000));
+  write(dir / "far.csv", synthetic_log(3000, 1e-3, "\n", 2.0));  // q far outside the training range
+  Run r = run(dir, {"fit", "--data", dir / "a.csv", "--method", "pgnn-ls", "--hidden", "4", "--max-iterations", "200",
+                    "--out", dir / "m.json", "--quiet"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  r = run(dir, {"eval", "--model", dir / "m.json", "--data", dir / "far.csv", "--out", dir / "ff.csv", "--fade", "--quiet"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const pgnn::json::Value ev = pgnn::json::parse_file(dir / "ff.report.json");
+  CHECK(ev.at("fade").at("enabled").as_bool());
+  CHECK(ev.at("fade").at("min_network_share").as_number() == 0.0);
+  CHECK(ev.at("samples_outside_training_envelope").as_number() == ev.at("samples").as_number());
+  // After fade_time (0.2 s = 200 samples) f is the physical model alone: f_C column is 0.
+  std::istringstream csv(slurp(dir / "ff.csv"));
+  std::string line;
+  std::getline(csv, line);
+  CHECK(line == "t,f,f_M,f_C,w");
+  int rows = 0, faded = 0;
+  while (std::getline(csv, line)) {
+    ++rows;
+    const std::size_t c3 = line.rfind(','), c2 = line.rfind(',', c3 - 1);
+    if (rows > 250) faded += std::stod(line.substr(c2 + 1, c3 - c2 - 1)) == 0.0 && std::stod(line.substr(c3 + 1)) == 0.0;
+  }
+  CHECK(faded == rows - 250);
+  // Without --fade (the default, as in the real-time evaluator) the network stays in.
+  r = run(dir, {"eval", "--model", dir / "m.json", "--data", dir / "far.csv", "--out", dir / "f2.csv", "--quiet"});
+  REQUIRE(r.exit_code == 0);
+  CHECK(pgnn::json::parse_file(dir / "f2.report.json").at("fade").at("min_network_share").as_number() == 1.0);
+}
+
+TEST_CASE("pgnn CLI: one model registry; both spellings of a model work", "[cli][records]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  write(dir / "p.csv", pendulum_log());
+  for (const char* name : {"roll-axis", "roll_axis"}) {
+    const Run r = run(dir, {"fit", "--data", dir / "p.csv", "--model", name, "--method", "physical", "--out",
+                            dir / "m.json", "--quiet"});
+    INFO(name << ": " << r.err);
+    CHECK(r.exit_code == 0);
+    CHECK(pgnn::json::parse_file(dir / "m.report.json").at("model").as_string() == "roll_axis");
+  }
+  write(dir / "a.csv", synthetic_log(3000));
+  Run r = run(dir, {"fit", "--data", dir / "a.csv", "--model", "linear_axis", "--method", "physical", "--out",
+                    dir / "l.json", "--quiet"});
+  CHECK(r.exit_code == 0);
+  r = run(dir, {"fit", "--data", dir / "a.csv", "--model", "linear-axis", "--phi", "10", "--out", dir / "x.json"});
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("--phi: goes with --model roll-axis only") != std::string::npos);
+  r = run(dir, {"fit", "--data", dir / "a.csv", "--model", "rollaxis", "--out", dir / "x.json"});
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("expected one of linear-axis|roll-axis") != std::string::npos);
+  r = run(dir, {"discover", "--data", dir / "a.csv", "--model", "linear-axis", "--phi", "10"});
+  CHECK(r.exit_code == 2);
+}
+
+TEST_CASE("pgnn CLI: fit and discover share the robust starting fit (pendulum-like roll axis)", "[cli][records]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  write(dir / "p.csv", pendulum_log());
+  Run r = run(dir, {"fit", "--data", dir / "p.csv", "--model", "roll-axis", "--method", "physical", "--out",
+                    dir / "m.json", "--quiet"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
+  const auto& c = rep.at("combinations");
+  CHECK(c.at("M").as_number() == Approx(0.0626).epsilon(0.02));
+  CHECK(c.at("m*z").as_number() == Approx(-0.1022).epsilon(0.02));
+  CHECK(std::abs(c.at("m*y").as_number()) < 0.005);
+  CHECK(rep.at("parameters").at("J_xx").as_number() > 0);
+  CHECK(rep.at("residual").at("relative").as_number() < 0.05);
+  // discover starts from the same fit: no rank deficiency at y = z = 0.
+  r = run(dir, {"discover", "--data", dir / "p.csv", "--model", "roll_axis", "--max-effects", "1", "--replicates", "19",
+                "--report", dir / "d.json"});
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  CHECK(r.err.find("rank 3 of 5") == std::string::npos);
+  if (r.exit_code == 0) {
+    const pgnn::json::Value d = pgnn::json::parse_file(dir / "d.json");
+    const double mz = d.at("final_parameters").at("m").as_number() * d.at("final_parameters").at("z").as_number();
+    CHECK(mz == Approx(-0.1022).epsilon(0.05));
+  }
 }
