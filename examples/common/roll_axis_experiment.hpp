@@ -16,6 +16,7 @@
 
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
 #include <pgnn/fit/physical_fit.hpp>
+#include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/metrics.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/op/op_regularizer.hpp>
@@ -190,9 +191,7 @@ inline DataSet make_dataset(const Plant& plant, const Trajectory& ref, const Con
     if (trial == c.ilc_iterations) break;
     const VectorX<double> u = to_vector(ds.record.u);
     if (trial == 0) {
-      VectorX<double> z0(5);
-      z0 << 5, 1, 1, 0.05, 0.05;
-      zeta = fit_physical(model, ds.motion, u, z0).zeta;
+      zeta = starting_fit(model, ds.motion, u, VectorX<double>(RollAxisModel<double>::initial_guess())).zeta;
     }
     const std::vector<double> th = signal::filtfilt(q_filter, ds.record.theta_meas);
     const Motion<double> meas{to_vector(th), to_vector(signal::central_difference(th, ref.Ts)),
@@ -276,9 +275,7 @@ inline Fitted fit_physical_model(const DataSet& ds, const Config& c) {
   f.split = make_split(ds.motion.size(), SplitOptions{});
   const Model model = make_model(c);
   const Motion<double> mtr = gather_motion(ds.motion, f.split.train);
-  VectorX<double> z0(5);
-  z0 << 5, 1, 1, 0.05, 0.05;
-  f.fit = fit_physical(model, mtr, gather<double>(ds.u, f.split.train), z0);
+  f.fit = starting_fit(model, mtr, gather<double>(ds.u, f.split.train), VectorX<double>(RollAxisModel<double>::initial_guess()));
   f.physical.ff.model = model;
   f.physical.ff.zeta = f.fit.zeta;
   f.physical.ff.sample_time = ds.ref.Ts;
