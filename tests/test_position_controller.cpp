@@ -111,7 +111,7 @@ TEST_CASE("the loop adapter reproduces the roll-axis and EMPS loop controllers",
     ref.q(k) = 0.1 * std::sin(2 * t);
     ref.qd(k) = 0.2 * std::cos(2 * t);
     ref.qdd(k) = -0.4 * std::sin(2 * t);
-    qm(k) = ref.q(k) + 2e-3 * std::sin(11 * t) + 1e-6 * std::round(std::sin(97 * t) * 3);
+    qm(k) = ref.q(k) + 1e-3 + 2e-3 * std::sin(11 * t) + 1e-6 * std::round(std::sin(97 * t) * 3);
   }
   auto compare = [&](const discovery::LoopController<double>& a, const discovery::LoopController<double>& b) {
     double worst = 0, peak = 0;
