@@ -140,7 +140,7 @@ TEST_CASE("the loop adapter reproduces the roll-axis and EMPS loop controllers",
   }
   SECTION("EMPS cascade and parallel") {
     discovery::EmpsController e;
-    e.u_max = 2.0;
+    e.u_max = 50.0;  // above the first-sample output, so a kick there is not hidden by the limit
     PositionControllerSpec c;
     c.form = ControllerForm::cascade;
     c.kp = e.kp;
