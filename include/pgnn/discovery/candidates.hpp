@@ -13,6 +13,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "../error.hpp"
@@ -50,32 +51,36 @@ struct Candidate {
   }
 };
 
-// Columns of a built-in effect over a record, in time order (hysteresis carries state).
+// Columns of an effect over a record, in time order; stateful terms restart at every record seam.
 template <class S>
 MatrixX<S> effect_regressor(const Effect<S>& e, const Motion<S>& m) {
   MatrixX<S> C(m.size(), e.columns());
   EffectState<S> st;
   S buf[kMaxEffectColumns];
   for (Index k = 0; k < m.size(); ++k) {
+    if (k > 0 && m.starts_record(k)) st = EffectState<S>{};
     e.eval(m.q(k), m.qd(k), m.qdd(k), st, buf);
     for (int j = 0; j < e.columns(); ++j) C(k, j) = buf[j];
   }
   return C;
 }
 
+// A built-in kind as a candidate, searched over `grid` (empty: the kind's single default point);
+// what is refined and reported comes from the kind's descriptor.
 template <class S>
-Candidate<S> builtin_candidate(EffectKind k, std::vector<ParamPoint<S>> grid, int refine_index = -1, bool refine_log = false,
-                               std::vector<int> report = {}) {
+Candidate<S> builtin_candidate(EffectKind k, std::vector<ParamPoint<S>> grid = {}) {
+  const EffectDescriptor<S>& d = builtin_effect<S>(k);
   Candidate<S> c;
-  c.name = effect_name(k);
+  c.name = d.name;
   c.kind = k;
-  c.columns = effect_columns(k);
+  c.columns = d.num_columns;
   c.parameter_names = effect_parameter_names(k);
   c.amplitude_names = effect_amplitude_names(k);
   c.grid = grid.empty() ? std::vector<ParamPoint<S>>{ParamPoint<S>{}} : std::move(grid);
-  c.refine_index = refine_index;
-  c.refine_log = refine_log;
-  c.report_parameters = std::move(report);
+  c.refine_index = d.refine_index;
+  c.refine_log = d.refine_log;
+  for (int i = 0; i < d.num_parameters; ++i)
+    if (d.report_mask & (1 << i)) c.report_parameters.push_back(i);
   c.generate = [k](const Motion<S>& m, const ParamPoint<S>& p) {
     Effect<S> e;
     e.kind = k;
@@ -129,86 +134,60 @@ Candidate<S> user_candidate(std::string name, int columns, std::vector<std::stri
   return c;
 }
 
+inline std::vector<EffectKind> all_builtin_kinds() {
+  std::vector<EffectKind> k;
+  for (int i = 0; i < kEffectKinds; ++i) k.push_back(static_cast<EffectKind>(i));
+  return k;
+}
+
 struct CandidateOptions {
-  int spring_grid = 40;        // onset positions per side (quantiles of q)
-  int ripple_grid = 120;       // periods, log-spaced
-  int stribeck_grid = 12;      // Stribeck velocities, log-spaced
-  int hysteresis_grid = 12;    // Dahl lengths, log-spaced
-  int psi_grid = 24;           // phases of the configuration-dependent friction
-  double v_eps = -1;           // smoothing of the sign; < 0: 0.1 % of max |qd|
-  std::vector<EffectKind> kinds{EffectKind::coulomb_friction, EffectKind::stribeck_friction,
-                                EffectKind::asymmetric_friction, EffectKind::configuration_dependent_friction,
-                                EffectKind::one_sided_spring, EffectKind::position_ripple, EffectKind::offset,
-                                EffectKind::configuration_dependent_inertia, EffectKind::hysteresis};
+  double v_eps = -1;        // smoothing of the sign; < 0: 0.1 % of max |qd|
+  double sample_time = -1;  // [s] of the record (the time-shift column); <= 0: estimated from the record
+  // Grid sizes per kind, overriding the descriptors' grid_points (n per searched dimension).
+  std::vector<std::pair<EffectKind, int>> grid_points;
+  std::vector<EffectKind> kinds = all_builtin_kinds();
 };
 
 namespace detail {
+// The sample time of a record whose qd is the time derivative of q: least squares of the central
+// difference of q on qd (seams skipped). Only scales the time-shift column's amplitude.
 template <class S>
-std::vector<S> logspace(S lo, S hi, int n) {
-  std::vector<S> v;
-  for (int i = 0; i < n; ++i) v.push_back(lo * std::pow(hi / lo, n > 1 ? S(i) / S(n - 1) : S(0)));
-  return v;
-}
-template <class S>
-S quantile(std::vector<S> v, double f) {
-  if (v.empty()) return S(0);
-  std::sort(v.begin(), v.end());
-  const double x = f * double(v.size() - 1);
-  const std::size_t i = std::size_t(x);
-  const double t = x - double(i);
-  return i + 1 < v.size() ? S((1 - t) * double(v[i]) + t * double(v[i + 1])) : v[i];
+S estimate_sample_time(const Motion<S>& m) {
+  double num = 0, den = 0;
+  for (Index k = 1; k + 1 < m.size(); ++k) {
+    if (m.starts_record(k) || m.starts_record(k + 1)) continue;
+    const double v = double(m.qd(k));
+    num += 0.5 * double(m.q(k + 1) - m.q(k - 1)) * v;
+    den += v * v;
+  }
+  return den > 0 && num > 0 ? S(num / den) : S(1);
 }
 }  // namespace detail
 
-// The built-in library with grids derived from the record's ranges of q and qd.
+// The built-in library with grids derived from the record's ranges of q and qd (each kind's
+// descriptor says how).
 template <class S>
 std::vector<Candidate<S>> default_candidates(const Motion<S>& m, const CandidateOptions& o = {}) {
   if (m.size() < 10) PGNN_THROW("default_candidates: need at least 10 samples");
-  const S vmax = m.qd.cwiseAbs().maxCoeff();
-  const S qlo = m.q.minCoeff(), qhi = m.q.maxCoeff(), range = qhi - qlo;
-  if (!(vmax > S(0)) || !(range > S(0))) PGNN_THROW("default_candidates: the record does not move");
-  const S veps = o.v_eps >= 0 ? S(o.v_eps) : S(0.001) * vmax;
-  const S pi = S(3.14159265358979323846);
+  EffectDataScale<S> d;
+  d.vmax = m.qd.cwiseAbs().maxCoeff();
+  d.q_lo = m.q.minCoeff();
+  d.q_hi = m.q.maxCoeff();
+  if (!(d.vmax > S(0)) || !(d.range() > S(0))) PGNN_THROW("default_candidates: the record does not move");
+  d.v_eps = o.v_eps >= 0 ? S(o.v_eps) : S(0.001) * d.vmax;
+  d.sample_time = o.sample_time > 0 ? S(o.sample_time) : detail::estimate_sample_time(m);
+  d.q_sorted.assign(m.q.data(), m.q.data() + m.size());
+  std::sort(d.q_sorted.begin(), d.q_sorted.end());
   std::vector<Candidate<S>> out;
-  std::vector<S> qs(m.q.data(), m.q.data() + m.size());
   for (EffectKind k : o.kinds) {
-    std::vector<ParamPoint<S>> g;
-    switch (k) {
-      case EffectKind::coulomb_friction:
-        out.push_back(builtin_candidate<S>(k, {{veps, 0, 0}}));
-        break;
-      case EffectKind::stribeck_friction:
-        // Low-speed effect: v_s up to 20 % of the top speed, so it stays distinct from Coulomb.
-        for (S vs : detail::logspace<S>(S(0.004) * vmax, S(0.2) * vmax, o.stribeck_grid)) g.push_back({vs, veps, 0});
-        out.push_back(builtin_candidate<S>(k, g, 0, true, {0}));
-        break;
-      case EffectKind::asymmetric_friction:
-        out.push_back(builtin_candidate<S>(k, {{veps, 0, 0}}));
-        break;
-      case EffectKind::configuration_dependent_friction:
-        for (int form = 0; form < 2; ++form)
-          for (int i = 0; i < o.psi_grid; ++i) g.push_back({veps, S(form), -pi / 2 + pi * S(i) / S(o.psi_grid)});
-        out.push_back(builtin_candidate<S>(k, g, 2, false, {1, 2}));
-        break;
-      case EffectKind::one_sided_spring:
-        for (int side : {-1, 1})
-          for (int i = 0; i < o.spring_grid; ++i)
-            g.push_back({detail::quantile(qs, 0.03 + 0.94 * double(i) / double(o.spring_grid - 1)), S(side), 0});
-        out.push_back(builtin_candidate<S>(k, g, 0, false, {0, 1}));
-        break;
-      case EffectKind::position_ripple:
-        for (S P : detail::logspace<S>(range / S(200), range / S(2), o.ripple_grid)) g.push_back({P, 0, 0});
-        out.push_back(builtin_candidate<S>(k, g, 0, true, {0}));
-        break;
-      case EffectKind::offset: out.push_back(builtin_candidate<S>(k, {})); break;
-      case EffectKind::configuration_dependent_inertia: out.push_back(builtin_candidate<S>(k, {})); break;
-      case EffectKind::hysteresis:
-        for (S qc : detail::logspace<S>(range * S(0.002), range * S(0.1), o.hysteresis_grid)) g.push_back({qc, 0, 0});
-        out.push_back(builtin_candidate<S>(k, g, 0, true, {0}));
-        break;
-      case EffectKind::user:
-        PGNN_THROW("default_candidates: 'user' is not a built-in kind (pass user candidates as extra candidates)");
-    }
+    if (k == EffectKind::user)
+      PGNN_THROW("default_candidates: 'user' is not a built-in kind (pass user candidates as extra candidates)");
+    const EffectDescriptor<S>& desc = builtin_effect<S>(k);
+    int n = desc.grid_points;
+    for (const auto& g : o.grid_points)
+      if (g.first == k) n = g.second;
+    if (n < 1) PGNN_THROW("default_candidates: grid size of '" + std::string(desc.name) + "' must be at least 1");
+    out.push_back(builtin_candidate<S>(k, desc.grid(d, n)));
   }
   return out;
 }
