@@ -4,23 +4,23 @@
 // Parameter vector zeta = [base linear (Base::kLinear) | effect amplitudes | base nonlinear].
 // f_M is linear in the first two blocks given the last one.
 //
-// The base-model concept (see README "Adding a physical model"):
-//   using Scalar; static constexpr int kLinear, kNonlinear, kStructuralNullity; static constexpr const char* kKind;
-//   LinearRow   row(q, qd, qdd, zn) const noexcept;            // 1 x kLinear
-//   RowJacobian row_jacobian(q, qd, qdd, zn) const noexcept;   // kLinear x kNonlinear, d row / d zn
-//   static const char* parameter_name(int); static bool nonnegative(int);
-//   constants(), set_constant(name, v), constant_names(), combinations(zeta)
+// The interface a base model must offer is checked at compile time, with plain messages, by
+// base_model_checks.hpp (which lists it); docs/extending.md walks through writing one.
+#include <cmath>
 #include <string>
 #include <vector>
 
 #include "../error.hpp"
 #include "../types.hpp"
+#include "base_model_checks.hpp"
 #include "effects.hpp"
 
 namespace pgnn {
 
 template <class Base>
 class AugmentedModel {
+  static_assert(BaseModelChecks<Base>::value, "see the messages above");
+
 public:
   using Scalar = typename Base::Scalar;
   using S = Scalar;
@@ -147,6 +147,50 @@ public:
       for (int i = 0; i < effects[j].columns(); ++i) f += buf[i] * zeta[c++];
     }
     return f;
+  }
+
+  // The rest of the model as the plausibility rules of effect `except` see it (-1: the whole
+  // model): the base model's M, Fc and Fv (or d) from Base::combinations, plus the amplitudes of
+  // the coulomb_friction terms in the Coulomb level; q_lo and q_hi as given (NaN: unknown).
+  PhysicalContext context(const Eigen::Ref<const VectorX<S>>& zeta, int except = -1, double q_lo = PhysicalContext::kUnknown,
+                          double q_hi = PhysicalContext::kUnknown) const {
+    check_zeta(zeta);
+    VectorX<S> zb(kBaseLinear + kNonlinear);
+    zb.head(kBaseLinear) = zeta.head(kBaseLinear);
+    if (kNonlinear > 0) zb.tail(kNonlinear) = zeta.tail(kNonlinear);
+    PhysicalContext c;
+    c.coulomb = 0;
+    c.viscous = 0;
+    for (const auto& kv : Base::combinations(zb)) {
+      if (kv.first == "M") c.inertia = kv.second;
+      else if (kv.first == "Fc") c.coulomb = kv.second;
+      else if (kv.first == "Fv" || kv.first == "d") c.viscous = kv.second;
+    }
+    int col = kBaseLinear;
+    for (std::size_t j = 0; j < effects.size(); ++j) {
+      if (int(j) != except && effects[j].kind == EffectKind::coulomb_friction) c.coulomb += double(zeta(col));
+      col += effects[j].columns();
+    }
+    c.q_lo = q_lo;
+    c.q_hi = q_hi;
+    return c;
+  }
+
+  // "effect name: reason" for every effect whose fitted amplitudes are not its named physics
+  // (Effect::plausible against the rest of the model); empty: all plausible.
+  std::vector<std::string> implausible_effects(const Eigen::Ref<const VectorX<S>>& zeta, double q_lo = PhysicalContext::kUnknown,
+                                               double q_hi = PhysicalContext::kUnknown) const {
+    check_zeta(zeta);
+    std::vector<std::string> out;
+    int col = kBaseLinear;
+    for (std::size_t j = 0; j < effects.size(); ++j) {
+      S a[kMaxEffectColumns] = {};
+      for (int i = 0; i < effects[j].columns(); ++i) a[i] = zeta(col + i);
+      const std::string why = effects[j].plausible(a, context(zeta, int(j), q_lo, q_hi));
+      if (!why.empty()) out.push_back(effects[j].name() + ": " + why);
+      col += effects[j].columns();
+    }
+    return out;
   }
 
 private:
