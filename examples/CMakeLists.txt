@@ -11,3 +11,7 @@ if(TARGET pgnn_cli)
   set_target_properties(pgnn_cli PROPERTIES OUTPUT_NAME pgnn)
   install(TARGETS pgnn_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# A worked custom base model (examples/custom_model/): built and run as an example program.
+add_executable(custom_model custom_model/custom_model.cpp)
+target_link_libraries(custom_model PRIVATE pgnn::pgnn pgnn_warnings)
