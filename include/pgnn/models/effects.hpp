@@ -622,8 +622,9 @@ struct UserEffect {
   std::vector<std::string> amplitude_names;  // one per column, 1..kMaxEffectColumns
   Columns columns;
   std::function<std::string(const Params& p)> check;
-  std::function<std::string(const Params& p, const S* a, const PhysicalContext& ctx)> plausible;
-  std::vector<ShapeParameter> shape;
+  // Defaulted, so a definition written {name, parameters, amplitudes, columns, check} stays valid.
+  std::function<std::string(const Params& p, const S* a, const PhysicalContext& ctx)> plausible{};
+  std::vector<ShapeParameter> shape{};
 
   // Throws pgnn::Error naming what is wrong with the definition.
   void validate_definition() const {
