@@ -87,3 +87,27 @@ TEMPLATE_TEST_CASE("Fixed-size, one-sample and batch networks agree to rounding"
   CHECK_THROWS_WITH(Fixed(other), Catch::Contains("architecture mismatch"));
   CHECK(FixedMlp<S, 4, 30, 30>::kNumParams == net.num_params());
 }
+
+TEMPLATE_TEST_CASE("set_params compares the architecture, not only the parameter count", "[mlp][realtime]", double, float) {
+  using S = TestType;
+  Mlp<S> net(4, {30, 30}), wide(4, {185});
+  net.init_glorot(1);
+  wide.init_glorot(2);
+  REQUIRE(wide.num_params() == net.num_params());  // 1,110 each
+  FixedMlp<S, 4, 30, 30> fixed(net);
+  MlpEvaluator<S> ev(net);
+  CHECK_FALSE(FixedMlp<S, 4, 30, 30>::matches(wide));
+  CHECK_FALSE(ev.matches(wide));
+  const VectorX<S> x = random_inputs<S>(4, 1, 5).col(0);
+  const S y = fixed(x.data()), y_ev = ev(x.data());
+  CHECK_FALSE(fixed.set_params(wide));
+  CHECK_FALSE(ev.set_params(wide));
+  CHECK(fixed(x.data()) == y);  // unchanged
+  CHECK(ev(x.data()) == y_ev);
+  Mlp<S> other(4, {30, 30});
+  other.init_glorot(7);
+  CHECK(fixed.set_params(other));
+  CHECK(ev.set_params(other));
+  CHECK(double(fixed(x.data())) == Approx(double(other.predict(x)(0))).epsilon(1e-4).margin(1e-5));
+  CHECK(double(ev(x.data())) == Approx(double(other.predict(x)(0))).epsilon(1e-4).margin(1e-5));
+}

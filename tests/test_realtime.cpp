@@ -215,6 +215,9 @@ TEST_CASE("Parameters swap in from another thread without locks", "[realtime][pu
   auto bad = ff;
   bad.net = Mlpd(4, {10});
   CHECK_FALSE(rt.publish(bad));
+  auto slow = ff2;
+  slow.sample_time = 0.004;  // the differentiator and the fade run at the constructor's Ts
+  CHECK_FALSE(rt.publish(slow));
   // Concurrent writer: the reader always sees one of the published parameter sets, whole.
   std::atomic<bool> stop{false};
   std::thread writer([&] {
@@ -231,4 +234,108 @@ TEST_CASE("Parameters swap in from another thread without locks", "[realtime][pu
   stop = true;
   writer.join();
   CHECK(ok);
+}
+
+TEMPLATE_TEST_CASE("publish() refuses a network of another architecture with the same parameter count", "[realtime][publish]", double,
+                   float) {
+  using S = TestType;
+  const auto ff = make_ff<S>();
+  auto wide = ff;
+  wide.net = Mlp<S>(4, {185});  // 4*185 + 185 + 185 = 1110 parameters, as many as 4-30-30-1
+  wide.net.init_glorot(3);
+  REQUIRE(wide.net.num_params() == ff.net.num_params());
+  RealtimeFeedforward<RollAxisModel<S>> rt(ff);
+  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
+  const S f0 = rt.step(S(0.1), S(0.1), S(0.1)), f0f = rtf.step(S(0.1), S(0.1), S(0.1));
+  CHECK_FALSE(rt.publish(wide));
+  CHECK_FALSE(rtf.publish(wide));
+  // Nothing changed: a fresh evaluator on the original model gives the same output.
+  rt.reset();
+  rtf.reset();
+  CHECK(rt.step(S(0.1), S(0.1), S(0.1)) == f0);
+  CHECK(rtf.step(S(0.1), S(0.1), S(0.1)) == f0f);
+  CHECK(rt.publish(ff));
+  CHECK(rtf.publish(ff));
+}
+
+TEST_CASE("The constructor refuses a sample time that is not positive and finite", "[realtime]") {
+  auto ff = make_ff<double>(false);
+  for (double Ts : {0.0, -0.002, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    ff.sample_time = Ts;
+    CHECK_THROWS_WITH(RealtimeFeedforward<RollAxisModeld>(ff), Catch::Contains("sample_time must be a positive finite number"));
+  }
+  ff.sample_time = 0.002;
+  CHECK(RealtimeFeedforward<RollAxisModeld>(ff).sample_time() == 0.002);
+}
+
+namespace {
+// make_ff without the built-in effects, plus a first-order lag of q (time constant p[0] samples):
+// unlike a lag of qd, it moves when sample 0 (q != 0, at rest) is evaluated twice.
+template <class S>
+PgnnFeedforward<RollAxisModel<S>> make_lag_ff() {
+  auto ff = make_ff<S>(false);
+  static const auto lag = EffectRegistry<S>{}.add(
+      {"position_lag", {"samples"}, {"a"}, [](S q, S, S, const std::array<S, 3>& p, EffectState<S>& st, S* out) noexcept {
+         st.x[0] += (q - st.x[0]) / p[0];
+         out[0] = st.x[0];
+       },
+       {}});
+  ff.model.add_effect(make_user_effect(lag, {S(5), S(0), S(0)}));
+  ff.zeta.conservativeResize(ff.model.num_params());
+  ff.zeta(ff.zeta.size() - 1) = S(3);
+  return ff;
+}
+template <class S>
+VectorX<S> offset_reference(Index n) {
+  VectorX<S> q = reference<S>(n, S(0.002));
+  return q.array() + S(0.3);  // starts at rest away from 0
+}
+}  // namespace
+
+TEMPLATE_TEST_CASE("step_position: one call per sample reproduces the batch output with a stateful effect", "[realtime][streaming]",
+                   double, float) {
+  using S = TestType;
+  const auto ff = make_lag_ff<S>();
+  const S Ts = ff.sample_time;
+  const VectorX<S> q = offset_reference<S>(800);
+  const auto batch = ff.evaluate(central_differences(q, Ts));
+  RealtimeFeedforward<RollAxisModel<S>> rt(ff);
+  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
+  // The first call: the physical model at rest at q(0), no network, on untouched effect states.
+  auto st = ff.model.make_state();
+  const S rest = ff.model.eval(q(0), S(0), S(0), ff.zeta.data(), st);
+  CHECK(rt.step_position(q(0)) == rest);
+  CHECK(rtf.step_position(q(0)) == rest);
+  CHECK(rt.status().f_C == S(0));
+  CHECK(rt.status().f_M == rest);
+  CHECK_FALSE(rt.status().fault);
+  double worst = 0;
+  for (Index k = 0; k < q.size(); ++k) {
+    const S next = k + 1 < q.size() ? q(k + 1) : q(k);  // the last sample is held after the end
+    worst = std::max(worst, std::abs(double(rt.step_position(next) - batch.f(k))));
+    worst = std::max(worst, std::abs(double(rtf.step_position(next) - batch.f(k))));
+  }
+  INFO("max |streaming - batch| = " << worst);
+  CHECK(worst < (std::is_same<S, double>::value ? 1e-11 : 2e-4));
+}
+
+TEST_CASE("step_position: a rejected sample does not advance the differentiator", "[realtime][fault]") {
+  const auto ff = make_lag_ff<double>();
+  const VectorX<double> q = offset_reference<double>(300);
+  RealtimeFeedforward<RollAxisModeld> rt(ff), clean(ff);
+  std::vector<double> a, b;
+  for (Index k = 0; k < q.size(); ++k) {
+    if (k == 100 || k == 200) {
+      // A jump (|qd| far beyond the limit) and a NaN: both rejected, holding the last output.
+      const double last = rt.status().f;
+      CHECK(rt.step_position(q(k) + 100.0) == last);
+      CHECK(rt.status().fault);
+      CHECK(rt.step_position(std::numeric_limits<double>::quiet_NaN()) == last);
+    }
+    a.push_back(rt.step_position(q(k)));
+    CHECK_FALSE(rt.status().fault);
+    b.push_back(clean.step_position(q(k)));
+  }
+  CHECK(rt.status().faults == 4);
+  CHECK(a == b);
 }

@@ -88,9 +88,14 @@ public:
   FixedMlp() = default;
   explicit FixedMlp(const Mlp<S>& net) { load(net); }
 
+  // Same inputs and the same width of every hidden layer (the parameter count alone is not enough:
+  // 4-185-1 and 4-30-30-1 both have 1,110 parameters).
   static bool matches(const Mlp<S>& net) noexcept {
-    const std::vector<int> want{Hidden...};
-    return net.inputs() == In && net.hidden() == want;
+    constexpr int widths[] = {Hidden..., 0};
+    if (net.inputs() != In || net.num_layers() != int(sizeof...(Hidden))) return false;
+    for (int l = 1; l <= net.num_layers(); ++l)
+      if (net.width(l) != widths[l - 1]) return false;
+    return net.num_params() == kNumParams;
   }
 
   // Copies the weights of a run-time-sized network; the architecture must match exactly.
@@ -99,10 +104,11 @@ public:
     const S* p = net.params().data();
     layers_.load(p);
   }
-  // Real-time weight update from a flat parameter vector of the right size.
-  bool set_params(const VectorX<S>& p) noexcept {
-    if (p.size() != kNumParams) return false;
-    const S* q = p.data();
+  // Weight update without allocating; returns false, changing nothing, unless `net` has exactly
+  // this architecture.
+  bool set_params(const Mlp<S>& net) noexcept {
+    if (!matches(net)) return false;
+    const S* q = net.params().data();
     layers_.load(q);
     return true;
   }

@@ -2,6 +2,7 @@
 // Run-time-sized tanh MLP used in training: L tanh hidden layers and a linear output without bias.
 // All weights live in one flat parameter vector (the optimizer's view); layer views are Maps.
 // Layout per hidden layer l: W_l (n_l x n_{l-1}, column-major) then b_l (n_l); last: w_out (n_L).
+#include "../detail/gcc_diagnostics.hpp"
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -12,13 +13,7 @@
 #include "random.hpp"
 #include "tanh.hpp"
 
-// GCC 12's false (maybe-)uninitialized report inside its AVX-512 intrinsics (GCC PR 105593), as in
-// tanh.hpp: forward() inlines the tanh kernel with -march=native.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+PGNN_GCC_PR105593_BEGIN  // see detail/gcc_diagnostics.hpp
 
 namespace pgnn {
 
@@ -153,6 +148,4 @@ using Mlpf = Mlp<float>;
 
 }  // namespace pgnn
 
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
+PGNN_GCC_PR105593_END

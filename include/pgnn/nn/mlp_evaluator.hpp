@@ -2,16 +2,13 @@
 // MlpEvaluator: a run-time-sized Mlp evaluated one sample at a time without allocating, for the
 // real-time path when the architecture is only known at run time (FixedMlp is the compile-time
 // form).
+#include "../detail/gcc_diagnostics.hpp"
 #include <vector>
 
 #include "mlp.hpp"
 #include "packed_dense.hpp"
 
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+PGNN_GCC_PR105593_BEGIN  // see detail/gcc_diagnostics.hpp
 
 namespace pgnn {
 
@@ -40,10 +37,19 @@ public:
   }
 
   const Mlp<S>& net() const noexcept { return net_; }
-  // Replaces the weights (same architecture); returns false otherwise.
-  bool set_params(const VectorX<S>& p) noexcept {
-    if (p.size() != net_.num_params()) return false;
-    net_.params() = p;  // same size: Eigen copies without reallocating
+  // Same inputs and the same width of every hidden layer (the parameter count alone is not enough:
+  // 4-185-1 and 4-30-30-1 both have 1,110 parameters).
+  bool matches(const Mlp<S>& net) const noexcept {
+    if (net.inputs() != net_.inputs() || net.num_layers() != net_.num_layers()) return false;
+    for (int l = 1; l <= net.num_layers(); ++l)
+      if (net.width(l) != net_.width(l)) return false;
+    return net.num_params() == net_.num_params();
+  }
+  // Replaces the weights without allocating; returns false, changing nothing, unless `net` has
+  // exactly this architecture.
+  bool set_params(const Mlp<S>& net) noexcept {
+    if (!matches(net)) return false;
+    net_.params() = net.params();  // same size: Eigen copies without reallocating
     pack();
     return true;
   }
@@ -103,6 +109,4 @@ private:
 
 }  // namespace pgnn
 
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
+PGNN_GCC_PR105593_END

@@ -2,16 +2,11 @@
 // Dense tanh layers for one sample at a time (the real-time evaluators FixedMlp and MlpEvaluator):
 // weights stored column-major with rows padded to whole SIMD packets of the tanh kernel, the
 // output packets kept in registers, and tanh applied there by the kernel of tanh.hpp.
+#include "../detail/gcc_diagnostics.hpp"
 #include "../types.hpp"
 #include "tanh.hpp"
 
-// GCC 12's false (maybe-)uninitialized report inside its AVX-512 intrinsics (GCC PR 105593), as in
-// tanh.hpp: these kernels inline them with -march=native.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+PGNN_GCC_PR105593_BEGIN  // see detail/gcc_diagnostics.hpp
 
 namespace pgnn {
 
@@ -90,6 +85,4 @@ inline void dense_tanh_any(const S* W, Index ld, const S* b, const S* x, Index i
 
 }  // namespace pgnn
 
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
+PGNN_GCC_PR105593_END

@@ -19,6 +19,7 @@
 // AVX-512); otherwise the same code runs on scalars.
 // Note: bit-identical results hold within one binary; different compile flags (SSE/AVX/FMA) may
 // give results differing in the last bit.
+#include "../detail/gcc_diagnostics.hpp"
 #include <Eigen/Core>
 
 #include <cstdint>
@@ -29,13 +30,7 @@
 #include <immintrin.h>
 #endif
 
-// GCC 12 reports a false (maybe-)uninitialized use inside its own AVX-512 intrinsics
-// (_mm512_undefined_pd, GCC PR 105593) when they are inlined here with -march=native.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+PGNN_GCC_PR105593_BEGIN  // see detail/gcc_diagnostics.hpp
 
 namespace pgnn {
 namespace detail {
@@ -315,6 +310,4 @@ void tanh_inplace(Eigen::DenseBase<Derived>&& x) noexcept {
 
 }  // namespace pgnn
 
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
+PGNN_GCC_PR105593_END

@@ -3,21 +3,31 @@
 // After construction, step() and step_position() never allocate, throw, lock or do I/O.
 //
 //  - step(q_d, qd_d, qdd_d): the primary input, straight from the setpoint generator.
-//  - step_position(q_d(k+1)): theta_d only; derivatives by streaming central differences. Fed the
-//    next reference sample (one-sample preview) it has no delay; fed the current one, the output
-//    refers to the previous sample (a delay of one sample time).
+//  - step_position(q_d): theta_d only; derivatives by streaming central differences, so f refers to
+//    the sample before the one fed. Feed q_d(k+1) (one-sample preview) to get f(k) without delay;
+//    fed the current sample the output is one sample time late. The first call after construction
+//    or reset() has no predecessor: it evaluates nothing stateful and returns the physical model
+//    at rest, f_M(q_d, 0, 0) (no network), moving neither the relay nor the effect states. Each
+//    later call evaluates exactly one sample, so a record fed once per sample, its last sample fed
+//    twice (held after the end), reproduces the batch feedforward sample for sample.
 //  - Outside the training envelope (widened by `envelope_margin`) status().outside_envelope is
 //    set; with fade_outside_envelope the network's share ramps linearly to 0 over fade_time
 //    (and back when the reference returns), leaving the physical model only.
 //  - A non-finite reference, a derivative beyond the limits, or a non-finite result is a fault:
-//    the output is the last valid output, status().fault is set and the state is not advanced.
+//    the output is the last valid output, status().fault is set and no state advances (neither
+//    the relay, the effects nor the differentiator of step_position). A reference that jumps
+//    therefore stays a fault until it comes back, or until reset().
 //  - Optional saturation of the output to [u_min, u_max].
-//  - publish(ff) from one non-real-time thread swaps in new parameters (same architecture) through
-//    a triple buffer; the real-time thread picks them up at its next step, without locks.
+//  - publish(ff) from one non-real-time thread swaps in new parameters (same architecture: inputs
+//    and every hidden width; same sample time) through a triple buffer; the real-time thread picks
+//    them up at its next step, without locks.
+//  - The constructor refuses a model whose sample_time is not a positive finite number of seconds.
 // Net is MlpEvaluator<S> (run-time sized) or FixedMlp<S, 4, ...> (compile-time sized).
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <string>
 
 #include "../feedforward/pgnn_feedforward.hpp"
 #include "../input/derivatives.hpp"
@@ -55,7 +65,7 @@ public:
   using S = typename Base::Scalar;
 
   explicit RealtimeFeedforward(const PgnnFeedforward<Base>& ff, const RealtimeOptions<S>& opt = {})
-      : model_(ff.model), state_(ff.model.make_state()), opt_(opt), Ts_(ff.sample_time > S(0) ? ff.sample_time : S(1)),
+      : model_(ff.model), state_(ff.model.make_state()), opt_(opt), Ts_(checked_sample_time(ff.sample_time)),
         diff_(Ts_), buf_(make_params(ff)), has_net_(ff.has_network()) {
     const Envelope<S>& e = ff.envelope;
     auto big = [](S a, S b) { return S(100) * std::max(std::abs(a), std::abs(b)); };
@@ -67,53 +77,36 @@ public:
 
   // One sample from the setpoint generator.
   S step(S q, S qd, S qdd) noexcept {
-    Params& P = buf_.read();
     st_.fault = false;
     if (!std::isfinite(q) || !std::isfinite(qd) || !std::isfinite(qdd) || std::abs(qd) > vmax_ || std::abs(qdd) > amax_)
       return reject();
     // Evaluate on copies of the state: a faulty result must not advance it.
     auto input = input_;
-    S t[kPhysicsGuidedInputs], x[kPhysicsGuidedInputs];
+    S t[kPhysicsGuidedInputs];
     input(q, qd, qdd, t);
-    for (std::size_t j = 0; j < state_.effects.size(); ++j) scratch_.effects[j] = state_.effects[j];
-    const S fM = model_.eval(q, qd, qdd, P.zeta.data(), scratch_);
-    S fC = S(0);
-    if (has_net_) {
-      for (int i = 0; i < kPhysicsGuidedInputs; ++i) x[i] = (t[i] - P.mean[i]) * P.inv_scale[i];
-      fC = P.net(x);
-    }
-    const bool outside = !P.envelope.contains(q, qd, qdd, opt_.envelope_margin);
-    S w = st_.nn_weight;
-    if (opt_.fade_outside_envelope) {
-      const S dw = opt_.fade_time > S(0) ? Ts_ / opt_.fade_time : S(1);
-      w = outside ? std::max(S(0), w - dw) : std::min(S(1), w + dw);
-    }
-    S f = fM + w * fC;
-    if (!std::isfinite(f)) return reject();
-    st_.saturated = false;
-    if (opt_.saturate) {
-      if (f > opt_.u_max) f = opt_.u_max, st_.saturated = true;
-      if (f < opt_.u_min) f = opt_.u_min, st_.saturated = true;
-    }
+    Output o;
+    if (!evaluate(q, qd, qdd, t, true, o)) return reject();
     input_ = input;
     for (std::size_t j = 0; j < state_.effects.size(); ++j) state_.effects[j] = scratch_.effects[j];
-    st_.outside_envelope = outside;
-    st_.nn_weight = w;
-    st_.f_M = fM;
-    st_.f_C = fC;
-    st_.f = f;
-    return f;
+    return accept(o);
   }
 
-  // theta_d only: feed q_d(k+1) (preview) to get f(k). The first call has no derivative yet and
-  // returns the physical model at rest.
+  // theta_d only (see the contract at the top of this file).
   S step_position(S q_next) noexcept {
-    if (!std::isfinite(q_next)) {
-      st_.fault = true;
-      return reject();
+    st_.fault = false;
+    if (!std::isfinite(q_next)) return reject();
+    StreamingDifferences<S> diff = diff_;  // advanced only if the sample is accepted
+    const auto s = diff.push(q_next);
+    if (!s.valid) {
+      // No predecessor yet: the physical model at rest, evaluated on copies of the effect states.
+      Output o;
+      if (!evaluate(s.q, S(0), S(0), nullptr, false, o)) return reject();
+      diff_ = diff;
+      return accept(o);
     }
-    const auto s = diff_.push(q_next);
-    return step(s.q, s.qd, s.qdd);
+    const S f = step(s.q, s.qd, s.qdd);
+    if (!st_.fault) diff_ = diff;
+    return f;
   }
 
   void reset() noexcept {
@@ -131,7 +124,8 @@ public:
   bool publish(const PgnnFeedforward<Base>& ff) {
     Params& b = buf_.back();
     if (ff.zeta.size() != b.zeta.size() || ff.has_network() != has_net_) return false;
-    if (has_net_ && !b.net.set_params(ff.net.params())) return false;
+    if (!(std::abs(ff.sample_time - Ts_) <= S(1e-3) * Ts_)) return false;  // the differentiator runs at Ts_
+    if (has_net_ && !b.net.set_params(ff.net)) return false;
     b.zeta = ff.zeta;
     set_standardization(b, ff.standardizer);
     b.envelope = ff.envelope;
@@ -161,6 +155,56 @@ private:
     p.envelope = ff.envelope;
     if (ff.has_network()) p.net = Net(ff.net);
     return p;
+  }
+  static S checked_sample_time(S Ts) {
+    if (!(Ts > S(0)) || !std::isfinite(double(Ts))) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%g", double(Ts));
+      PGNN_THROW(std::string("RealtimeFeedforward: the model's sample_time must be a positive finite number of seconds, got ") +
+                 buf + " (set PgnnFeedforward::sample_time to the sample time of the controller)");
+    }
+    return Ts;
+  }
+
+  struct Output {
+    S f, fM, fC, w;
+    bool outside, saturated;
+  };
+  // The feedforward at (q, qd, qdd) with the network inputs t (ignored without the network) on
+  // scratch_ (the effect states copied); false for a non-finite result. Changes no state.
+  bool evaluate(S q, S qd, S qdd, const S* t, bool with_network, Output& o) noexcept {
+    Params& P = buf_.read();
+    for (std::size_t j = 0; j < state_.effects.size(); ++j) scratch_.effects[j] = state_.effects[j];
+    o.fM = model_.eval(q, qd, qdd, P.zeta.data(), scratch_);
+    o.fC = S(0);
+    if (has_net_ && with_network) {
+      S x[kPhysicsGuidedInputs];
+      for (int i = 0; i < kPhysicsGuidedInputs; ++i) x[i] = (t[i] - P.mean[std::size_t(i)]) * P.inv_scale[std::size_t(i)];
+      o.fC = P.net(x);
+    }
+    o.outside = !P.envelope.contains(q, qd, qdd, opt_.envelope_margin);
+    o.w = st_.nn_weight;
+    if (opt_.fade_outside_envelope && with_network) {
+      const S dw = opt_.fade_time > S(0) ? Ts_ / opt_.fade_time : S(1);
+      o.w = o.outside ? std::max(S(0), o.w - dw) : std::min(S(1), o.w + dw);
+    }
+    o.f = o.fM + o.w * o.fC;
+    if (!std::isfinite(o.f)) return false;
+    o.saturated = false;
+    if (opt_.saturate) {
+      if (o.f > opt_.u_max) o.f = opt_.u_max, o.saturated = true;
+      if (o.f < opt_.u_min) o.f = opt_.u_min, o.saturated = true;
+    }
+    return true;
+  }
+  S accept(const Output& o) noexcept {
+    st_.outside_envelope = o.outside;
+    st_.nn_weight = o.w;
+    st_.f_M = o.fM;
+    st_.f_C = o.fC;
+    st_.f = o.f;
+    st_.saturated = o.saturated;
+    return o.f;
   }
   S reject() noexcept {
     st_.fault = true;
