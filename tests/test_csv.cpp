@@ -5,6 +5,7 @@
 #include "support/test_support.hpp"
 
 #include <clocale>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -110,8 +111,14 @@ TEST_CASE("csv value errors name file, line, field index and column name", "[csv
     CHECK_THAT(read_error("t,u\n0,1\n1," + v + "\n"),
                Contains("log.csv:3:2: column 'u': expected a finite number, got '" + v + "'"));
   }
-  CHECK_THAT(read_error("t,u\n0,1e400\n"), Contains("log.csv:2:2: column 'u': expected a number within +-1e+100, got '1e400'"));
-  CHECK_THAT(read_error("t,u\n0,1e-400\n"), Contains("log.csv:2:2: column 'u': expected a number within"));
+  CHECK_THAT(read_error("t,u\n0,1e400\n"),
+             Contains("log.csv:2:2: column 'u': expected a number of magnitude at most 1e+100 (csv::Options::max_abs), got '1e400', "
+                      "beyond the range of a double"));
+  // Underflow is the correctly rounded value, a zero of the sign of the text.
+  const csv::Table tiny = csv::read("t,u\n0,1e-400\n1,-1e-400\n", "log.csv");
+  CHECK(tiny.column("u")[0] == 0.0);
+  CHECK_FALSE(std::signbit(tiny.column("u")[0]));
+  CHECK(std::signbit(tiny.column("u")[1]));
   CHECK_THAT(read_error("t,u\n0,-2e100\n"),
              Contains("log.csv:2:2: column 'u': expected a number within +-1e+100 (csv::Options::max_abs), got '-2e100'"));
   CHECK_NOTHROW(csv::read("t,u\n0,1e100\n", "log.csv"));
@@ -185,4 +192,16 @@ TEST_CASE("check_uniform_time", "[csv]") {
   const auto table = csv::read("time,u\n0,0\n0.1,0\n0.2,0\n0.2,0\n", "run.csv");
   CHECK_THAT(error_of([&] { csv::check_uniform_time(table.column("time"), table.source, "time"); }),
              Contains("run.csv: column 'time': duplicated time 0.2 at data row 4 (line 5)"));
+}
+
+TEST_CASE("csv error messages escape the bytes of a garbage file", "[csv][errors]") {
+  // Control characters and invalid UTF-8 in the header and the fields come out as \xNN; valid
+  // UTF-8 (a unit such as degrees) stays readable.
+  const std::string garbage = std::string("t,\x1b[2J\xff\x01,\xc2\xb0\n0,1,2\n1,\x07\xfe,3\n");
+  const std::string e = read_error(garbage);
+  CHECK_THAT(e, Contains("log.csv:3:2: column '\\x1B[2J\\xFF\\x01': expected a number, got '\\x07\\xFE'"));
+  for (const char c : e) CHECK((static_cast<unsigned char>(c) >= 0x20 && c != 0x7f));
+  const csv::Table t = csv::read("t,\xc2\xb0\n0,1\n", "log.csv");
+  CHECK_THAT(error_of([&] { t.column("\x01"); }), Contains("no column '\\x01' (columns are: t, \xc2\xb0)"));
+  CHECK_THAT(read_error("a,\x01,\x01\n1,2,3\n"), Contains("duplicated column name '\\x01'"));
 }

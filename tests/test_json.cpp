@@ -5,6 +5,8 @@
 #include "support/test_support.hpp"
 
 #include <cmath>
+#include <cstdlib>
+#include <new>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -13,6 +15,41 @@
 #include <random>
 #include <string>
 #include <unistd.h>
+
+// Live heap bytes through the replaced global operator new (a size header before each block).
+namespace {
+std::size_t g_live = 0, g_peak = 0;
+void* counted_alloc(std::size_t n) {
+  void* p = std::malloc(n + 16);
+  if (!p) throw std::bad_alloc();
+  *static_cast<std::size_t*>(p) = n;
+  g_live += n;
+  if (g_live > g_peak) g_peak = g_live;
+  return static_cast<char*>(p) + 16;
+}
+void counted_free(void* p) noexcept {
+  if (!p) return;
+  void* base = static_cast<char*>(p) - 16;
+  g_live -= *static_cast<std::size_t*>(base);
+  std::free(base);
+}
+}  // namespace
+void* operator new(std::size_t n) { return counted_alloc(n); }
+void* operator new[](std::size_t n) { return counted_alloc(n); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  try {
+    return counted_alloc(n);
+  } catch (...) {
+    return nullptr;
+  }
+}
+void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept { return operator new(n, t); }
+void operator delete(void* p) noexcept { counted_free(p); }
+void operator delete[](void* p) noexcept { counted_free(p); }
+void operator delete(void* p, std::size_t) noexcept { counted_free(p); }
+void operator delete[](void* p, std::size_t) noexcept { counted_free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { counted_free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { counted_free(p); }
 
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
@@ -151,7 +188,12 @@ TEST_CASE("json numbers are strict and range-checked", "[json]") {
   CHECK_THAT(parse_error("[0, 1e400]"), Contains("in.json:1:5: expected a number representable as a double"));
   CHECK_THAT(parse_error("[0, 1e400]"), Contains("got '1e400'"));
   CHECK_THAT(parse_error("-1e400"), Contains("got '-1e400'"));
-  CHECK_THAT(parse_error("1e-400"), Contains("expected a number representable as a double"));
+  // Underflow reads as a zero of the token's sign (the correctly rounded value); overflow is an error.
+  CHECK(parse("1e-400", "in.json").as_number() == 0.0);
+  CHECK_FALSE(std::signbit(parse("1e-400", "in.json").as_number()));
+  CHECK(std::signbit(parse("-1e-400", "in.json").as_number()));
+  CHECK(parse("[4.9e-324]", "in.json").at(0).as_number() > 0.0);  // the smallest subnormal still reads
+  CHECK_THAT(parse_error("-1e400"), Contains("expected a number representable as a double (magnitude at most 1.8e308), got '-1e400'"));
   CHECK(parse("-0", "z.json").as_number() == 0.0);
   CHECK(std::signbit(parse("-0", "z.json").as_number()));
   CHECK(parse("1E+2", "e.json").as_number() == 100.0);
@@ -346,4 +388,33 @@ TEST_CASE("json files: parse_file and write_file", "[json]") {
   fs::resize_file(huge, pgnn::json::max_file_bytes + 1);
   CHECK_THAT(error_of([&] { pgnn::json::parse_file(huge); }), Contains(huge + ": file is too large"));
   CHECK_THAT(error_of([&] { pgnn::json::parse_file(huge); }), Contains("limit 256 MiB"));
+}
+
+TEST_CASE("json parsing takes bounded memory per value, and the value count is capped", "[json][memory]") {
+  // The numbers of a network's weights: a value costs 48 bytes and 8 bytes of location; its
+  // field path is built only for an error message.
+  const std::size_t n = 100000;
+  std::string text = "{\"network\": {\"layers\": [{\"weights\": [";
+  for (std::size_t i = 0; i < n; ++i) text += i ? ",0.12345678901234567" : "0.12345678901234567";
+  text += "]}]}}";
+  const std::size_t base = g_live;
+  g_peak = g_live;
+  std::size_t retained = 0;
+  {
+    const Value v = parse(text, "big.json");
+    retained = g_live - base;
+    const Value& w = v.at("network").at("layers").at(0).at("weights");
+    REQUIRE(w.size() == n);
+    CHECK(w.at(n - 1).path() == "network.layers[0].weights[99999]");
+    CHECK_THAT(error_of([&] { w.at(7).as_string(); }), Contains("big.json: field 'network.layers[0].weights[7]': expected a string"));
+  }
+  const double peak = double(g_peak - base) / double(n), kept = double(retained) / double(n);
+  INFO("bytes per value: retained " << kept << ", peak " << peak << " (text: " << double(text.size()) / double(n) << ")");
+  CHECK(kept <= 64);
+  CHECK(peak <= 160);
+  pgnn::json::Limits small;
+  small.max_values = 1000;
+  CHECK_THAT(error_of([&] { parse(text, "big.json", small); }),
+             Contains("big.json:1:") && Contains("expected at most 1000 values in the document (json::Limits::max_values)"));
+  CHECK(parse("[1, 2, 3]", "ok.json", pgnn::json::Limits{1 << 20, 4}).size() == 3);
 }

@@ -73,15 +73,25 @@ TEMPLATE_TEST_CASE("Fixed-size, one-sample and batch networks agree to rounding"
   for (Index i = 0; i < net.num_params(); ++i) net.params()(i) += S(0.05 * (2 * r.uniform() - 1));
   FixedMlp<S, 4, 30, 30> fixed(net);
   MlpEvaluator<S> ev(net);
-  const MatrixX<S> X = random_inputs<S>(4, 50, 2);
+  const MatrixX<S> X = random_inputs<S>(4, 2000, 2);
   const RowVectorX<S> batch = net.predict(X);
+  const double tol = std::is_same<S, double>::value ? 1e-12 : 1e-5;
+  double abs_ev = 0, abs_fixed = 0, rel = 0, bmax = 0;
   for (Index k = 0; k < X.cols(); ++k) {
     const VectorX<S> x = X.col(k);
     // Batch (matrix-matrix) and one-sample (matrix-vector) products sum in different orders.
-    const double tol = std::is_same<S, double>::value ? 1e-12 : 1e-5;
-    CHECK(double(ev(x.data())) == Approx(double(batch(k))).epsilon(tol).margin(tol));
-    CHECK(double(fixed(x.data())) == Approx(double(batch(k))).epsilon(tol).margin(tol));
+    const double b = double(batch(k)), e = double(ev(x.data())), f = double(fixed(x.data()));
+    CHECK(e == Approx(b).epsilon(tol).margin(tol));
+    CHECK(f == Approx(b).epsilon(tol).margin(tol));
+    abs_ev = std::max(abs_ev, std::abs(e - b));
+    abs_fixed = std::max(abs_fixed, std::abs(f - b));
+    rel = std::max(rel, std::max(std::abs(e - b), std::abs(f - b)) / std::max(std::abs(b), 1e-3));
+    bmax = std::max(bmax, std::abs(b));
   }
+  // Run with -s to print the measured differences (docs/realtime_and_loaders.md).
+  INFO("max |one-sample - batch|: MlpEvaluator " << abs_ev << ", FixedMlp " << abs_fixed << "; max relative " << rel
+                                                   << " (max |y| = " << bmax << ")");
+  CHECK(std::max(abs_ev, abs_fixed) <= tol * std::max(1.0, bmax));
   Mlp<S> other(4, {30, 20});
   using Fixed = FixedMlp<S, 4, 30, 30>;
   CHECK_THROWS_WITH(Fixed(other), Catch::Contains("architecture mismatch"));

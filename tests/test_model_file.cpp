@@ -121,3 +121,63 @@ TEST_CASE("Model file errors name the file, the field and what was expected", "[
   save_model(lin, (dir / "lin.json").string());
   CHECK_FALSE(load_model<LinearAxisModeld>((dir / "lin.json").string()).has_network());
 }
+
+TEST_CASE("Model files load into either scalar type; out-of-range numbers are refused", "[model-file][scalar]") {
+  const fs::path dir = tmpdir();
+  const auto ff = trained_like<double>();
+  const auto fff = trained_like<float>();
+  save_model(ff, (dir / "d.json").string());
+  save_model(fff, (dir / "f.json").string());
+  CHECK(read(dir / "f.json").find("\"scalar\": \"float\"") != std::string::npos);
+  // float -> double is exact; double -> float rounds each number to the nearest float.
+  const auto up = load_model<RollAxisModeld>((dir / "f.json").string());
+  CHECK(up.net.params() == fff.net.params().cast<double>());
+  const auto down = load_model<RollAxisModel<float>>((dir / "d.json").string());
+  CHECK(down.net.params() == ff.net.params().cast<float>());
+  CHECK(down.standardizer.mean == ff.standardizer.mean.cast<float>());
+  const std::string text = read(dir / "d.json");
+  auto load_float = [&](const std::string& t) {
+    write(dir / "bad.json", t);
+    return load_model<RollAxisModel<float>>((dir / "bad.json").string());
+  };
+  using Catch::Contains;
+  CHECK_THROWS_WITH(load_float(replace(text, "\"scalar\": \"double\"", "\"scalar\": \"half\"")),
+                    Contains("field 'scalar'") && Contains("expected \"float\" or \"double\", got 'half'"));
+  CHECK_THROWS_WITH(load_float(replace(text, "\"scalar\":", "\"scalr\":")), Contains("missing field 'scalar'"));
+  // Beyond float's range: refused with the field name (a cast would be undefined behaviour).
+  CHECK_THROWS_WITH(load_float(replace(text, "\"mean\": [0.1", "\"mean\": [1e39")),
+                    Contains("field 'standardization.mean[0]'") && Contains("within the range of float"));
+  CHECK_THROWS_WITH(load_float(replace(text, "\"scale\": [0.5", "\"scale\": [4e38")), Contains("standardization.scale[0]"));
+  const std::string wide_env = replace(text, "\"q\": [", "\"q\": [-1e300, ");
+  const std::string env_text = replace(wide_env, "-1e300, ", "-1e300, 1e300], \"q_old\": [");
+  CHECK_THROWS_WITH(load_float(env_text), Contains("field 'envelope.q[0]'") && Contains("within the range of float"));
+  // The unbounded default envelope (+-max of double) stays unbounded in float.
+  CHECK(down.envelope.hi[0] == std::numeric_limits<float>::max());
+  CHECK(down.envelope.lo[2] == std::numeric_limits<float>::lowest());
+  // As double, the same file loads.
+  write(dir / "wide.json", env_text);
+  CHECK(load_model<RollAxisModeld>((dir / "wide.json").string()).envelope.hi[0] == 1e300);
+}
+
+TEST_CASE("Sample times equal within a relative tolerance are accepted", "[model-file][sample-time]") {
+  const fs::path dir = tmpdir();
+  auto ff = trained_like<double>();
+  ff.sample_time = 0.99998e-3;  // median step of the training log
+  const std::string p = (dir / "ts.json").string();
+  save_model(ff, p);
+  CHECK(load_model<RollAxisModeld>(p, 1.00001e-3).sample_time == 0.99998e-3);  // default tolerance 1e-3
+  using Catch::Contains;
+  CHECK_THROWS_WITH(load_model<RollAxisModeld>(p, 1.00001e-3, 1e-6),
+                    Contains("trained at Ts = 0.00099998 s") && Contains("controller runs at Ts = 0.00100001 s") &&
+                        Contains("tolerance 1e-06"));
+  CHECK_THROWS_WITH(load_model<RollAxisModeld>(p, 1.1e-3), Contains("tolerance 0.001") && Contains("Ts = 0.0011 s"));
+}
+
+TEST_CASE("A model file larger than the model-file limit is refused before it is read", "[model-file][limits]") {
+  const fs::path p = tmpdir() / "huge.json";
+  write(p, "{}");
+  fs::resize_file(p, kModelFileLimits.max_bytes + 1);
+  CHECK_THROWS_WITH(load_model<RollAxisModeld>(p.string()),
+                    Catch::Contains("huge.json: file is too large for a model file") && Catch::Contains("at most 8 MiB"));
+  fs::remove(p);
+}

@@ -138,15 +138,17 @@ TEMPLATE_TEST_CASE("Streaming real-time output equals the batch feedforward", "[
   RealtimeFeedforward<RollAxisModel<S>> rt(ff);
   RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
   const double tol = std::is_same<S, double>::value ? 1e-11 : 2e-4;
-  double worst = 0, worst_fixed = 0;
+  double worst = 0, worst_fixed = 0, fmax = 0;
   rt.step_position(q(0));
   for (Index k = 0; k < q.size(); ++k) {
     const S f = k + 1 < q.size() ? rt.step_position(q(k + 1)) : rt.step_position(q(k));
     worst = std::max(worst, std::abs(double(f - batch.f(k))));
     const S f2 = rtf.step(m.q(k), m.qd(k), m.qdd(k));
     worst_fixed = std::max(worst_fixed, std::abs(double(f2 - batch.f(k))));
+    fmax = std::max(fmax, std::abs(double(batch.f(k))));
   }
-  INFO("max |streaming - batch| = " << worst << ", fixed-size: " << worst_fixed);
+  // Run with -s to print the measured differences (docs/realtime_and_loaders.md).
+  INFO("max |streaming - batch| = " << worst << ", fixed-size: " << worst_fixed << " (max |f| = " << fmax << ")");
   CHECK(worst < tol);
   CHECK(worst_fixed < tol);
 }

@@ -2,6 +2,7 @@
 // Reader for numeric CSV logs (one header line of column names, then rows of numbers). Strict on
 // purpose: identification data must not silently contain NaN, garbage or shifted columns, so every
 // problem is an error naming the file, line, field and column.
+#include <pgnn/detail/text.hpp>
 #include <pgnn/error.hpp>
 #include <pgnn/io/atomic_file.hpp>
 
@@ -35,8 +36,8 @@ struct Table {
     const auto it = std::find(names.begin(), names.end(), name);
     if (it == names.end()) {
       std::string list;
-      for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
-      throw Error(source + ": no column '" + name + "' (columns are: " + list + ")");
+      for (const auto& n : names) list += (list.empty() ? "" : ", ") + pgnn::detail::escape_text(n);
+      throw Error(source + ": no column " + pgnn::detail::quote_text(name) + " (columns are: " + list + ")");
     }
     return columns[static_cast<std::size_t>(it - names.begin())];
   }
@@ -52,15 +53,8 @@ inline std::string format_double(double x) {
   return std::string(buf, r.ptr);
 }
 
-// Printable excerpt of untrusted text for error messages.
-inline std::string excerpt(std::string_view s) {
-  std::string out = "'";
-  for (std::size_t i = 0; i < s.size() && i < 40; ++i) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    out += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
-  }
-  return out + (s.size() > 40 ? "...'" : "'");
-}
+// Untrusted text in error messages: quoted, non-printable bytes escaped.
+inline std::string excerpt(std::string_view s) { return pgnn::detail::quote_text(s); }
 
 inline std::string_view trim(std::string_view s, char separator) {
   const auto is_space = [&](char c) { return c == ' ' || (c == '\t' && separator != '\t'); };
@@ -85,7 +79,7 @@ std::size_t for_each_field(std::string_view line, char separator, F&& f) {
 
 inline std::string name_list(const std::vector<std::string>& names) {
   std::string list;
-  for (std::size_t i = 0; i < names.size() && i < 10; ++i) list += (i ? ", " : "") + names[i];
+  for (std::size_t i = 0; i < names.size() && i < 10; ++i) list += (i ? ", " : "") + pgnn::detail::escape_text(names[i]);
   if (names.size() > 10) list += ", ...";
   return list;
 }
@@ -141,7 +135,7 @@ inline Table read(std::string_view text, const std::string& source, const Option
     if (name.empty()) throw Error(where(1, i) + "empty column name (column " + std::to_string(i + 1) + ")");
     const auto dup = std::find(table.names.begin(), table.names.end(), name);
     if (dup != table.names.end()) {
-      throw Error(where(1, i) + "duplicated column name '" + std::string(name) + "' (also column " +
+      throw Error(where(1, i) + "duplicated column name " + detail::excerpt(name) + " (also column " +
                   std::to_string(dup - table.names.begin() + 1) + ")");
     }
     table.names.emplace_back(name);
@@ -155,17 +149,17 @@ inline Table read(std::string_view text, const std::string& source, const Option
     const std::size_t line_no = li + 1;
     const std::size_t got = detail::for_each_field(lines[li], sep, [&](std::string_view field, std::size_t i) {
       if (i >= n_cols) return;  // reported below with the count
-      const std::string prefix = where(line_no, i) + "column '" + table.names[i] + "': ";
+      const std::string prefix = where(line_no, i) + "column " + detail::excerpt(table.names[i]) + ": ";
       if (field.empty()) throw Error(prefix + "expected a number, got an empty field");
       std::string_view digits = field;
       if (digits.size() > 1 && digits[0] == '+' && digits[1] != '-') digits.remove_prefix(1);
       double x = 0.0;
-      const auto r = std::from_chars(digits.data(), digits.data() + digits.size(), x);
-      if (r.ec == std::errc::result_out_of_range) {
-        throw Error(prefix + "expected a number within +-" + detail::format_double(options.max_abs) +
-                    ", got " + detail::excerpt(field));
+      const pgnn::detail::NumberStatus r = pgnn::detail::parse_decimal(digits, x);  // underflow reads as +-0
+      if (r == pgnn::detail::NumberStatus::overflow) {
+        throw Error(prefix + "expected a number of magnitude at most " + detail::format_double(options.max_abs) +
+                    " (csv::Options::max_abs), got " + detail::excerpt(field) + ", beyond the range of a double");
       }
-      if (r.ec != std::errc() || r.ptr != digits.data() + digits.size()) {
+      if (r != pgnn::detail::NumberStatus::ok) {
         throw Error(prefix + "expected a number, got " + detail::excerpt(field));
       }
       if (!std::isfinite(x)) throw Error(prefix + "expected a finite number, got " + detail::excerpt(field));

@@ -2,6 +2,7 @@
 // Strict JSON (RFC 8259) for pgnn's model and configuration files: a value type, a parser whose
 // values remember where they came from (source, field path, line:column) so that validation
 // errors point at the offending field, and a writer whose numbers round-trip bit-exactly.
+#include <pgnn/detail/text.hpp>
 #include <pgnn/error.hpp>
 #include <pgnn/io/atomic_file.hpp>
 
@@ -22,7 +23,7 @@
 
 namespace pgnn::json {
 
-enum class Type { null, boolean, number, string, array, object };
+enum class Type : std::uint8_t { null, boolean, number, string, array, object };
 
 inline const char* type_name(Type t) {
   switch (t) {
@@ -38,11 +39,41 @@ inline const char* type_name(Type t) {
 
 inline constexpr int max_depth = 256;                           // nested arrays/objects
 inline constexpr std::size_t max_file_bytes = 256u << 20;       // parse_file limit
+inline constexpr std::size_t max_values = std::size_t(1) << 22;  // values in one document
 inline constexpr std::size_t npos = static_cast<std::size_t>(-1);
+
+// What one parse may take: a parsed value costs about 56 bytes (plus its string or key), so the
+// value cap, not the text size, bounds the memory of a hostile file (4 Mi values: ~240 MB).
+struct Limits {
+  std::size_t max_bytes = max_file_bytes;  // parse_file: file size
+  std::size_t max_values = json::max_values;
+};
+
+class Value;
 
 namespace detail {
 class Parser;
 class Writer;
+
+// Where the values of one parsed document came from: the source name and, per value, its parent
+// and its key or array index. A field path is built from these only when an error is reported,
+// so a value carries 4 bytes of location instead of its own path string.
+struct Document {
+  static constexpr std::uint32_t kKey = 1u << 31;  // slot is an index into keys, else an array index
+  struct Node {
+    std::uint32_t parent, slot;
+  };
+  std::string source;
+  std::vector<Node> nodes;  // nodes[0]: the top-level value
+  std::vector<std::string> keys;
+};
+
+// The contents of a string, array or object; scalars have none, which keeps a Value at 48 bytes.
+struct Payload {
+  std::string string;
+  std::vector<Value> array;
+  std::vector<std::pair<std::string, Value>> object;  // insertion order; keys unique when parsed
+};
 
 // Shortest text that parses back to the same double; integers below 2^53 without exponent.
 inline std::string format_number(double x) {
@@ -68,12 +99,22 @@ public:
   Value(double x) : type_(Type::number), number_(x) {}
   template <class T, std::enable_if_t<std::is_integral_v<T> && !std::is_same_v<T, bool>, int> = 0>
   Value(T x) : type_(Type::number), number_(static_cast<double>(x)) {}
-  Value(std::string s) : type_(Type::string), string_(std::move(s)) {}
-  Value(std::string_view s) : type_(Type::string), string_(s) {}
-  Value(const char* s) : type_(Type::string), string_(s) {}
+  Value(std::string s) : type_(Type::string), p_(std::make_unique<detail::Payload>()) { p_->string = std::move(s); }
+  Value(std::string_view s) : Value(std::string(s)) {}
+  Value(const char* s) : Value(std::string(s)) {}
+  Value(const Value& o)
+      : type_(o.type_), bool_(o.bool_), line_(o.line_), column_(o.column_), node_(o.node_), number_(o.number_), doc_(o.doc_),
+        p_(o.p_ ? std::make_unique<detail::Payload>(*o.p_) : nullptr) {}
+  Value(Value&&) noexcept = default;
+  Value& operator=(const Value& o) {
+    if (this != &o) *this = Value(o);
+    return *this;
+  }
+  Value& operator=(Value&&) noexcept = default;
+  ~Value() = default;
 
-  static Value object() { Value v; v.type_ = Type::object; return v; }
-  static Value array() { Value v; v.type_ = Type::array; return v; }
+  static Value object() { Value v; v.become(Type::object); return v; }
+  static Value array() { Value v; v.become(Type::array); return v; }
 
   Type type() const { return type_; }
   bool is_null() const { return type_ == Type::null; }
@@ -83,9 +124,20 @@ public:
   bool is_array() const { return type_ == Type::array; }
   bool is_object() const { return type_ == Type::object; }
 
-  // Where a parsed value came from; empty/0 for values built in code.
-  const std::string& source() const { static const std::string none; return source_ ? *source_ : none; }
-  const std::string& path() const { return path_; }
+  // Where a parsed value came from; empty/0 for values built in code. path() is built on demand.
+  const std::string& source() const { static const std::string none; return doc_ ? doc_->source : none; }
+  std::string path() const {
+    if (!doc_) return {};
+    std::vector<std::uint32_t> chain;
+    for (std::uint32_t n = node_; n != 0; n = doc_->nodes[n].parent) chain.push_back(n);
+    std::string p;
+    for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
+      const std::uint32_t slot = doc_->nodes[*it].slot;
+      if (slot & detail::Document::kKey) p += (p.empty() ? "" : ".") + doc_->keys[slot & ~detail::Document::kKey];
+      else p += "[" + std::to_string(slot) + "]";
+    }
+    return p;
+  }
   std::size_t line() const { return line_; }
   std::size_t column() const { return column_; }
 
@@ -114,15 +166,15 @@ public:
   }
   const std::string& as_string() const {
     if (type_ != Type::string) fail_type("a string");
-    return string_;
+    return p_->string;
   }
   const std::vector<Value>& as_array() const {
     if (type_ != Type::array) fail_type("an array");
-    return array_;
+    return p_->array;
   }
   const std::vector<Member>& as_object() const {
     if (type_ != Type::object) fail_type("an object");
-    return object_;
+    return p_->object;
   }
   // An array of finite numbers, of exactly `expected_size` elements unless that is npos.
   std::vector<double> as_number_array(std::size_t expected_size = npos) const {
@@ -130,6 +182,7 @@ public:
       fail_type(expected_size == npos ? std::string("an array of numbers")
                                       : "an array of " + std::to_string(expected_size) + " numbers");
     }
+    const std::vector<Value>& array_ = p_->array;
     if (expected_size != npos && array_.size() != expected_size) {
       fail("expected an array of " + std::to_string(expected_size) + " numbers, got " +
            std::to_string(array_.size()));
@@ -148,8 +201,8 @@ public:
     return out;
   }
   std::size_t size() const {
-    if (type_ == Type::array) return array_.size();
-    if (type_ == Type::object) return object_.size();
+    if (type_ == Type::array) return p_->array.size();
+    if (type_ == Type::object) return p_->object.size();
     fail_type("an array or an object");
   }
 
@@ -157,7 +210,7 @@ public:
   // nullptr if this is not an object or has no such member.
   const Value* find(const std::string& key) const {
     if (type_ != Type::object) return nullptr;
-    for (const Member& m : object_) {
+    for (const Member& m : p_->object) {
       if (m.first == key) return &m.second;
     }
     return nullptr;
@@ -165,6 +218,7 @@ public:
   const Value& at(const std::string& key) const {
     if (type_ != Type::object) fail_type("an object");
     if (const Value* v = find(key)) return *v;
+    const std::vector<Member>& object_ = p_->object;
     std::string have;
     for (std::size_t i = 0; i < object_.size() && i < 12; ++i) have += (i ? ", " : "") + object_[i].first;
     if (object_.size() > 12) have += ", ...";
@@ -175,29 +229,29 @@ public:
   }
   const Value& at(std::size_t index) const {
     if (type_ != Type::array) fail_type("an array");
-    if (index >= array_.size()) {
+    if (index >= p_->array.size()) {
       fail("expected an array with an element [" + std::to_string(index) + "], got " +
-           std::to_string(array_.size()) + " elements");
+           std::to_string(p_->array.size()) + " elements");
     }
-    return array_[index];
+    return p_->array[index];
   }
 
   // ---- building ----
   // Inserts a null member if missing; a null value becomes an empty object first.
   Value& operator[](const std::string& key) {
-    if (type_ == Type::null) type_ = Type::object;
+    if (type_ == Type::null) become(Type::object);
     if (type_ != Type::object) fail_type("an object");
-    for (Member& m : object_) {
+    for (Member& m : p_->object) {
       if (m.first == key) return m.second;
     }
-    object_.emplace_back(key, Value());
-    return object_.back().second;
+    p_->object.emplace_back(key, Value());
+    return p_->object.back().second;
   }
   // A null value becomes an empty array first.
   void push_back(Value v) {
-    if (type_ == Type::null) type_ = Type::array;
+    if (type_ == Type::null) become(Type::array);
     if (type_ != Type::array) fail_type("an array");
-    array_.push_back(std::move(v));
+    p_->array.push_back(std::move(v));
   }
 
   // Structural equality; numbers must be bit-identical (so 0 != -0), locations are ignored.
@@ -212,22 +266,27 @@ public:
         std::memcpy(&y, &b.number_, sizeof y);
         return x == y;
       }
-      case Type::string: return a.string_ == b.string_;
-      case Type::array: return a.array_ == b.array_;
-      case Type::object: return a.object_ == b.object_;
+      case Type::string: return a.p_->string == b.p_->string;
+      case Type::array: return a.p_->array == b.p_->array;
+      case Type::object: return a.p_->object == b.p_->object;
     }
     return false;
   }
   friend bool operator!=(const Value& a, const Value& b) { return !(a == b); }
 
   // Throws pgnn::Error "source: field 'path': <what> (line L, column C)"; for callers' own checks.
-  [[noreturn]] void fail(const std::string& what) const { fail_at(path_, line_, column_, what); }
+  [[noreturn]] void fail(const std::string& what) const { fail_at(path(), line_, column_, what); }
 
 private:
   friend class detail::Parser;
   friend class detail::Writer;
 
-  std::string prefix_source() const { return source_ && !source_->empty() ? *source_ + ": " : ""; }
+  std::string prefix_source() const { return doc_ && !doc_->source.empty() ? doc_->source + ": " : ""; }
+  // A string, array or object gets its (empty) contents.
+  void become(Type t) {
+    type_ = t;
+    if (!p_) p_ = std::make_unique<detail::Payload>();
+  }
   [[noreturn]] void fail_at(const std::string& path, std::size_t line, std::size_t column,
                             const std::string& what) const {
     std::string msg = prefix_source() + (path.empty() ? std::string("top-level value") : "field '" + path + "'") +
@@ -238,52 +297,26 @@ private:
   [[noreturn]] void fail_type(const std::string& expected) const {
     fail("expected " + expected + ", got " + type_name(type_));
   }
-  std::string child_path(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
-  std::string child_path(std::size_t index) const { return path_ + "[" + std::to_string(index) + "]"; }
+  std::string child_path(const std::string& key) const {
+    std::string p = path();
+    return p.empty() ? key : p + "." + key;
+  }
+  std::string child_path(std::size_t index) const { return path() + "[" + std::to_string(index) + "]"; }
 
   Type type_ = Type::null;
   bool bool_ = false;
+  std::uint32_t line_ = 0, column_ = 0;
+  std::uint32_t node_ = 0;  // in doc_->nodes
   double number_ = 0.0;
-  std::string string_;
-  std::vector<Value> array_;
-  std::vector<Member> object_;  // insertion order; keys unique when parsed
-  std::string path_;
-  std::shared_ptr<const std::string> source_;
-  std::size_t line_ = 0;
-  std::size_t column_ = 0;
+  std::shared_ptr<const detail::Document> doc_;  // null for values built in code
+  std::unique_ptr<detail::Payload> p_;           // string, array and object contents
 };
 
 namespace detail {
 
-// Printable excerpt of untrusted text for error messages.
-inline std::string quote_excerpt(std::string_view s, std::size_t max_len = 40) {
-  std::string out = "'";
-  for (std::size_t i = 0; i < s.size() && i < max_len; ++i) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    out += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
-  }
-  if (s.size() > max_len) out += "...";
-  return out + "'";
-}
-
-// Length of the valid UTF-8 sequence starting at s[i], or 0 (rejects overlongs, surrogates, >U+10FFFF).
-inline std::size_t utf8_sequence_length(std::string_view s, std::size_t i) {
-  const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
-  const unsigned c = b(i);
-  std::size_t n = 0;
-  unsigned lo = 0x80, hi = 0xBF;  // allowed range of the second byte
-  if (c < 0x80) return 1;
-  if (c >= 0xC2 && c <= 0xDF) n = 2;
-  else if (c >= 0xE0 && c <= 0xEF) { n = 3; if (c == 0xE0) lo = 0xA0; if (c == 0xED) hi = 0x9F; }
-  else if (c >= 0xF0 && c <= 0xF4) { n = 4; if (c == 0xF0) lo = 0x90; if (c == 0xF4) hi = 0x8F; }
-  else return 0;
-  if (i + n > s.size()) return 0;
-  if (b(i + 1) < lo || b(i + 1) > hi) return 0;
-  for (std::size_t k = 2; k < n; ++k) {
-    if (b(i + k) < 0x80 || b(i + k) > 0xBF) return 0;
-  }
-  return n;
-}
+using pgnn::detail::utf8_sequence_length;
+// Untrusted text in error messages: quoted, non-printable bytes escaped.
+inline std::string quote_excerpt(std::string_view s) { return pgnn::detail::quote_text(s); }
 
 inline void append_utf8(std::string& out, std::uint32_t cp) {
   if (cp < 0x80) {
@@ -305,16 +338,19 @@ inline void append_utf8(std::string& out, std::uint32_t cp) {
 
 class Parser {
 public:
-  Parser(std::string_view text, const std::string& source)
-      : text_(text), source_(std::make_shared<const std::string>(source)) {}
+  Parser(std::string_view text, const std::string& source, const Limits& limits)
+      : text_(text), doc_(std::make_shared<Document>()), limits_(limits) {
+    doc_->source = source;
+  }
 
   Value parse_document() {
     if (text_.substr(0, 3) == "\xEF\xBB\xBF") pos_ = 3;  // RFC 8259 lets parsers ignore a BOM
     skip_ws();
-    std::string path;
-    Value v = parse_value(path, 0);
+    Value v = parse_value(0, 0, 0);
     skip_ws();
     if (pos_ < text_.size()) fail("end of input");
+    doc_->nodes.shrink_to_fit();
+    doc_->keys.shrink_to_fit();
     return v;
   }
 
@@ -349,7 +385,7 @@ private:
   }
   [[noreturn]] void fail_at(std::size_t line, std::size_t column, const std::string& expected,
                             const std::string& got) const {
-    throw Error(*source_ + ":" + std::to_string(line) + ":" + std::to_string(column) + ": expected " +
+    throw Error(doc_->source + ":" + std::to_string(line) + ":" + std::to_string(column) + ": expected " +
                 expected + ", got " + got);
   }
   [[noreturn]] void fail(const std::string& expected) const {
@@ -360,17 +396,21 @@ private:
     advance();
   }
 
-  Value parse_value(std::string& path, int depth) {
+  // The value at the current position; parent/slot locate it in the document (see Document).
+  Value parse_value(std::uint32_t parent, std::uint32_t slot, int depth) {
+    if (doc_->nodes.size() >= limits_.max_values)
+      fail("at most " + std::to_string(limits_.max_values) + " values in the document (json::Limits::max_values)");
     Value v;
-    v.source_ = source_;
-    v.path_ = path;
-    v.line_ = line_;
-    v.column_ = column_;
+    v.doc_ = doc_;
+    v.node_ = static_cast<std::uint32_t>(doc_->nodes.size());
+    doc_->nodes.push_back({parent, slot});
+    v.line_ = static_cast<std::uint32_t>(line_);
+    v.column_ = static_cast<std::uint32_t>(column_);
     if (at_end()) fail("a JSON value");
     switch (peek()) {
-      case '{': parse_object(v, path, depth); break;
-      case '[': parse_array(v, path, depth); break;
-      case '"': v.type_ = Type::string; v.string_ = parse_string(); break;
+      case '{': parse_object(v, depth); break;
+      case '[': parse_array(v, depth); break;
+      case '"': v.become(Type::string); v.p_->string = parse_string(); break;
       case 't': parse_literal("true"); v.type_ = Type::boolean; v.bool_ = true; break;
       case 'f': parse_literal("false"); v.type_ = Type::boolean; v.bool_ = false; break;
       case 'n': parse_literal("null"); break;
@@ -389,9 +429,10 @@ private:
     if (depth >= max_depth) fail("at most " + std::to_string(max_depth) + " nested arrays/objects");
   }
 
-  void parse_object(Value& v, std::string& path, int depth) {
+  void parse_object(Value& v, int depth) {
     enter(depth);
-    v.type_ = Type::object;
+    v.become(Type::object);
+    auto& members = v.p_->object;
     advance();  // '{'
     skip_ws();
     if (!at_end() && peek() == '}') {
@@ -404,11 +445,11 @@ private:
       const std::size_t key_line = line_, key_column = column_;
       std::string key = parse_string();
       bool duplicate = false;
-      if (v.object_.size() < 16) {
-        for (const auto& m : v.object_) duplicate = duplicate || m.first == key;
+      if (members.size() < 16) {
+        for (const auto& m : members) duplicate = duplicate || m.first == key;
       } else {
         if (seen.empty()) {
-          for (const auto& m : v.object_) seen.insert(m.first);
+          for (const auto& m : members) seen.insert(m.first);
         }
         duplicate = !seen.insert(key).second;
       }
@@ -416,12 +457,10 @@ private:
       skip_ws();
       expect(':', "':' after the object key");
       skip_ws();
-      const std::size_t old_size = path.size();
-      if (!path.empty()) path += '.';
-      path += key;
-      Value child = parse_value(path, depth + 1);
-      path.resize(old_size);
-      v.object_.emplace_back(std::move(key), std::move(child));
+      const auto key_slot = static_cast<std::uint32_t>(doc_->keys.size()) | Document::kKey;
+      doc_->keys.push_back(key);
+      Value child = parse_value(v.node_, key_slot, depth + 1);
+      members.emplace_back(std::move(key), std::move(child));
       skip_ws();
       if (!at_end() && peek() == ',') {
         advance();
@@ -429,13 +468,15 @@ private:
         continue;
       }
       expect('}', "',' or '}'");
+      members.shrink_to_fit();
       return;
     }
   }
 
-  void parse_array(Value& v, std::string& path, int depth) {
+  void parse_array(Value& v, int depth) {
     enter(depth);
-    v.type_ = Type::array;
+    v.become(Type::array);
+    auto& items = v.p_->array;
     advance();  // '['
     skip_ws();
     if (!at_end() && peek() == ']') {
@@ -443,12 +484,7 @@ private:
       return;
     }
     for (;;) {
-      const std::size_t old_size = path.size();
-      path += '[';
-      path += std::to_string(v.array_.size());
-      path += ']';
-      v.array_.push_back(parse_value(path, depth + 1));
-      path.resize(old_size);
+      items.push_back(parse_value(v.node_, static_cast<std::uint32_t>(items.size()), depth + 1));
       skip_ws();
       if (!at_end() && peek() == ',') {
         advance();
@@ -456,6 +492,7 @@ private:
         continue;
       }
       expect(']', "',' or ']'");
+      items.shrink_to_fit();
       return;
     }
   }
@@ -566,20 +603,19 @@ private:
     }
     const std::string_view token = text_.substr(start, pos_ - start);
     double x = 0.0;
-    const auto r = std::from_chars(token.data(), token.data() + token.size(), x);
-    if (r.ec == std::errc::result_out_of_range) {
-      fail_at(start_line, start_column,
-              "a number representable as a double (magnitude between 4.9e-324 and 1.8e308)",
-              quote_excerpt(token));
+    const pgnn::detail::NumberStatus r = pgnn::detail::parse_decimal(token, x);  // underflow reads as +-0
+    if (r == pgnn::detail::NumberStatus::overflow) {
+      fail_at(start_line, start_column, "a number representable as a double (magnitude at most 1.8e308)", quote_excerpt(token));
     }
-    if (r.ec != std::errc() || r.ptr != token.data() + token.size()) {
+    if (r != pgnn::detail::NumberStatus::ok) {
       fail_at(start_line, start_column, "a number", quote_excerpt(token));  // not expected to happen
     }
     return x;
   }
 
   std::string_view text_;
-  std::shared_ptr<const std::string> source_;
+  std::shared_ptr<Document> doc_;
+  Limits limits_;
   std::size_t pos_ = 0;
   std::size_t line_ = 1;
   std::size_t column_ = 1;
@@ -724,15 +760,16 @@ private:
 
 }  // namespace detail
 
-// Parses one JSON document; errors are "source:line:column: expected X, got Y".
-inline Value parse(std::string_view text, const std::string& source_name) {
-  return detail::Parser(text, source_name).parse_document();
+// Parses one JSON document of at most limits.max_values values; errors are
+// "source:line:column: expected X, got Y".
+inline Value parse(std::string_view text, const std::string& source_name, const Limits& limits = {}) {
+  return detail::Parser(text, source_name, limits).parse_document();
 }
 
-// Reads and parses a file (at most max_file_bytes); errors name the path.
-inline Value parse_file(const std::string& path) {
-  const std::string text = read_text_file(path, max_file_bytes);
-  return parse(text, path);
+// Reads and parses a file (at most limits.max_bytes); errors name the path.
+inline Value parse_file(const std::string& path, const Limits& limits = {}) {
+  const std::string text = read_text_file(path, limits.max_bytes);
+  return parse(text, path, limits);
 }
 
 // JSON text without a trailing newline; indent <= 0 gives a single line. Throws for values that

@@ -15,7 +15,10 @@
 //  "provenance": {"data_file": ..., "data_hash": ..., "options": ..., "pgnn_version": ...}}
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
+#include <limits>
 #include <optional>
+#include <system_error>
 #include <string>
 #include <vector>
 
@@ -28,6 +31,13 @@
 namespace pgnn {
 
 inline constexpr int kModelFormatVersion = 1;
+// A 2 x 30 model file is about 30 KB; 8 MiB holds networks of some 350,000 parameters. The limits
+// keep a corrupt or hostile file from taking more than a few hundred MB while it is parsed.
+inline constexpr json::Limits kModelFileLimits{std::size_t(8) << 20, std::size_t(1) << 20};
+// Default relative tolerance between the sample time of the model and that of the controller or
+// log: 1e-3 accepts a log whose median step is 0.99998 ms for a model trained at 1.00001 ms, and
+// still refuses every real change of rate.
+inline constexpr double kSampleTimeRelTol = 1e-3;
 
 // FNV-1a 64-bit hash, hex: identifies the data a model was trained on.
 inline std::string fnv1a_hex(const std::string& bytes) {
@@ -140,23 +150,30 @@ void save_model(const PgnnFeedforward<Base>& ff, const std::string& path) {
 
 // The physical model kind stored in a model file (to choose the Base type before loading).
 inline std::string model_kind(const json::Value& j) { return j.at("physical_model").at("kind").as_string(); }
-inline std::string peek_model_kind(const std::string& path) { return model_kind(json::parse_file(path)); }
 
 // User effects in the file are rebound by name to the definitions in `registry`.
 template <class Base>
 PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry<typename Base::Scalar>& registry,
-                                      std::optional<double> expected_sample_time = std::nullopt, double sample_time_rel_tol = 1e-6) {
+                                      std::optional<double> expected_sample_time = std::nullopt,
+                                      double sample_time_rel_tol = kSampleTimeRelTol) {
   using S = typename Base::Scalar;
   if (!j.is_object()) j.fail("expected a pgnn model object");
   if (j.at("format").as_string() != "pgnn-model") j.at("format").fail("expected \"pgnn-model\"");
   const int ver = j.at("format_version").as_int();
   if (ver != kModelFormatVersion)
     j.at("format_version").fail("expected format version " + std::to_string(kModelFormatVersion) + ", got " + std::to_string(ver));
-  auto finite = [](const json::Value& v) {
-    const double x = v.as_number();
-    if (!std::isfinite(static_cast<double>(static_cast<S>(x)))) v.fail("expected a number representable in the model's scalar type");
+  // A double of the file as S, range-checked before the cast (out of range is undefined behaviour).
+  auto to_scalar = [](const json::Value& v, double x) {
+    if (!(std::abs(x) <= static_cast<double>(std::numeric_limits<S>::max())))
+      v.fail(std::string("expected a number within the range of ") + (sizeof(S) == sizeof(float) ? "float (+-3.4e38)" : "double") +
+             ", got " + json::detail::format_number(x));
     return static_cast<S>(x);
   };
+  auto finite = [&](const json::Value& v) { return to_scalar(v, v.as_number()); };
+  // Files of either scalar type load into either: float -> double is exact, double -> float
+  // rounds each number to the nearest float (range-checked).
+  const std::string scalar = j.at("scalar").as_string();
+  if (scalar != "float" && scalar != "double") j.at("scalar").fail("expected \"float\" or \"double\", got " + json::detail::quote_excerpt(scalar));
   PgnnFeedforward<Base> ff;
   ff.method = j.at("method").as_string();
   if (ff.method != "physical" && ff.method != "pgnn-ls" && ff.method != "pgnn-op")
@@ -164,10 +181,13 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
   ff.sample_time = finite(j.at("sample_time"));
   if (!(ff.sample_time > S(0))) j.at("sample_time").fail("expected a positive sample time in seconds");
   if (expected_sample_time) {
-    const double ts = static_cast<double>(ff.sample_time);
-    if (std::abs(ts - *expected_sample_time) > sample_time_rel_tol * *expected_sample_time)
+    const double ts = static_cast<double>(ff.sample_time), want = *expected_sample_time;
+    if (!(sample_time_rel_tol >= 0.0)) PGNN_THROW("model_from_json: sample_time_rel_tol must be >= 0");
+    if (!(std::abs(ts - want) <= sample_time_rel_tol * std::abs(want)))
       j.at("sample_time").fail("the model was trained at Ts = " + json::detail::format_number(ts) + " s, but the controller runs at Ts = " +
-                               json::detail::format_number(*expected_sample_time) + " s");
+                               json::detail::format_number(want) + " s (relative difference " +
+                               json::detail::format_number(std::abs(ts - want) / std::abs(want)) + ", tolerance " +
+                               json::detail::format_number(sample_time_rel_tol) + ")");
   }
   ff.lambda = finite(j.at("lambda"));
   if (!(ff.lambda >= S(0))) j.at("lambda").fail("expected lambda >= 0");
@@ -224,10 +244,7 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
     if (names[i].as_string() != want[i]) names[i].fail("expected parameter \"" + want[i] + "\"");
   const auto zv = z.at("values").as_number_array(want.size());
   ff.zeta.resize(Index(want.size()));
-  for (std::size_t i = 0; i < want.size(); ++i) {
-    ff.zeta(Index(i)) = static_cast<S>(zv[i]);
-    if (!std::isfinite(static_cast<double>(ff.zeta(Index(i))))) z.at("values").at(i).fail("expected a finite number");
-  }
+  for (std::size_t i = 0; i < want.size(); ++i) ff.zeta(Index(i)) = to_scalar(z.at("values").at(i), zv[i]);
 
   const json::Value& n = j.at("network");
   if (!n.is_null()) {
@@ -246,10 +263,7 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
     VectorX<S>& p = ff.net.params();
     auto copy = [&](const json::Value& v, std::size_t count, Index off) {
       const auto a = v.as_number_array(count);
-      for (std::size_t i = 0; i < count; ++i) {
-        p(off + Index(i)) = static_cast<S>(a[i]);
-        if (!std::isfinite(static_cast<double>(p(off + Index(i))))) v.at(i).fail("expected a finite number");
-      }
+      for (std::size_t i = 0; i < count; ++i) p(off + Index(i)) = to_scalar(v.at(i), a[i]);
     };
     for (int l = 1; l <= ff.net.num_layers(); ++l) {
       const json::Value& L = layers[std::size_t(l - 1)];
@@ -264,8 +278,8 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
   ff.standardizer.mean.resize(kPhysicsGuidedInputs);
   ff.standardizer.scale.resize(kPhysicsGuidedInputs);
   for (int i = 0; i < kPhysicsGuidedInputs; ++i) {
-    ff.standardizer.mean(i) = static_cast<S>(mean[std::size_t(i)]);
-    ff.standardizer.scale(i) = static_cast<S>(scale[std::size_t(i)]);
+    ff.standardizer.mean(i) = to_scalar(st.at("mean").at(std::size_t(i)), mean[std::size_t(i)]);
+    ff.standardizer.scale(i) = to_scalar(st.at("scale").at(std::size_t(i)), scale[std::size_t(i)]);
     if (!(ff.standardizer.scale(i) > S(0)) || !std::isfinite(static_cast<double>(ff.standardizer.scale(i))))
       st.at("scale").at(std::size_t(i)).fail("expected a positive finite scale");
   }
@@ -273,8 +287,14 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
   const char* en[3] = {"q", "qd", "qdd"};
   for (int i = 0; i < 3; ++i) {
     const auto r = env.at(en[i]).as_number_array(2);
-    ff.envelope.lo[i] = static_cast<S>(r[0]);
-    ff.envelope.hi[i] = static_cast<S>(r[1]);
+    // +-max of double is the unbounded default (Envelope<double>{}): it stays unbounded in S.
+    auto bound = [&](std::size_t k) {
+      const double x = r[k];
+      if (std::abs(x) == std::numeric_limits<double>::max()) return x < 0 ? std::numeric_limits<S>::lowest() : std::numeric_limits<S>::max();
+      return to_scalar(env.at(en[i]).at(k), x);
+    };
+    ff.envelope.lo[i] = bound(0);
+    ff.envelope.hi[i] = bound(1);
     if (!(r[0] <= r[1])) env.at(en[i]).fail("expected [low, high] with low <= high");
   }
   const json::Value& pv = j.at("provenance");
@@ -287,20 +307,35 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
 
 template <class Base>
 PgnnFeedforward<Base> model_from_json(const json::Value& j, std::optional<double> expected_sample_time = std::nullopt,
-                                      double sample_time_rel_tol = 1e-6) {
+                                      double sample_time_rel_tol = kSampleTimeRelTol) {
   return model_from_json<Base>(j, EffectRegistry<typename Base::Scalar>{}, expected_sample_time, sample_time_rel_tol);
 }
 
-// Loads and validates a model file; with expected_sample_time, a model trained at another sample
-// time is rejected. A file with user effects needs the registry that defines them.
+// Parses a model file within kModelFileLimits; a larger file is refused before it is read.
+inline json::Value parse_model_file(const std::string& path) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!ec && size > kModelFileLimits.max_bytes)
+    PGNN_THROW(path + ": file is too large for a model file (" + std::to_string(size) + " bytes; a model file is at most " +
+               std::to_string(kModelFileLimits.max_bytes >> 20) + " MiB, a 2 x 30 network takes about 30 KB)");
+  return json::parse_file(path, kModelFileLimits);
+}
+
+// Loads and validates a model file; with expected_sample_time, a model trained at a sample time
+// that differs by more than sample_time_rel_tol (relative) is rejected. A file with user effects
+// needs the registry that defines them.
 template <class Base>
 PgnnFeedforward<Base> load_model(const std::string& path, const EffectRegistry<typename Base::Scalar>& registry,
-                                 std::optional<double> expected_sample_time = std::nullopt) {
-  return model_from_json<Base>(json::parse_file(path), registry, expected_sample_time);
+                                 std::optional<double> expected_sample_time = std::nullopt,
+                                 double sample_time_rel_tol = kSampleTimeRelTol) {
+  return model_from_json<Base>(parse_model_file(path), registry, expected_sample_time, sample_time_rel_tol);
 }
+inline std::string peek_model_kind(const std::string& path) { return model_kind(parse_model_file(path)); }
+
 template <class Base>
-PgnnFeedforward<Base> load_model(const std::string& path, std::optional<double> expected_sample_time = std::nullopt) {
-  return model_from_json<Base>(json::parse_file(path), EffectRegistry<typename Base::Scalar>{}, expected_sample_time);
+PgnnFeedforward<Base> load_model(const std::string& path, std::optional<double> expected_sample_time = std::nullopt,
+                                 double sample_time_rel_tol = kSampleTimeRelTol) {
+  return model_from_json<Base>(parse_model_file(path), EffectRegistry<typename Base::Scalar>{}, expected_sample_time, sample_time_rel_tol);
 }
 
 }  // namespace pgnn
