@@ -1,6 +1,7 @@
 #pragma once
 // The one tanh kernel of pgnn. Training (batches of 30x256) and real-time evaluation (one 30-vector
-// at 500 Hz+) both call it, so a network gives bit-identical outputs in both. Eigen 3.4 vectorises
+// at 500 Hz+) both call it, so tanh of the same argument is the same bits in both; the network
+// outputs still differ by rounding (summation order, standardisation: docs/realtime_and_loaders.md). Eigen 3.4 vectorises
 // tanh only for float (and only with EIGEN_FAST_MATH), so this is a Cephes-style kernel on Eigen's
 // packet math, vectorised for float and double:
 //   |x| <  0.625: x + x*s*P(s)/Q(s), s = x*x          (odd rational, no cancellation near 0)
