@@ -187,7 +187,7 @@ inline Table read_file(const std::string& path, const Options& options = {}) {
 // row + 1 for tables from csv::read (one header line, no blank lines).
 inline double check_uniform_time(const std::vector<double>& t, const std::string& source,
                                  const std::string& column, double rel_tol = 0.01) {
-  const std::string prefix = source + ": column '" + column + "': ";
+  const std::string prefix = source + ": column " + detail::excerpt(column) + ": ";
   const auto row = [](std::size_t i) {
     return "data row " + std::to_string(i + 1) + " (line " + std::to_string(i + 2) + ")";
   };

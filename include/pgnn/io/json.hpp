@@ -341,6 +341,8 @@ public:
   Parser(std::string_view text, const std::string& source, const Limits& limits)
       : text_(text), doc_(std::make_shared<Document>()), limits_(limits) {
     doc_->source = source;
+    // Node indices and array slots are 31-bit (Document::kKey).
+    if (limits_.max_values > Document::kKey - 1) limits_.max_values = Document::kKey - 1;
   }
 
   Value parse_document() {
