@@ -1,6 +1,7 @@
 #pragma once
 // The one tanh kernel of pgnn. Training (batches of 30x256) and real-time evaluation (one 30-vector
-// at 500 Hz+) both call it, so a network gives bit-identical outputs in both. Eigen 3.4 vectorises
+// at 500 Hz+) both call it, so tanh of the same argument is the same bits in both; the network
+// outputs still differ by rounding (summation order, standardisation: docs/realtime_and_loaders.md). Eigen 3.4 vectorises
 // tanh only for float (and only with EIGEN_FAST_MATH), so this is a Cephes-style kernel on Eigen's
 // packet math, vectorised for float and double:
 //   |x| <  0.625: x + x*s*P(s)/Q(s), s = x*x          (odd rational, no cancellation near 0)
@@ -19,6 +20,7 @@
 // AVX-512); otherwise the same code runs on scalars.
 // Note: bit-identical results hold within one binary; different compile flags (SSE/AVX/FMA) may
 // give results differing in the last bit.
+#include "../detail/gcc_diagnostics.hpp"
 #include <Eigen/Core>
 
 #include <cstdint>
@@ -29,13 +31,7 @@
 #include <immintrin.h>
 #endif
 
-// GCC 12 reports a false (maybe-)uninitialized use inside its own AVX-512 intrinsics
-// (_mm512_undefined_pd, GCC PR 105593) when they are inlined here with -march=native.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+PGNN_GCC_PR105593_BEGIN  // see detail/gcc_diagnostics.hpp
 
 namespace pgnn {
 namespace detail {
@@ -315,6 +311,4 @@ void tanh_inplace(Eigen::DenseBase<Derived>&& x) noexcept {
 
 }  // namespace pgnn
 
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
+PGNN_GCC_PR105593_END
