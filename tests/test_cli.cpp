@@ -277,6 +277,15 @@ TEST_CASE("pgnn CLI: command-line errors print a usage message", "[cli][reliabil
   expect_usage({"fit", "--data", dir / "log.csv"}, {"--out: missing"}, false);
   expect_usage({"fit", "--out", dir / "m.json"}, {"--data: missing"}, false);
   expect_usage({"eval", "--data", dir / "log.csv", "--out", dir / "f.csv"}, {"--model: missing"}, false);
+  const std::vector<std::string> disc{"discover", "--data", dir / "log.csv", "--reference", "q"};
+  auto with_disc = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = disc;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+  expect_usage(with_disc({"--controller", "pid:kp=200,kd=abc"}), {"--controller", "kd"}, false);
+  expect_usage(with_disc({"--controller", "cascade:kp=1"}), {"--controller", "kv"}, false);
+  expect_usage(with_disc({"--controller", "pd:kp=1"}), {"--controller: expected none, emps-cascade, emps-parallel, pid:"}, false);
 
   SECTION("unknown command and --help, --version") {
     Run r = run(dir, {"frobnicate"});

@@ -4,6 +4,7 @@
 // (block-bootstrap, family-wise) test, confirms each on held-out rows, adds it and refits.
 // Writes a JSON report (--report), a text summary on stdout, figures (--plot DIR) and, with
 // --out, the augmented physical model as a model file.
+#include <pgnn/discovery/controller_view.hpp>
 #include <pgnn/discovery/discovery.hpp>
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
 #include <pgnn/fit/starting_fit.hpp>
@@ -11,6 +12,8 @@
 #include <pgnn/io/csv.hpp>
 #include <pgnn/io/json.hpp>
 #include <pgnn/io/model_file.hpp>
+#include <pgnn/signal/butterworth.hpp>
+#include <pgnn/sim/position_controller.hpp>
 
 #include <cmath>
 #include <cstdio>
@@ -42,6 +45,9 @@ struct DiscoverOptions {
 };
 
 inline const char* discover_summary() { return "name the effects missing from the physical model (model discrepancy)"; }
+
+// A described position loop (sim/position_controller.hpp), as opposed to the named EMPS loops.
+inline bool is_controller_spec(const std::string& s) { return s.rfind("pid:", 0) == 0 || s.rfind("cascade:", 0) == 0; }
 
 namespace discover_detail {
 
@@ -126,19 +132,36 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     const csv::Table t = csv::read_file(o.data.file);
     qref = t.column(o.data.reference_column);
     qmeas = t.column(o.data.position_column);
-    discovery::EmpsController c;
-    c.kp = o.kp;
-    c.kv = o.kv;
-    c.gtau = o.data.input_scale;
-    c.cascade = o.controller == "emps-cascade";
     const double Ts = d.sample_time;
-    simerr = [qref, qmeas, c, Ts](const Model& md, const VectorX<double>& z) {
-      const VectorX<double> r = Eigen::Map<const VectorX<double>>(qref.data(), Index(qref.size()));
-      const auto s = discovery::simulate_model_loop(md, z, r.size(), Ts, qmeas[0], 0.0, discovery::emps_controller<double>(r, Ts, c), 4);
+    auto rms_gap = [qmeas](const VectorX<double>& q) {
       double e = 0;
-      for (Index k = 0; k < s.q.size(); ++k) e += std::pow(s.q(k) - qmeas[std::size_t(k)], 2);
-      return std::sqrt(e / double(s.q.size()));
+      for (Index k = 0; k < q.size(); ++k) e += std::pow(q(k) - qmeas[std::size_t(k)], 2);
+      return std::sqrt(e / double(q.size()));
     };
+    if (is_controller_spec(o.controller)) {
+      // A described loop (docs/controller.md), driven by the logged reference.
+      const auto spec = sim::parse_position_controller(o.controller);
+      Motion<double> ref;
+      ref.q = Eigen::Map<const VectorX<double>>(qref.data(), Index(qref.size()));
+      const auto qd = signal::central_difference(qref, Ts);
+      ref.qd = Eigen::Map<const VectorX<double>>(qd.data(), Index(qd.size()));
+      ref.qdd = VectorX<double>::Zero(ref.size());  // read only by a feedforward; none was active here
+      simerr = [ref, qmeas, spec, Ts, rms_gap](const Model& md, const VectorX<double>& z) {
+        return rms_gap(discovery::simulate_model_loop(md, z, ref.size(), Ts, qmeas[0], 0.0,
+                                                      discovery::position_controller_loop(spec, ref, Ts), 4).q);
+      };
+    } else {
+      discovery::EmpsController c;
+      c.kp = o.kp;
+      c.kv = o.kv;
+      c.gtau = o.data.input_scale;
+      c.cascade = o.controller == "emps-cascade";
+      simerr = [qref, qmeas, c, Ts, rms_gap](const Model& md, const VectorX<double>& z) {
+        const VectorX<double> r = Eigen::Map<const VectorX<double>>(qref.data(), Index(qref.size()));
+        return rms_gap(discovery::simulate_model_loop(md, z, r.size(), Ts, qmeas[0], 0.0,
+                                                      discovery::emps_controller<double>(r, Ts, c), 4).q);
+      };
+    }
   }
   // The same robust start as pgnn fit, on the training rows.
   {
@@ -316,11 +339,13 @@ inline int run_discover(int argc, char** argv) {
   p.add_int("--segments", "N", &o.segments, "segments of the interleaved train / held-out split", 1, 10000);
   p.add_int("--seed", "N", &o.seed, "seed of the bootstrap", 0, 9007199254740991LL);
   p.section("Simulation view (optional)");
-  p.add_choice("--controller", &o.controller, {"none", "emps-cascade", "emps-parallel"},
-               "the known position loop: emps-cascade u = kv (kp (q_ref - q) - qd), emps-parallel u = kp (q_ref - q) - kv qd; "
-               "force = input scale * u; needs --reference");
-  p.add_double("--kp", "K", &o.kp, "position gain", 0.0, 1e12);
-  p.add_double("--kv", "K", &o.kv, "velocity gain", 0.0, 1e12);
+  p.add_string("--controller", "SPEC", &o.controller,
+               "the known position loop: emps-cascade u = kv (kp (q_ref - q) - qd), emps-parallel u = kp (q_ref - q) - kv qd "
+               "(force = input scale * u, gains --kp, --kv), or a described loop pid:kp=K[,ki=K,kd=K,tf=T,"
+               "on=error|measurement|velocity,umax=U] | cascade:kp=K,kv=K[,ti=T,tf=T,umax=U] in the log's units "
+               "(docs/controller.md); needs --reference");
+  p.add_double("--kp", "K", &o.kp, "position gain of the emps-* loops", 0.0, 1e12);
+  p.add_double("--kv", "K", &o.kv, "velocity gain of the emps-* loops", 0.0, 1e12);
   p.section("Output");
   p.add_flag("--idim-ls", &o.idim_ls,
              "IDIM-LS preprocessing as in the published scripts: rows from --edge-samples on (none dropped at the end), "
@@ -336,6 +361,15 @@ inline int run_discover(int argc, char** argv) {
   if (!p.parse(argc, argv, 2)) return kExitOk;
   finish_data_options(p, o.data);
   check_model_options(p, o.model);
+  if (o.controller != "none" && o.controller != "emps-cascade" && o.controller != "emps-parallel" && !is_controller_spec(o.controller))
+    p.bad("--controller", "expected none, emps-cascade, emps-parallel, pid:... or cascade:..., got " + quote_arg(o.controller));
+  if (is_controller_spec(o.controller)) {
+    try {
+      sim::parse_position_controller(o.controller);
+    } catch (const Error& e) {
+      p.bad("--controller", e.what());
+    }
+  }
   if (o.controller != "none" && o.data.reference_column.empty()) p.bad("--controller", "needs --reference (the logged reference column)");
   if (o.idim_ls && o.model != "linear-axis") p.bad("--idim-ls", "needs --model linear-axis (a model linear in its parameters)");
   if (!o.report.empty()) prepare_output(p, "--report", o.report);
