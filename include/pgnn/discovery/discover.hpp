@@ -7,7 +7,11 @@
 // rows confirm every pick). Each step: residual on the training rows -> name_missing_effect ->
 // if significant at the family-wise alpha, add the winner through AugmentedModel::add_effect,
 // refit with fit_physical on the training rows, and confirm that the held-out residual drops
-// significantly (one-sided block t-test on the per-sample reduction of the squared error).
+// significantly (one-sided block t-test on the per-sample reduction of the squared error), that it is
+// physically plausible (plausibility.hpp) and that it removes a meaningful share of the residual
+// beyond noise (parsimony). Before every search the shape parameters of the model (sign smoothing,
+// Stribeck velocity, spring onset) are refined, so a second effect never patches the shape of the
+// first. A localised residual left at the end is reported as "not in the library" (library_gap.hpp).
 // The loop stops at the first step where nothing is significant. Both gap views are reported:
 // the equation error u - f_M and, when a loop simulator is given, the simulation error.
 #include <algorithm>
@@ -21,7 +25,9 @@
 #include "../metrics.hpp"
 #include "candidates.hpp"
 #include "localisation.hpp"
+#include "library_gap.hpp"
 #include "naming.hpp"
+#include "plausibility.hpp"
 
 namespace pgnn::discovery {
 
@@ -79,16 +85,16 @@ struct DiscoveryOptions {
   double confirm_alpha = 0.01;                 // held-out confirmation, one-sided
   bool refit_initial = true;                   // fit the initial model on the training rows first
   ObservationMap<S> observation{};             // parallel filtering of model and candidate columns (optional)
+  bool refine_shapes = true;                   // refine shape parameters (sign smoothing, v_s, onsets) before each search
+  double min_share = 0.2;                      // parsimony: share of the residual beyond noise an effect must remove
+  double partial_share = 0.5;                  // below this an effect is a partial match; two in a row end the loop
+  double plausibility_se = 3;                  // a physical bound is violated beyond this many standard errors
+  GapOptions gap{};                            // the "not in the library" analysis of the final residual
 };
 
 // The simulation view: RMS of (simulated - measured) position for a model and its parameters.
 template <class Base>
 using SimulationError = std::function<double(const AugmentedModel<Base>&, const VectorX<typename Base::Scalar>&)>;
-
-struct NamedValue {
-  std::string name;
-  double value = 0, std_error = 0;
-};
 
 template <class S>
 struct FoundEffect {
@@ -105,6 +111,24 @@ struct FoundEffect {
   double relative_error_after = 0;                       // ||u - f_M|| / ||u|| over all rows, after
   double sim_error_before = NAN, sim_error_after = NAN;  // simulation view (if given)
   std::vector<NamedValue> base_before, base_after;       // original physical parameters
+  double share = 0;                    // share of the step's residual energy beyond noise (outside the span) it removes
+  std::string rejected_because;        // why a rejected pick was not named
+};
+
+// A shape parameter refined before the next search (accepted when the held-out rows confirm it).
+struct ShapeRefinement {
+  std::string parameter;               // "v_eps" (the base's), "coulomb_friction.v_eps", "one_sided_spring.q0", ...
+  double before = 0, after = 0;
+  double rms_before = 0, rms_after = 0;  // training rows
+  double heldout_z = 0, heldout_gain = 0;
+  bool accepted = false;
+  int step = 0;                        // number of effects named before it
+};
+
+struct WeaklyIdentifiable {
+  std::string name;
+  double outside_fraction = 0;         // share of the column's norm outside the model's span
+  std::string overlaps;                // the model parameters it overlaps
 };
 
 struct NotIdentifiable {
@@ -115,8 +139,12 @@ template <class Base>
 struct DiscoveryReport {
   using S = typename Base::Scalar;
   std::vector<FoundEffect<S>> effects;
-  std::vector<FoundEffect<S>> rejected;      // significant on training, not confirmed on held-out
+  std::vector<FoundEffect<S>> rejected;      // significant on training but not named (rejected_because says why)
   std::vector<NotIdentifiable> not_identifiable;
+  std::vector<WeaklyIdentifiable> weakly_identifiable;  // testable, but mostly inside the model's span
+  std::vector<ShapeRefinement> refinements;  // shape parameters refined (accepted or not)
+  LibraryGap gap;                            // "not in the library" (gap.found) for the final residual
+  std::string stop;                          // why the loop ended
   Localisation before, after;                // localisation of the training residual
   double rms_before = 0, rms_after = 0, heldout_rms_before = 0, heldout_rms_after = 0;
   double relative_error_before = 0, relative_error_after = 0;  // all rows
@@ -198,52 +226,59 @@ PhysicalFit<S> linear_fit(const MatrixX<S>& X, const VectorX<S>& u, const Vector
 
 }  // namespace detail
 
+namespace detail {
+
+// What the loop works on: the record, its split, the options, and how a model is evaluated, fitted
+// and confirmed on it (through the observation map when one is set).
 template <class Base>
-DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX<typename Base::Scalar>& zeta0,
-                               const Motion<typename Base::Scalar>& m, const VectorX<typename Base::Scalar>& u,
-                               const RecordSplit& split, const DiscoveryOptions<typename Base::Scalar>& opt = {},
-                               const SimulationError<Base>& simulation_error = {}) {
+struct LoopContext {
   using S = typename Base::Scalar;
   using Model = AugmentedModel<Base>;
-  if (u.size() != m.size()) PGNN_THROW("discover: input and motion have different lengths");
-  if (split.train.size() < 20 || split.heldout.size() < 20) PGNN_THROW("discover: need at least 20 training and 20 held-out rows");
-  const auto& tr = split.train;
-  const auto& ho = split.heldout;
-  const Motion<S> mtr{detail::rows_of(m.q, tr), detail::rows_of(m.qd, tr), detail::rows_of(m.qdd, tr)};
-  const VectorX<S> utr = detail::rows_of(u, tr), uho = detail::rows_of(u, ho);
-  const ObservationMap<S>& ob = opt.observation;
-  const bool observed = bool(ob);
-  if (observed && ob.full.size() < m.size()) PGNN_THROW("discover: the observation map's full-rate motion is shorter than the record");
-  // The model's prediction and tangent on the record's rows (through the observation map if set).
-  auto predict = [&](const AugmentedModel<Base>& md, const VectorX<S>& z) -> VectorX<S> {
-    if (!observed) return md.evaluate(m, z);
-    VectorX<S> y = ob.apply(md.evaluate(ob.full, z));
+  const Motion<S>& m;
+  const VectorX<S>& u;
+  const RecordSplit& split;
+  const DiscoveryOptions<S>& opt;
+  const SimulationError<Base>& simulation;
+  Motion<S> mtr;
+  VectorX<S> utr;
+
+  LoopContext(const Motion<S>& m_, const VectorX<S>& u_, const RecordSplit& s, const DiscoveryOptions<S>& o, const SimulationError<Base>& se)
+      : m(m_), u(u_), split(s), opt(o), simulation(se), mtr{rows_of(m_.q, s.train), rows_of(m_.qd, s.train), rows_of(m_.qdd, s.train)},
+        utr(rows_of(u_, s.train)) {
+    if (u.size() != m.size()) PGNN_THROW("discover: input and motion have different lengths");
+    if (s.train.size() < 20 || s.heldout.size() < 20) PGNN_THROW("discover: need at least 20 training and 20 held-out rows");
+    if (observed() && o.observation.full.size() < m.size())
+      PGNN_THROW("discover: the observation map's full-rate motion is shorter than the record");
+  }
+  bool observed() const { return bool(opt.observation); }
+  // The model's prediction and tangent on the record's rows.
+  VectorX<S> predict(const Model& md, const VectorX<S>& z) const {
+    if (!observed()) return md.evaluate(m, z);
+    VectorX<S> y = opt.observation.apply(md.evaluate(opt.observation.full, z));
     if (y.size() != m.size()) PGNN_THROW("discover: the observation map returned the wrong number of rows");
     return y;
-  };
-  auto tangent = [&](const AugmentedModel<Base>& md, const VectorX<S>& z) -> MatrixX<S> {
-    return observed ? ob.columns(md.jacobian(ob.full, z)) : md.jacobian(m, z);
-  };
-
-  DiscoveryReport<Base> rep;
-  Model model = model0;
-  VectorX<S> zeta = zeta0;
-  std::vector<int> fixed = opt.fit.fixed;
-  auto fit = [&](const Model& md, const VectorX<S>& z0, const std::vector<int>& fx) {
+  }
+  MatrixX<S> tangent(const Model& md, const VectorX<S>& z) const {
+    return observed() ? opt.observation.columns(md.jacobian(opt.observation.full, z)) : md.jacobian(m, z);
+  }
+  VectorX<S> residual(const Model& md, const VectorX<S>& z) const { return VectorX<S>(u - predict(md, z)); }
+  // Fit on the training rows; throws pgnn::Error when the free parameters are not identifiable.
+  PhysicalFit<S> fit(const Model& md, const VectorX<S>& z0, const std::vector<int>& fx) const {
     PhysicalFitOptions<S> fo = opt.fit;
     fo.fixed = fx;
-    if (!observed) return fit_physical(md, mtr, utr, z0, fo);
+    if (!observed()) return fit_physical(md, mtr, utr, z0, fo);
     if (md.num_nonlinear() > 0) PGNN_THROW("discover: an observation map needs a model linear in its parameters");
-    return detail::linear_fit<S>(detail::rows_of(tangent(md, z0), tr), utr, z0, fx);
-  };
-  PhysicalFit<S> pf;
-  if (opt.refit_initial) {
-    pf = fit(model, zeta, fixed);
-    zeta = pf.zeta;
+    return linear_fit<S>(rows_of(tangent(md, z0), split.train), utr, z0, fx);
   }
-  rep.initial_model = model;
-  rep.initial_zeta = zeta;
-  auto base_values = [&](const Model& md, const VectorX<S>& z, const VectorX<S>& se) {
+  double simulation_error(const Model& md, const VectorX<S>& z) const {
+    if (!simulation) return double(NAN);
+    try {
+      return simulation(md, z);
+    } catch (const std::exception&) {
+      return double(INFINITY);
+    }
+  }
+  static std::vector<NamedValue> base_values(const Model& md, const VectorX<S>& z, const VectorX<S>& se) {
     std::vector<NamedValue> v;
     for (int i = 0; i < Base::kLinear; ++i) v.push_back({md.parameter_name(i), double(z(i)), se.size() ? double(se(i)) : 0.0});
     for (int i = 0; i < Base::kNonlinear; ++i) {
@@ -251,195 +286,432 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
       v.push_back({md.parameter_name(j), double(z(j)), se.size() ? double(se(j)) : 0.0});
     }
     return v;
+  }
+  // Held-out confirmation of a change of the model from residual r_old to r_new (all rows).
+  struct Confirmation {
+    double z = 0, gain = 0, rms_after = 0;
   };
-  auto simerr = [&](const Model& md, const VectorX<S>& z) {
-    if (!simulation_error) return double(NAN);
-    try {
-      return simulation_error(md, z);
-    } catch (const std::exception&) {
-      return double(INFINITY);
-    }
-  };
-  auto resid = [&](const Model& md, const VectorX<S>& z) { return VectorX<S>(u - predict(md, z)); };
-
-  VectorX<S> r_all = resid(model, zeta);
-  rep.residual_before = r_all;
-  rep.rms_before = rms(detail::rows_of(r_all, tr));
-  rep.heldout_rms_before = rms(detail::rows_of(r_all, ho));
-  rep.relative_error_before = double(r_all.norm() / u.norm());
-  rep.before = localise<S>(detail::rows_of(r_all, tr), mtr, opt.localisation);
-  rep.sim_error_before = simerr(model, zeta);
-  double sim_now = rep.sim_error_before;
-  VectorX<S> se_now = pf.std_error;
-
-  std::vector<std::string> excluded;
-  std::vector<Candidate<S>> all = default_candidates(m, opt.candidates);
-  for (const auto& c : opt.extra_candidates) all.push_back(c);
-  if (observed)
-    for (auto& c : all) {
-      // Generated on the full-rate motion, then filtered like the input.
-      auto g = c.generate;
-      const Index n = m.size();
-      c.generate = [g, &ob, n](const Motion<S>& mm, const ParamPoint<S>& p) {
-        if (mm.size() != n) PGNN_THROW("discover: a candidate under an observation map is generated on the record only");
-        return ob.columns(g(ob.full, p));
-      };
-    }
-
-  for (int step = 0; step < opt.max_effects + 4 && int(rep.effects.size()) < opt.max_effects; ++step) {
-    std::vector<Candidate<S>> cands;
-    for (const auto& c : all)
-      if (std::find(excluded.begin(), excluded.end(), c.name) == excluded.end()) cands.push_back(c);
-    if (cands.empty()) break;
-    // Tangent space of the free parameters on the training rows.
-    const MatrixX<S> Jall = tangent(model, zeta);
-    std::vector<int> freei;
-    for (int i = 0; i < model.num_params(); ++i)
-      if (std::find(fixed.begin(), fixed.end(), i) == fixed.end()) freei.push_back(i);
-    MatrixX<S> T(Index(tr.size()), Index(freei.size()));
-    std::vector<std::string> names;
-    for (std::size_t c = 0; c < freei.size(); ++c) {
-      for (std::size_t k = 0; k < tr.size(); ++k) T(Index(k), Index(c)) = Jall(tr[k], freei[c]);
-      names.push_back(model.parameter_name(freei[c]));
-    }
-    const VectorX<S> rtr = detail::rows_of(r_all, tr);
-    NamingOptions no = opt.naming;
-    no.seed = opt.naming.seed + std::uint64_t(step) * 7919u;
-    NamingResult<S> nr = name_missing_effect<S>(T, names, rtr, cands, m, tr, no);
-    rep.steps.push_back(nr);
-    for (const auto& sc : nr.scores)
-      if (!sc.identifiable) {
-        bool seen = false;
-        for (const auto& ni : rep.not_identifiable) seen = seen || ni.name == sc.name;
-        if (!seen) rep.not_identifiable.push_back({sc.name, sc.absorbed_by});
-      }
-    if (nr.winner < 0) break;
-    const auto& sc = nr.scores[std::size_t(nr.winner)];
-    const Candidate<S>& cand = cands[std::size_t(sc.candidate)];
-    FoundEffect<S> fe;
-    fe.name = cand.name;
-    fe.kind = cand.kind;
-    fe.p = sc.p;
-    fe.p_value = nr.family_p;
-    fe.rms_before = rms(rtr);
-    fe.heldout_rms_before = rms(detail::rows_of(r_all, ho));
-    fe.sim_error_before = sim_now;
-    fe.base_before = base_values(model, zeta, se_now);
-    if (!cand.addable()) {
-      // A bare column generator cannot be added to an AugmentedModel: report it and stop.
-      fe.parameters.clear();
-      for (int i : cand.report_parameters) fe.parameters.push_back({cand.parameter_names[std::size_t(i)], double(sc.p[std::size_t(i)]), NAN});
-      rep.effects.push_back(fe);
-      break;
-    }
-    // Add and refit.
-    Model nm = model;
-    nm.add_effect(cand.effect(sc.p));
-    const int nl_old = model.num_linear(), cols = cand.columns;
-    VectorX<S> z1(nm.num_params());
-    z1.head(nl_old) = zeta.head(nl_old);
-    z1.segment(nl_old, cols).setZero();
-    z1.tail(Base::kNonlinear) = zeta.tail(Base::kNonlinear);
-    std::vector<int> nfixed;
-    for (int i : fixed) nfixed.push_back(i < nl_old ? i : i + cols);
-    for (int j = 0; j < cols; ++j)
-      if (sc.column_absorbed.size() > std::size_t(j) && sc.column_absorbed[std::size_t(j)]) nfixed.push_back(nl_old + j);
-    PhysicalFit<S> nf;
-    try {
-      nf = fit(nm, z1, nfixed);
-    } catch (const Error&) {
-      rep.not_identifiable.push_back({cand.name, "rank deficient after adding it"});
-      excluded.push_back(cand.name);
-      continue;
-    }
-    const VectorX<S> r_new = resid(nm, nf.zeta);
-    // Held-out confirmation.
+  Confirmation confirm(const VectorX<S>& r_old, const VectorX<S>& r_new) const {
     std::vector<double> delta, eb, ea;
     double rb = 0, ra = 0;
-    for (Index k : ho) {
-      eb.push_back(double(r_all(k)));
+    VectorX<S> ev(Index(split.heldout.size()));
+    for (std::size_t i = 0; i < split.heldout.size(); ++i) {
+      const Index k = split.heldout[i];
+      eb.push_back(double(r_old(k)));
       ea.push_back(double(r_new(k)));
-      delta.push_back(double(r_all(k) - r_new(k)));
+      delta.push_back(double(r_old(k) - r_new(k)));
+      ev(Index(i)) = r_new(k);
       rb += eb.back() * eb.back();
       ra += ea.back() * ea.back();
     }
-    {
-      VectorX<S> ev(Index(ea.size()));
-      for (std::size_t k = 0; k < ea.size(); ++k) ev(Index(k)) = S(ea[k]);
-      const std::size_t L = std::size_t(std::ceil(4 * integrated_autocorrelation_time(ev)));
-      fe.heldout_z = detail::heldout_z(delta, eb, ea, L);
+    Confirmation c;
+    c.z = heldout_z(delta, eb, ea, std::size_t(std::ceil(4 * integrated_autocorrelation_time(ev))));
+    c.gain = rb > 0 ? 1 - ra / rb : 0;
+    c.rms_after = std::sqrt(ra / double(split.heldout.size()));
+    return c;
+  }
+  bool confirmed(const Confirmation& c) const { return c.gain > 0 && c.z > normal_quantile(1 - opt.confirm_alpha); }
+  // The candidate library (built-in + user), generated through the observation map when set.
+  std::vector<Candidate<S>> library() const {
+    std::vector<Candidate<S>> all = default_candidates(m, opt.candidates);
+    for (const auto& c : opt.extra_candidates) all.push_back(c);
+    if (observed())
+      for (auto& c : all) {
+        auto g = c.generate;
+        const Index n = m.size();
+        const ObservationMap<S>* ob = &opt.observation;
+        c.generate = [g, ob, n](const Motion<S>& mm, const ParamPoint<S>& p) {
+          if (mm.size() != n) PGNN_THROW("discover: a candidate under an observation map is generated on the record only");
+          return ob->columns(g(ob->full, p));
+        };
+      }
+    return all;
+  }
+};
+
+// The model the loop has built so far.
+template <class Base>
+struct LoopState {
+  using S = typename Base::Scalar;
+  AugmentedModel<Base> model;
+  VectorX<S> zeta, se;
+  std::vector<int> fixed;
+  VectorX<S> r_all;  // residual on all rows
+  double sim = NAN;
+};
+
+// One shape parameter of the model: an effect's p[index] (effect >= 0) or the base's v_eps (-1).
+struct ShapeParameter {
+  int effect = -1, index = 0;
+  bool log_scale = true, allow_zero = false;
+  double lo = 0, hi = 0;
+  std::string name;
+};
+
+template <class Base>
+std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, double vmax, double qrange, const std::vector<int>& fixed) {
+  std::vector<ShapeParameter> v;
+  const double slo = 1e-4 * vmax, shi = 0.3 * vmax;
+  bool base_sign = false;
+  for (const auto& c : md.base.constants()) base_sign |= c.first == "v_eps";
+  // The base's sign smoothing matters only when its Coulomb level is free.
+  if (base_sign) {
+    bool fc_free = false;
+    for (int i = 0; i < Base::kLinear; ++i)
+      if (std::string(Base::parameter_name(i)) == "Fc") fc_free = std::find(fixed.begin(), fixed.end(), i) == fixed.end();
+    if (fc_free) v.push_back({-1, 0, true, true, slo, shi, "v_eps"});
+  }
+  for (std::size_t j = 0; j < md.effects.size(); ++j) {
+    const auto& e = md.effects[j];
+    const std::string n = e.name() + ".";
+    const int ej = int(j);
+    switch (e.kind) {
+      case EffectKind::coulomb_friction:
+      case EffectKind::asymmetric_friction:
+      case EffectKind::configuration_dependent_friction: v.push_back({ej, 0, true, true, slo, shi, n + "v_eps"}); break;
+      case EffectKind::stribeck_friction:
+        v.push_back({ej, 0, true, false, 0.004 * vmax, shi, n + "v_s"});
+        v.push_back({ej, 1, true, true, slo, shi, n + "v_eps"});
+        break;
+      case EffectKind::one_sided_spring: {
+        const double q0 = double(e.p[0]);
+        v.push_back({ej, 0, false, false, q0 - 0.05 * qrange, q0 + 0.05 * qrange, n + "q0"});
+        break;
+      }
+      default: break;
     }
-    fe.heldout_gain = rb > 0 ? 1 - ra / rb : 0;
-    fe.rms_after = rms(detail::rows_of(r_new, tr));
-    fe.heldout_rms_after = std::sqrt(ra / double(ho.size()));
-    for (int j = 0; j < cols; ++j)
-      fe.amplitudes.push_back({cand.amplitude_names[std::size_t(j)], double(nf.zeta(nl_old + j)), double(nf.std_error(nl_old + j))});
-    // Standard errors of the reported nonlinear parameters: linearised, jointly with every free parameter.
-    {
-      const MatrixX<S> J1 = tangent(nm, nf.zeta);
-      std::vector<int> fr;
-      for (int i = 0; i < nm.num_params(); ++i)
-        if (std::find(nfixed.begin(), nfixed.end(), i) == nfixed.end()) fr.push_back(i);
-      for (int pi : cand.report_parameters) {
-        const std::string pname = cand.parameter_names[std::size_t(pi)];
-        const double pv = double(sc.p[std::size_t(pi)]);
-        double se = NAN;
-        if (pi == cand.refine_index) {
-          const double h = std::max(1e-6, 1e-4 * std::abs(pv));
-          ParamPoint<S> pp = sc.p, pm = sc.p;
-          pp[std::size_t(pi)] = S(pv + h);
-          pm[std::size_t(pi)] = S(pv - h);
-          const MatrixX<S> dC = (cand.generate(m, pp) - cand.generate(m, pm)) / S(2 * h);
-          const VectorX<S> dcol = dC * nf.zeta.segment(nl_old, cols);
-          MatrixX<S> A(Index(tr.size()), Index(fr.size()) + 1);
-          for (std::size_t k = 0; k < tr.size(); ++k) {
-            for (std::size_t c = 0; c < fr.size(); ++c) A(Index(k), Index(c)) = J1(tr[k], fr[c]);
-            A(Index(k), Index(fr.size())) = dcol(tr[k]);
-          }
-          VectorX<S> nrm(A.cols());
-          for (Index c = 0; c < A.cols(); ++c) {
-            nrm(c) = A.col(c).norm();
-            if (nrm(c) > S(0)) A.col(c) /= nrm(c);
-          }
-          const double sigma2 = double(nf.rss) / double(std::max<Index>(1, Index(tr.size()) - A.cols()));
-          Eigen::JacobiSVD<MatrixX<S>> svd(A, Eigen::ComputeThinV);
-          const auto& sv = svd.singularValues();
-          double v = 0;
-          for (Index i = 0; i < sv.size(); ++i)
-            if (sv(i) > S(1e-10) * sv(0)) v += std::pow(double(svd.matrixV()(A.cols() - 1, i)) / double(sv(i)), 2);
-          se = nrm(A.cols() - 1) > S(0) ? std::sqrt(sigma2 * v) / double(nrm(A.cols() - 1)) : INFINITY;
-        } else {
-          se = 0;  // a discrete choice (side, form)
-        }
-        fe.parameters.push_back({pname, pv, se});
+  }
+  return v;
+}
+
+template <class Base>
+double get_shape(const AugmentedModel<Base>& md, const ShapeParameter& sp) {
+  if (sp.effect < 0) {
+    for (const auto& c : md.base.constants())
+      if (c.first == "v_eps") return c.second;
+    return 0;
+  }
+  return double(md.effects[std::size_t(sp.effect)].p[std::size_t(sp.index)]);
+}
+template <class Base>
+void set_shape(AugmentedModel<Base>& md, const ShapeParameter& sp, double v) {
+  if (sp.effect < 0) md.base.set_constant("v_eps", v);
+  else md.effects[std::size_t(sp.effect)].p[std::size_t(sp.index)] = typename Base::Scalar(v);
+}
+
+// Refine before adding: every shape parameter (sign smoothing, Stribeck velocity, spring onset) by
+// golden section (log scale for velocities; an exact sign, 0, is also tried) with the model refitted
+// at every point; a new value is kept when the held-out rows confirm it like an added effect.
+template <class Base>
+void refine_shapes(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep) {
+  using S = typename Base::Scalar;
+  const double vmax = double(cx.m.qd.cwiseAbs().maxCoeff()), qrange = double(cx.m.q.maxCoeff() - cx.m.q.minCoeff());
+  for (const ShapeParameter& sp : shape_parameters(st.model, vmax, qrange, st.fixed)) {
+    const double v0 = get_shape(st.model, sp);
+    auto rss = [&](double v, PhysicalFit<S>* out) {
+      AugmentedModel<Base> md = st.model;
+      set_shape(md, sp, v);
+      try {
+        PhysicalFit<S> f = cx.fit(md, st.zeta, st.fixed);
+        if (out) *out = f;
+        return double(f.rss);
+      } catch (const Error&) {
+        return double(INFINITY);
+      }
+    };
+    const double f0 = rss(v0, nullptr);
+    auto tr = [&](double x) { return sp.log_scale ? std::log(x) : x; };
+    auto inv = [&](double y) { return sp.log_scale ? std::exp(y) : y; };
+    double a = tr(sp.lo), b = tr(sp.hi);
+    const double gr = 0.6180339887498949;
+    double x1 = b - gr * (b - a), x2 = a + gr * (b - a), f1 = rss(inv(x1), nullptr), f2 = rss(inv(x2), nullptr);
+    for (int k = 0; k < cx.opt.naming.refine_iterations; ++k) {
+      if (f1 < f2) {
+        b = x2; x2 = x1; f2 = f1; x1 = b - gr * (b - a); f1 = rss(inv(x1), nullptr);
+      } else {
+        a = x1; x1 = x2; f1 = f2; x2 = a + gr * (b - a); f2 = rss(inv(x2), nullptr);
       }
     }
-    const double zcrit = detail::normal_quantile(1 - opt.confirm_alpha);
-    excluded.push_back(cand.name);
-    if (!(fe.heldout_gain > 0) || !(fe.heldout_z > zcrit)) {
-      rep.rejected.push_back(fe);
-      continue;
+    double vb = f1 < f2 ? inv(x1) : inv(x2), fb = std::min(f1, f2);
+    if (sp.allow_zero && v0 != 0) {
+      const double fz = rss(0, nullptr);
+      if (fz < fb) {
+        vb = 0;
+        fb = fz;
+      }
     }
-    model = nm;
-    zeta = nf.zeta;
-    fixed = nfixed;
-    se_now = nf.std_error;
-    r_all = r_new;
-    sim_now = simerr(model, zeta);
-    fe.sim_error_after = sim_now;
-    fe.base_after = base_values(model, zeta, se_now);
-    fe.relative_error_after = double(r_all.norm() / u.norm());
-    rep.effects.push_back(fe);
+    if (!(fb < f0)) continue;
+    PhysicalFit<S> nf;
+    rss(vb, &nf);
+    AugmentedModel<Base> md = st.model;
+    set_shape(md, sp, vb);
+    const VectorX<S> r_new = cx.residual(md, nf.zeta);
+    const auto c = cx.confirm(st.r_all, r_new);
+    ShapeRefinement sr;
+    sr.parameter = sp.name;
+    sr.before = v0;
+    sr.after = vb;
+    sr.rms_before = std::sqrt(f0 / double(cx.split.train.size()));
+    sr.rms_after = std::sqrt(fb / double(cx.split.train.size()));
+    sr.heldout_z = c.z;
+    sr.heldout_gain = c.gain;
+    sr.accepted = cx.confirmed(c);
+    sr.step = int(rep.effects.size());
+    rep.refinements.push_back(sr);
+    if (!sr.accepted) continue;
+    st.model = md;
+    st.zeta = nf.zeta;
+    st.se = nf.std_error;
+    st.r_all = r_new;
   }
-  rep.model = model;
-  rep.zeta = zeta;
-  rep.fixed = fixed;
-  rep.residual_after = r_all;
-  rep.rms_after = rms(detail::rows_of(r_all, tr));
-  rep.heldout_rms_after = rms(detail::rows_of(r_all, ho));
-  rep.relative_error_after = double(r_all.norm() / u.norm());
-  rep.after = localise<S>(detail::rows_of(r_all, tr), mtr, opt.localisation);
-  rep.sim_error_after = sim_now;
+}
+
+// Tangent space of the free parameters on the training rows, with their names.
+template <class Base>
+MatrixX<typename Base::Scalar> training_tangent(const LoopContext<Base>& cx, const LoopState<Base>& st, std::vector<std::string>& names) {
+  using S = typename Base::Scalar;
+  const MatrixX<S> Jall = cx.tangent(st.model, st.zeta);
+  std::vector<int> freei;
+  for (int i = 0; i < st.model.num_params(); ++i)
+    if (std::find(st.fixed.begin(), st.fixed.end(), i) == st.fixed.end()) freei.push_back(i);
+  const auto& tr = cx.split.train;
+  MatrixX<S> T(Index(tr.size()), Index(freei.size()));
+  names.clear();
+  for (std::size_t c = 0; c < freei.size(); ++c) {
+    for (std::size_t k = 0; k < tr.size(); ++k) T(Index(k), Index(c)) = Jall(tr[k], freei[c]);
+    names.push_back(st.model.parameter_name(freei[c]));
+  }
+  return T;
+}
+
+// Standard error of a refined nonlinear parameter pi of an added candidate: linearised, jointly with
+// every free parameter of the refitted model nm.
+template <class Base>
+double nonlinear_std_error(const LoopContext<Base>& cx, const AugmentedModel<Base>& nm, const PhysicalFit<typename Base::Scalar>& nf,
+                           const std::vector<int>& nfixed, const Candidate<typename Base::Scalar>& cand,
+                           const ParamPoint<typename Base::Scalar>& p, int pi, int nl_old) {
+  using S = typename Base::Scalar;
+  const auto& tr = cx.split.train;
+  const MatrixX<S> J1 = cx.tangent(nm, nf.zeta);
+  std::vector<int> fr;
+  for (int i = 0; i < nm.num_params(); ++i)
+    if (std::find(nfixed.begin(), nfixed.end(), i) == nfixed.end()) fr.push_back(i);
+  const double pv = double(p[std::size_t(pi)]);
+  const double h = std::max(1e-6, 1e-4 * std::abs(pv));
+  ParamPoint<S> pp = p, pm = p;
+  pp[std::size_t(pi)] = S(pv + h);
+  pm[std::size_t(pi)] = S(pv - h);
+  const MatrixX<S> dC = (cand.generate(cx.m, pp) - cand.generate(cx.m, pm)) / S(2 * h);
+  const VectorX<S> dcol = dC * nf.zeta.segment(nl_old, cand.columns);
+  MatrixX<S> A(Index(tr.size()), Index(fr.size()) + 1);
+  for (std::size_t k = 0; k < tr.size(); ++k) {
+    for (std::size_t c = 0; c < fr.size(); ++c) A(Index(k), Index(c)) = J1(tr[k], fr[c]);
+    A(Index(k), Index(fr.size())) = dcol(tr[k]);
+  }
+  VectorX<S> nrm(A.cols());
+  for (Index c = 0; c < A.cols(); ++c) {
+    nrm(c) = A.col(c).norm();
+    if (nrm(c) > S(0)) A.col(c) /= nrm(c);
+  }
+  const double sigma2 = double(nf.rss) / double(std::max<Index>(1, Index(tr.size()) - A.cols()));
+  Eigen::JacobiSVD<MatrixX<S>> svd(A, Eigen::ComputeThinV);
+  const auto& sv = svd.singularValues();
+  double v = 0;
+  for (Index i = 0; i < sv.size(); ++i)
+    if (sv(i) > S(1e-10) * sv(0)) v += std::pow(double(svd.matrixV()(A.cols() - 1, i)) / double(sv(i)), 2);
+  return nrm(A.cols() - 1) > S(0) ? std::sqrt(sigma2 * v) / double(nrm(A.cols() - 1)) : INFINITY;
+}
+
+enum class AddOutcome { added, rejected, stop };
+
+// Add the named winner, refit, and keep it when it is plausible, explains enough of the residual
+// outside the span (parsimony) and the held-out rows confirm it.
+template <class Base>
+AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep, const NamingResult<typename Base::Scalar>& nr,
+                      const Candidate<typename Base::Scalar>& cand, int& partial_in_a_row) {
+  using S = typename Base::Scalar;
+  const auto& tr = cx.split.train;
+  const auto& ho = cx.split.heldout;
+  const auto& sc = nr.scores[std::size_t(nr.winner)];
+  const VectorX<S> rtr = rows_of(st.r_all, tr);
+  FoundEffect<S> fe;
+  fe.name = cand.name;
+  fe.kind = cand.kind;
+  fe.p = sc.p;
+  fe.p_value = nr.family_p;
+  fe.rms_before = rms(rtr);
+  fe.heldout_rms_before = rms(rows_of(st.r_all, ho));
+  fe.sim_error_before = st.sim;
+  fe.base_before = LoopContext<Base>::base_values(st.model, st.zeta, st.se);
+  if (!cand.addable()) {
+    // A bare column generator cannot be added to an AugmentedModel: report it and stop.
+    for (int i : cand.report_parameters) fe.parameters.push_back({cand.parameter_names[std::size_t(i)], double(sc.p[std::size_t(i)]), NAN});
+    rep.effects.push_back(fe);
+    return AddOutcome::stop;
+  }
+  AugmentedModel<Base> nm = st.model;
+  nm.add_effect(cand.effect(sc.p));
+  const int nl_old = st.model.num_linear(), cols = cand.columns;
+  VectorX<S> z1(nm.num_params());
+  z1.head(nl_old) = st.zeta.head(nl_old);
+  z1.segment(nl_old, cols).setZero();
+  z1.tail(Base::kNonlinear) = st.zeta.tail(Base::kNonlinear);
+  std::vector<int> nfixed;
+  for (int i : st.fixed) nfixed.push_back(i < nl_old ? i : i + cols);
+  for (int j = 0; j < cols; ++j)
+    if (sc.column_absorbed.size() > std::size_t(j) && sc.column_absorbed[std::size_t(j)]) nfixed.push_back(nl_old + j);
+  PhysicalFit<S> nf;
+  try {
+    nf = cx.fit(nm, z1, nfixed);
+  } catch (const Error&) {
+    rep.not_identifiable.push_back({cand.name, "rank deficient after adding it"});
+    return AddOutcome::rejected;
+  }
+  const VectorX<S> r_new = cx.residual(nm, nf.zeta);
+  const auto c = cx.confirm(st.r_all, r_new);
+  fe.heldout_z = c.z;
+  fe.heldout_gain = c.gain;
+  fe.rms_after = rms(rows_of(r_new, tr));
+  fe.heldout_rms_after = c.rms_after;
+  for (int j = 0; j < cols; ++j)
+    fe.amplitudes.push_back({cand.amplitude_names[std::size_t(j)], double(nf.zeta(nl_old + j)), double(nf.std_error(nl_old + j))});
+  for (int pi : cand.report_parameters)
+    fe.parameters.push_back({cand.parameter_names[std::size_t(pi)], double(sc.p[std::size_t(pi)]),
+                             pi == cand.refine_index ? nonlinear_std_error(cx, nm, nf, nfixed, cand, sc.p, pi, nl_old) : 0.0});
+  // Parsimony: the share of the excess (beyond noise) residual energy outside the span it removes.
+  const double gain = double(rtr.squaredNorm()) - double(nf.rss);
+  fe.share = nr.excess() > 0 ? gain / nr.excess() : 0.0;
+  // Plausibility, against the other parameters of the refitted model.
+  PlausibilityInput pin;
+  pin.kind = cand.kind;
+  for (int i = 0; i < 3; ++i) pin.p[std::size_t(i)] = double(sc.p[std::size_t(i)]);
+  pin.amplitudes = fe.amplitudes;
+  for (int i = 0; i < nm.num_params(); ++i)
+    if (i < nl_old || i >= nl_old + cols) pin.model.push_back({nm.parameter_name(i), double(nf.zeta(i)), double(nf.std_error(i))});
+  pin.q_lo = double(cx.m.q.minCoeff());
+  pin.q_hi = double(cx.m.q.maxCoeff());
+  pin.tolerance_se = cx.opt.plausibility_se;
+  fe.rejected_because = implausible(pin);
+  if (fe.rejected_because.empty() && fe.share < cx.opt.min_share)
+    fe.rejected_because = "explains only " + std::to_string(int(std::lround(100 * fe.share))) + " % of the residual beyond noise (parsimony: " +
+                          std::to_string(int(std::lround(100 * cx.opt.min_share))) + " % needed)";
+  if (fe.rejected_because.empty() && fe.share < cx.opt.partial_share && partial_in_a_row >= 1)
+    fe.rejected_because = "a second partial match in a row (" + std::to_string(int(std::lround(100 * fe.share))) +
+                          " % of the residual beyond noise): the residual is not one of the library's kinds";
+  if (fe.rejected_because.empty() && !cx.confirmed(c)) fe.rejected_because = "not confirmed on held-out data";
+  if (!fe.rejected_because.empty()) {
+    rep.rejected.push_back(fe);
+    // A pick that fails on parsimony ends the loop: nothing left explains enough.
+    return fe.share < cx.opt.min_share || (fe.share < cx.opt.partial_share && partial_in_a_row >= 1) ? AddOutcome::stop : AddOutcome::rejected;
+  }
+  partial_in_a_row = fe.share < cx.opt.partial_share ? partial_in_a_row + 1 : 0;
+  st.model = nm;
+  st.zeta = nf.zeta;
+  st.fixed = nfixed;
+  st.se = nf.std_error;
+  st.r_all = r_new;
+  st.sim = cx.simulation_error(st.model, st.zeta);
+  fe.sim_error_after = st.sim;
+  fe.base_after = LoopContext<Base>::base_values(st.model, st.zeta, st.se);
+  fe.relative_error_after = double(st.r_all.norm() / cx.u.norm());
+  rep.effects.push_back(fe);
+  return AddOutcome::added;
+}
+
+template <class S>
+void record_identifiability(const NamingResult<S>& nr, std::vector<NotIdentifiable>& ni, std::vector<WeaklyIdentifiable>& wi) {
+  for (const auto& sc : nr.scores) {
+    if (!sc.identifiable) {
+      bool seen = false;
+      for (const auto& x : ni) seen = seen || x.name == sc.name;
+      if (!seen) ni.push_back({sc.name, sc.absorbed_by});
+    } else if (sc.weak) {
+      bool seen = false;
+      for (const auto& x : wi) seen = seen || x.name == sc.name;
+      if (!seen) wi.push_back({sc.name, sc.outside_fraction, sc.absorbed_by});
+    }
+  }
+}
+
+}  // namespace detail
+
+template <class Base>
+DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX<typename Base::Scalar>& zeta0,
+                               const Motion<typename Base::Scalar>& m, const VectorX<typename Base::Scalar>& u,
+                               const RecordSplit& split, const DiscoveryOptions<typename Base::Scalar>& opt = {},
+                               const SimulationError<Base>& simulation_error = {}) {
+  using S = typename Base::Scalar;
+  const detail::LoopContext<Base> cx(m, u, split, opt, simulation_error);
+  const auto& tr = split.train;
+  const auto& ho = split.heldout;
+  DiscoveryReport<Base> rep;
+  detail::LoopState<Base> st;
+  st.model = model0;
+  st.zeta = zeta0;
+  st.fixed = opt.fit.fixed;
+  if (opt.refit_initial) {
+    const PhysicalFit<S> pf = cx.fit(st.model, st.zeta, st.fixed);
+    st.zeta = pf.zeta;
+    st.se = pf.std_error;
+  }
+  rep.initial_model = st.model;
+  rep.initial_zeta = st.zeta;
+  st.r_all = cx.residual(st.model, st.zeta);
+  rep.residual_before = st.r_all;
+  rep.rms_before = rms(detail::rows_of(st.r_all, tr));
+  rep.heldout_rms_before = rms(detail::rows_of(st.r_all, ho));
+  rep.relative_error_before = double(st.r_all.norm() / u.norm());
+  rep.before = localise<S>(detail::rows_of(st.r_all, tr), cx.mtr, opt.localisation);
+  rep.sim_error_before = st.sim = cx.simulation_error(st.model, st.zeta);
+
+  std::vector<std::string> excluded;
+  const std::vector<Candidate<S>> all = cx.library();
+  int partial_in_a_row = 0;
+  rep.stop = "at most " + std::to_string(opt.max_effects) + " effects";
+  for (int step = 0; step < opt.max_effects + 4 && int(rep.effects.size()) < opt.max_effects; ++step) {
+    if (opt.refine_shapes) detail::refine_shapes(cx, st, rep);
+    std::vector<Candidate<S>> cands;
+    for (const auto& c : all)
+      if (std::find(excluded.begin(), excluded.end(), c.name) == excluded.end()) cands.push_back(c);
+    if (cands.empty()) {
+      rep.stop = "no candidates left";
+      break;
+    }
+    std::vector<std::string> names;
+    const MatrixX<S> T = detail::training_tangent(cx, st, names);
+    NamingOptions no = opt.naming;
+    no.seed = opt.naming.seed + std::uint64_t(step) * 7919u;
+    const NamingResult<S> nr = name_missing_effect<S>(T, names, detail::rows_of(st.r_all, tr), cands, m, tr, no);
+    rep.steps.push_back(nr);
+    detail::record_identifiability(nr, rep.not_identifiable, rep.weakly_identifiable);
+    if (nr.winner < 0) {
+      rep.stop = "nothing significant left";
+      break;
+    }
+    const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
+    excluded.push_back(cand.name);
+    const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_in_a_row);
+    if (outcome == detail::AddOutcome::stop) {
+      rep.stop = rep.rejected.empty() || !cand.addable() ? "a report-only candidate" : rep.rejected.back().rejected_because;
+      break;
+    }
+  }
+  if (opt.refine_shapes && !rep.effects.empty()) detail::refine_shapes(cx, st, rep);
+  rep.model = st.model;
+  rep.zeta = st.zeta;
+  rep.fixed = st.fixed;
+  rep.residual_after = st.r_all;
+  rep.rms_after = rms(detail::rows_of(st.r_all, tr));
+  rep.heldout_rms_after = rms(detail::rows_of(st.r_all, ho));
+  rep.relative_error_after = double(st.r_all.norm() / u.norm());
+  rep.after = localise<S>(detail::rows_of(st.r_all, tr), cx.mtr, opt.localisation);
+  rep.sim_error_after = st.sim = cx.simulation_error(st.model, st.zeta);
+  // The honest end: a localised residual that no candidate explains.
+  std::vector<std::pair<std::string, double>> closest;
+  if (!rep.steps.empty())
+    for (const auto& sc : rep.steps.back().scores)
+      if (sc.identifiable) closest.push_back({sc.name, sc.fraction});
+  rep.gap = library_gap<S>(detail::rows_of(st.r_all, tr), cx.mtr, closest, opt.gap);
   return rep;
 }
 

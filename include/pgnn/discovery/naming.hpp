@@ -1,9 +1,14 @@
 #pragma once
 // Naming: which candidate explains the residual that the current model leaves?
 //  1. Every candidate's columns are projected onto the orthogonal complement of the current
-//     model's tangent space d f_M / d zeta (free parameters) over the training rows (OpBasis). A
-//     candidate whose projected columns keep less than span_tol of their norm is "not identifiable
-//     from this data (absorbed by ...)", naming the model parameters that absorb it.
+//     model's tangent space d f_M / d zeta (free parameters) over the training rows (OpBasis).
+//     Identifiability is a statistical decision, not a fixed share of the norm: a column that
+//     keeps a fraction f of its norm outside the span is testable when an effect along it as large
+//     as the noise (RMS = sigma) would leave an outside part estimable above the noise, i.e.
+//     f sqrt(N / tau) > z_detect (N training rows, tau the noise's integrated autocorrelation time
+//     from its long-run variance). Below that the candidate is "not identifiable from this data
+//     (absorbed by ...)"; testable columns with f < weak_fraction are "weakly identifiable" and
+//     still go through the same test as every other candidate.
 //  2. Score: the fraction of the projected residual's energy the candidate removes, maximised
 //     over its parameter grid (then refined by golden section for the winner).
 //  3. Calibrated decision: a circular block bootstrap of the residual left after removing the best
@@ -32,7 +37,8 @@ struct NamingOptions {
   double alpha = 0.01;       // family-wise, per step (the loop stops at the first non-significant step)
   int replicates = 199;      // bootstrap replicates; p >= 1 / (replicates + 1)
   Index block_length = 0;    // 0: 4 x the integrated autocorrelation time, at least 10
-  double span_tol = 0.1;     // projected / original column norm below this: in the span
+  double detect_alpha = 0.01;  // identifiability: f sqrt(N / tau) > z(1 - detect_alpha / 2)
+  double weak_fraction = 0.5;  // testable but less than this share outside the span: "weakly identifiable"
   std::uint64_t seed = 12345;
   int refine_iterations = 30;
   int null_cleanup = 3;      // candidates removed from the residual before it is resampled
@@ -43,8 +49,9 @@ struct CandidateScore {
   int candidate = -1;
   std::string name;
   bool identifiable = true;
-  std::string absorbed_by;        // when not identifiable
+  std::string absorbed_by;        // when not identifiable (or weakly: the parameters it overlaps)
   double outside_fraction = 1;    // best ||P_perp C|| / ||C|| over the grid (min over columns)
+  bool weak = false;              // testable, but outside_fraction < weak_fraction at the best point
   ParamPoint<S> p{};              // best parameter point
   double fraction = 0;            // share of the projected residual's energy removed
   double gain = 0;                // error removed (sum of squares) on the training rows
@@ -63,6 +70,11 @@ struct NamingResult {
   double family_critical = 0;     // 1 - alpha bootstrap quantile of the family statistic
   Index block_length = 0;
   int replicates = 0;
+  double span_tolerance = 0;      // outside fraction a column needs to be testable (see NamingOptions)
+  double residual_energy = 0;     // ||P_perp r||^2 on the training rows
+  double noise_energy = 0;        // its expectation under noise alone: (N - rank) sigma^2, sigma of the
+                                  // residual with the best candidates' fits removed
+  double excess() const { return residual_energy - noise_energy; }
 };
 
 namespace detail {
@@ -88,31 +100,49 @@ struct Projected {
   double outside = 0;
   std::vector<bool> column_absorbed;
 };
+// The whole projected basis (every direction, with its singular value) and each normalised
+// column's outside fraction; select() keeps what a tolerance allows.
 template <class S>
-Projected<S> project_out(const MatrixX<S>& U, const MatrixX<S>& C, double tol) {
-  Projected<S> pr;
-  MatrixX<S> Cn = C;
-  pr.column_absorbed.assign(std::size_t(C.cols()), true);
-  double worst = 1;
-  for (Index j = 0; j < Cn.cols(); ++j) {
-    const S nj = Cn.col(j).norm();
-    if (nj > S(0)) Cn.col(j) /= nj;
-  }
-  MatrixX<S> P = Cn;
-  if (U.cols() > 0) P -= U * (U.transpose() * Cn);
+struct ProjectedFull {
+  MatrixX<S> Uf;
+  VectorX<S> sv;
+  std::vector<double> frac;
+};
+template <class S>
+ProjectedFull<S> project_full(const MatrixX<S>& U, const MatrixX<S>& C) {
+  ProjectedFull<S> pf;
+  MatrixX<S> P = C;
   for (Index j = 0; j < P.cols(); ++j) {
-    const double f = Cn.col(j).norm() > S(0) ? double(P.col(j).norm()) : 0.0;
-    pr.column_absorbed[std::size_t(j)] = !(f > tol);
-    worst = std::min(worst, f);
+    const S nj = P.col(j).norm();
+    if (nj > S(0)) P.col(j) /= nj;
   }
-  pr.outside = worst;
+  std::vector<bool> zero(std::size_t(P.cols()));
+  for (Index j = 0; j < P.cols(); ++j) zero[std::size_t(j)] = !(P.col(j).norm() > S(0));
+  if (U.cols() > 0) P -= U * (U.transpose() * P);
+  for (Index j = 0; j < P.cols(); ++j) pf.frac.push_back(zero[std::size_t(j)] ? 0.0 : double(P.col(j).norm()));
   Eigen::JacobiSVD<MatrixX<S>> svd(P, Eigen::ComputeThinU);
+  pf.Uf = svd.matrixU();
+  pf.sv = svd.singularValues();
+  return pf;
+}
+template <class S>
+Projected<S> select(const ProjectedFull<S>& pf, double tol) {
+  Projected<S> pr;
+  pr.outside = 1;
+  for (double f : pf.frac) {
+    pr.column_absorbed.push_back(!(f > tol));
+    pr.outside = std::min(pr.outside, f);
+  }
   int r = 0;
-  for (Index i = 0; i < svd.singularValues().size(); ++i)
-    if (double(svd.singularValues()(i)) > tol) ++r;
-  pr.Q = svd.matrixU().leftCols(r);
+  for (Index i = 0; i < pf.sv.size(); ++i)
+    if (double(pf.sv(i)) > tol) ++r;
+  pr.Q = pf.Uf.leftCols(r);
   if (r == 0) pr.outside = 0;
   return pr;
+}
+template <class S>
+Projected<S> project_out(const MatrixX<S>& U, const MatrixX<S>& C, double tol) {
+  return select(project_full(U, C), tol);
 }
 
 // Which tangent-space parameters absorb the column c (largest shares of its least-squares fit).
@@ -165,6 +195,14 @@ MatrixX<S> candidate_columns(const Candidate<S>& c, const Motion<S>& m, const st
   return detail::rows_of(C, rows);
 }
 
+// Outside fraction a column needs to be testable: an effect along it with RMS = sigma over N rows
+// has an outside part of norm f sigma sqrt(N), estimated with standard error sigma sqrt(tau); it is
+// detectable when f sqrt(N / tau) > z(1 - detect_alpha / 2). Floored at 1e-6 (numerically in the span).
+inline double span_tolerance(Index N, double tau, const NamingOptions& o) {
+  const double z = detail::normal_quantile(1 - o.detect_alpha / 2);
+  return std::max(1e-6, z / std::sqrt(double(std::max<Index>(1, N)) / std::max(1.0, tau)));
+}
+
 // tangent: d f_M / d zeta (free parameters) on the training rows; names: their names;
 // r: the residual on the training rows (same order); m + rows: the full record and the rows.
 template <class S>
@@ -177,6 +215,35 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
   VectorX<S> rp = r;
   if (U.cols() > 0) rp -= U * (U.transpose() * r);
   const double rr = double(rp.squaredNorm());
+  // Every candidate's projection at every grid point, and the noise under the alternative: the
+  // residual with the best fits greedily removed (up to null_cleanup of them, at the numerical floor
+  // of the span tolerance), so that neither an effect's own autocorrelation nor its fast variation
+  // is taken for noise. Its autocorrelation time sets the span tolerance, its sigma the noise energy.
+  std::vector<std::vector<detail::ProjectedFull<S>>> full(cands.size());
+  for (std::size_t c = 0; c < cands.size(); ++c)
+    for (const auto& p : cands[c].grid) full[c].push_back(detail::project_full(U, candidate_columns(cands[c], m, rows, p)));
+  VectorX<S> ra = rp;
+  for (int it = 0; it < o.null_cleanup && rr > 0; ++it) {
+    double fb = 0;
+    MatrixX<S> qb;
+    const double rara = double(ra.squaredNorm());
+    for (const auto& v : full)
+      for (const auto& pf : v) {
+        const auto pr = detail::select(pf, 1e-6);
+        const double f = detail::share(pr.Q, ra, rara);
+        if (f > fb) {
+          fb = f;
+          qb = pr.Q;
+        }
+      }
+    if (qb.cols() == 0) break;
+    ra -= qb * (qb.transpose() * ra);
+  }
+  const NoiseEstimate ne = estimate_noise(ra);
+  res.span_tolerance = span_tolerance(N, ne.tau(), o);
+  res.residual_energy = rr;
+  res.noise_energy = double(N - U.cols()) * ne.sigma * ne.sigma;
+  const double tol = res.span_tolerance;
 
   // Projected bases of every candidate at every grid point.
   std::vector<std::vector<MatrixX<S>>> Qs(cands.size());
@@ -188,9 +255,8 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
     sc.fraction = -1;
     MatrixX<S> first_cols;
     for (const auto& p : cands[c].grid) {
-      const MatrixX<S> C = candidate_columns(cands[c], m, rows, p);
-      if (first_cols.size() == 0) first_cols = C;
-      auto pr = detail::project_out(U, C, o.span_tol);
+      if (first_cols.size() == 0) first_cols = candidate_columns(cands[c], m, rows, p);
+      auto pr = detail::select(full[c][std::size_t(&p - cands[c].grid.data())], tol);
       const double f = detail::share(pr.Q, rp, rr);
       if (pr.Q.cols() > 0 && f > sc.fraction) {
         sc.fraction = f;
@@ -207,6 +273,9 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
     } else if (std::find(sc.column_absorbed.begin(), sc.column_absorbed.end(), true) != sc.column_absorbed.end()) {
       for (std::size_t j = 0; j < sc.column_absorbed.size(); ++j)
         if (sc.column_absorbed[j]) sc.absorbed_by = detail::absorbed_by<S>(tangent, names, first_cols.col(Index(j)));
+    } else if (sc.outside_fraction < o.weak_fraction) {
+      sc.weak = true;
+      sc.absorbed_by = detail::absorbed_by<S>(tangent, names, first_cols.col(0));
     }
     sc.gain = sc.fraction * rr;
     res.scores.push_back(sc);
@@ -339,7 +408,7 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
       auto f = [&](double y) {
         ParamPoint<S> p = sc.p;
         p[std::size_t(ri)] = S(inv(y));
-        const auto pr = detail::project_out(U, candidate_columns(cand, m, rows, p), o.span_tol);
+        const auto pr = detail::project_out(U, candidate_columns(cand, m, rows, p), tol);
         return detail::share(pr.Q, rp, rr);
       };
       const double gr = 0.6180339887498949;

@@ -1,0 +1,154 @@
+#pragma once
+// "Not in the library": when the discovery loop ends with a localised residual that no candidate
+// explains, say which variable it depends on and estimate its shape without a parametric form.
+// The training residual is binned (quantile bins) against q, qd, qdd, sign(qd) and time; in each
+// bin the mean has the standard error sqrt(min(sigma^2, V / n)) (V the noise's long-run variance,
+// as in localisation.hpp). Per variable, sum_b mean_b^2 / se_b^2 is chi-square with `bins` degrees
+// of freedom under noise alone (Wilson-Hilferty normal score); the variable with the largest score
+// is the one the residual depends on, and the gap is reported when that score exceeds the
+// Bonferroni quantile at alpha over the variables. The binned means with confidence bands are what
+// a user needs to write a UserEffect.
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "../types.hpp"
+#include "localisation.hpp"
+
+namespace pgnn::discovery {
+
+struct GapBin {
+  double lo = 0, hi = 0, centre = 0;  // range and median of the variable in the bin
+  Index samples = 0;
+  double mean = 0;                    // mean residual
+  double half_width = 0;              // half width of the confidence band of the mean
+};
+
+struct GapOptions {
+  int bins = 16;
+  double alpha = 0.01;       // family-wise over the variables
+  double confidence = 0.95;  // of the bands
+  int closest = 3;           // closest library kinds reported
+};
+
+struct LibraryGap {
+  bool found = false;
+  std::string variable;      // q | qd | qdd | sign_qd | time (the strongest dependence)
+  double z = 0;              // its normal score
+  double z_critical = 0;
+  std::vector<std::pair<std::string, double>> scores;  // every variable's normal score
+  std::vector<GapBin> bins;  // the residual's shape against `variable`
+  std::vector<std::pair<std::string, double>> closest;  // library kinds by share of the residual they explain
+  double residual_rms = 0, noise_std = 0;
+  std::string message() const {
+    if (!found) return "";
+    std::ostringstream os;
+    os.precision(3);
+    os << "not in the library: a residual of RMS " << residual_rms << " (noise std " << noise_std << ") depends on " << variable
+       << " (z = " << z << ")";
+    if (!closest.empty()) {
+      os << "; closest kinds:";
+      for (std::size_t i = 0; i < closest.size(); ++i)
+        os << (i ? ", " : " ") << closest[i].first << " (" << 100 * closest[i].second << " % of it)";
+    }
+    return os.str();
+  }
+};
+
+namespace detail {
+
+// Wilson-Hilferty normal score of a chi-square statistic with k degrees of freedom.
+inline double chi2_normal_score(double x, int k) {
+  const double a = 2.0 / (9.0 * k);
+  return (std::cbrt(std::max(0.0, x) / k) - (1 - a)) / std::sqrt(a);
+}
+
+}  // namespace detail
+
+// r: training residual in time order; m: the matching motion; closest: (name, share) of the
+// library's candidates at the last naming step (sorted here, the first o.closest kept).
+template <class S>
+LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std::pair<std::string, double>> closest = {},
+                       const GapOptions& o = {}) {
+  LibraryGap g;
+  const Index n = r.size();
+  if (n < 4 * o.bins) return g;
+  const NoiseEstimate ne = estimate_noise(r);
+  g.noise_std = ne.sigma;
+  g.residual_rms = std::sqrt(double(r.squaredNorm()) / double(n));
+  const double s2 = ne.sigma * ne.sigma, lrv = std::max(ne.lrv, s2);
+  auto bin_stats = [&](auto value, int nb, std::vector<GapBin>* out) {
+    std::vector<std::pair<double, Index>> v;
+    for (Index k = 0; k < n; ++k) v.push_back({value(k), k});
+    std::sort(v.begin(), v.end());
+    double stat = 0;
+    int used = 0;
+    const double zc = detail::normal_quantile(0.5 + o.confidence / 2);
+    for (int b = 0; b < nb; ++b) {
+      const std::size_t a = v.size() * std::size_t(b) / std::size_t(nb), e = v.size() * std::size_t(b + 1) / std::size_t(nb);
+      if (e <= a) continue;
+      double s = 0;
+      for (std::size_t i = a; i < e; ++i) s += double(r(v[i].second));
+      const double cnt = double(e - a), mean = s / cnt, se = std::sqrt(std::min(s2, lrv / cnt));
+      stat += se > 0 ? mean * mean / (se * se) : 0.0;
+      ++used;
+      if (out) out->push_back({v[a].first, v[e - 1].first, v[(a + e) / 2].first, Index(e - a), mean, zc * se});
+    }
+    return detail::chi2_normal_score(stat, std::max(1, used));
+  };
+  auto sgn = [&](Index k) { return m.qd(k) > S(0) ? 1.0 : (m.qd(k) < S(0) ? -1.0 : 0.0); };
+  struct Var {
+    std::string name;
+    std::function<double(Index)> value;
+    int bins;
+  };
+  const std::vector<Var> vars = {{"q", [&](Index k) { return double(m.q(k)); }, o.bins},
+                                 {"qd", [&](Index k) { return double(m.qd(k)); }, o.bins},
+                                 {"qdd", [&](Index k) { return double(m.qdd(k)); }, o.bins},
+                                 {"sign_qd", sgn, 2},
+                                 {"time", [](Index k) { return double(k); }, o.bins}};
+  int best = -1;
+  for (std::size_t i = 0; i < vars.size(); ++i) {
+    const double z = bin_stats(vars[i].value, vars[i].bins, nullptr);
+    g.scores.push_back({vars[i].name, z});
+    if (best < 0 || z > g.scores[std::size_t(best)].second) best = int(i);
+  }
+  g.variable = vars[std::size_t(best)].name;
+  g.z = g.scores[std::size_t(best)].second;
+  g.z_critical = detail::normal_quantile(1 - o.alpha / double(vars.size()));
+  g.found = g.z > g.z_critical;
+  // The shape is shown against the variable itself (sign_qd: against qd, where the step is visible).
+  const auto& shown = g.variable == "sign_qd" ? vars[1] : vars[std::size_t(best)];
+  bin_stats(shown.value, shown.bins, &g.bins);
+  std::sort(closest.begin(), closest.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+  if (closest.size() > std::size_t(o.closest)) closest.resize(std::size_t(o.closest));
+  g.closest = std::move(closest);
+  return g;
+}
+
+// The binned shape as CSV (centre, mean, lower and upper band) and a gnuplot script drawing it.
+inline std::string library_gap_csv(const LibraryGap& g) {
+  std::ostringstream os;
+  os.precision(9);
+  os << g.variable << ",mean,lower,upper,lo,hi,samples\n";
+  for (const auto& b : g.bins)
+    os << b.centre << "," << b.mean << "," << b.mean - b.half_width << "," << b.mean + b.half_width << "," << b.lo << "," << b.hi << ","
+       << b.samples << "\n";
+  return os.str();
+}
+
+inline std::string library_gap_gnuplot(const LibraryGap& g, const std::string& csv, const std::string& png) {
+  std::ostringstream os;
+  os << "set datafile separator ','\nset terminal pngcairo size 800,500\nset output '" << png << "'\n"
+     << "set title 'Residual not explained by the library, against " << g.variable << "'\nset xlabel '"
+     << (g.variable == "sign_qd" ? std::string("qd") : g.variable) << "'\nset ylabel 'mean residual'\nset grid\n"
+     << "plot '" << csv << "' using 1:3:4 with filledcurves lc rgb '#c0d0ff' title 'confidence band', \\\n"
+     << "     '' using 1:2 with linespoints lc rgb '#0030a0' title 'binned mean', 0 with lines lc rgb 'black' notitle\n";
+  return os.str();
+}
+
+}  // namespace pgnn::discovery
