@@ -11,6 +11,10 @@
 // The real and closed-loop records (3.) go to real_records.md; --real-only runs only those.
 //
 //   discovery_eval [--null N] [--seeds N] [--out DIR] [--emps FILE] [--real-only]
+//   discovery_eval --unseen [--quick] [--base SEED] [--null N] [--seeds N] [--out DIR]
+// --unseen runs scenario families unlike the first evaluation's (shape variants, rates,
+// combinations, nulls, library gaps) and writes DIR/unseen.md; seeds base, base + 1, ...
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -200,18 +204,175 @@ std::string real_records(const std::string& emps) {
   return md.str();
 }
 
+// 4. Logs unlike the ones the rules were first tuned on (--unseen): scenario families, exact-set
+// accuracy, null false alarms and library gaps. Seeds: `base` + 0.. (tuning range 1000.., report 2000..).
+struct Scenario {
+  SyntheticRecord rec;
+  std::vector<int> fixed;
+  std::vector<std::string> expect;      // the exact set of names expected
+  std::vector<EffectKind> left_out;     // library gap: kinds removed from the candidate set
+  std::string gap_variable;             // library gap: the variable the residual depends on
+};
+
+struct FamilyResult {
+  std::string name;
+  int runs = 0, exact = 0, any = 0, gap_right = 0, gap_any = 0, stacked = 0;
+  bool is_null = false, is_gap = false;
+};
+
+Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick) {
+  SplitMix64 rng(seed * 7919 + 3);
+  SyntheticOptions so;
+  so.seed = seed;
+  so.samples = quick ? 3000 : 6000;
+  so.Ts = 30.0 / double(so.samples);
+  Scenario sc;
+  auto motion = [&]() { return multisine_motion(so); };
+  auto effect = [&](EffectKind k, std::array<double, 3> p, std::vector<double> shape, double size) {
+    Effect<double> e;
+    e.kind = k;
+    e.p = p;
+    return scaled_effect(e, shape, size * so.noise_std, motion());
+  };
+  const double vmax = motion().qd.cwiseAbs().maxCoeff();
+  auto pick_single = [&](int i, double size) -> HiddenEffect {
+    switch (i) {
+      case 0: return effect(EffectKind::stribeck_friction, {vmax * (0.02 + 0.08 * rng.uniform()), 0, 0}, {1.0}, size);
+      case 1: return effect(EffectKind::asymmetric_friction, {0, 0, 0}, {0.5, 0.2}, size);
+      case 2: return effect(EffectKind::configuration_dependent_friction, {0, 0, -0.5 + rng.uniform()}, {1.0}, size);
+      case 3: return effect(EffectKind::one_sided_spring, {-0.4 - 0.4 * rng.uniform(), -1, 0}, {1.0}, size);
+      case 4: return effect(EffectKind::position_ripple, {0.1 + 0.4 * rng.uniform(), 0, 0}, {1.0, 0.5}, size);
+      case 5: return effect(EffectKind::configuration_dependent_inertia, {0, 0, 0}, {0.3, 1.0}, size);
+      default: return effect(EffectKind::hysteresis, {0.02 + 0.08 * rng.uniform(), 0, 0}, {1.0}, size);
+    }
+  };
+  std::vector<HiddenEffect> h;
+  if (family == "null") {
+    so.samples = 2000;
+    so.Ts = 0.015;
+  } else if (family == "null, smooth friction") {
+    so.samples = 6000;
+    so.Ts = 0.005;
+    so.v_eps = vmax * (0.01 + 0.04 * rng.uniform());
+  } else if (family == "single") {
+    const int i = int(rng.below(7));
+    h.push_back(pick_single(i, 3.0));
+    sc.expect = {effect_name(h.back().effect.kind)};
+  } else if (family == "tanh Coulomb") {
+    so.Fc = 0;
+    sc.fixed = {2};
+    h.push_back(effect(EffectKind::coulomb_friction, {vmax * (0.01 + 0.04 * rng.uniform()), 0, 0}, {1.0}, 3.0));
+    sc.expect = {"coulomb_friction"};
+  } else if (family == "200 Hz" || family == "1 kHz") {
+    so.Ts = family == "200 Hz" ? 0.005 : 0.001;
+    so.samples = Index(std::lround((quick ? 15.0 : 20.0) / so.Ts));
+    const int i = int(rng.below(7));
+    h.push_back(pick_single(i, 3.0));
+    sc.expect = {effect_name(h.back().effect.kind)};
+  } else if (family == "two effects") {
+    const int i = int(rng.below(7));
+    int j = int(rng.below(6));
+    if (j >= i) ++j;
+    h.push_back(pick_single(i, 3.0));
+    h.push_back(pick_single(j, 3.0));
+    sc.expect = {effect_name(h[0].effect.kind), effect_name(h[1].effect.kind)};
+  } else if (family == "gap: kind left out") {
+    const int i = int(rng.below(3));
+    const EffectKind k = i == 0 ? EffectKind::one_sided_spring : (i == 1 ? EffectKind::position_ripple : EffectKind::configuration_dependent_inertia);
+    h.push_back(pick_single(i == 0 ? 3 : (i == 1 ? 4 : 5), 3.0));
+    sc.left_out = {k};
+    sc.gap_variable = i == 2 ? "qdd" : "q";
+  } else if (family == "gap: hardening spring") {
+    sc.gap_variable = "q";
+  }
+  sc.rec = make_synthetic(so, h);
+  if (family == "gap: hardening spring") {
+    const double c = 3.0 * so.noise_std, q0 = 0.6 + 0.3 * rng.uniform();
+    VectorX<double> add(sc.rec.m.size());
+    for (Index k = 0; k < add.size(); ++k) add(k) = std::pow(sc.rec.m.q(k) / q0, 3);
+    add *= c / std::sqrt(add.squaredNorm() / double(add.size()));
+    sc.rec.u += add;
+  }
+  return sc;
+}
+
+FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base, bool quick, std::ostream& log) {
+  FamilyResult fr;
+  fr.name = family;
+  fr.is_null = family.rfind("null", 0) == 0;
+  fr.is_gap = family.rfind("gap", 0) == 0;
+  for (int s = 0; s < seeds; ++s) {
+    const Scenario sc = make_scenario(family, base + std::uint64_t(s), quick);
+    DiscoveryOptions<double> opt;
+    opt.fit.fixed = sc.fixed;
+    if (quick) opt.naming.replicates = 99;
+    for (EffectKind k : sc.left_out) opt.candidates.kinds.erase(std::find(opt.candidates.kinds.begin(), opt.candidates.kinds.end(), k));
+    const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), sc.rec.m, sc.rec.u,
+                              interleaved_split(sc.rec.m.size()), opt);
+    std::vector<std::string> got;
+    for (const auto& e : rep.effects) got.push_back(e.name);
+    std::vector<std::string> a = got, b = sc.expect;
+    std::sort(a.begin(), a.end());
+    std::sort(b.begin(), b.end());
+    ++fr.runs;
+    fr.any += !got.empty();
+    fr.exact += a == b;
+    fr.gap_any += rep.gap.found;
+    fr.gap_right += rep.gap.found && rep.gap.variable == sc.gap_variable;
+    fr.stacked += got.size() >= 3 && fr.is_gap;
+    if (a != b || (fr.is_gap && !(rep.gap.found && rep.gap.variable == sc.gap_variable))) {
+      log << family << " seed " << base + std::uint64_t(s) << ": expected {";
+      for (const auto& x : b) log << x << " ";
+      log << "} got {";
+      for (const auto& x : a) log << x << " ";
+      log << "}" << (rep.gap.found ? " gap " + rep.gap.variable : "") << "; stop: " << rep.stop << "\n";
+    }
+  }
+  return fr;
+}
+
+int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_seeds, int seeds) {
+  const std::vector<std::string> families = {"null", "null, smooth friction", "single", "tanh Coulomb", "200 Hz", "1 kHz", "two effects",
+                                             "gap: kind left out", "gap: hardening spring"};
+  std::ostringstream md, log;
+  md << "| family | runs | exact set | anything named | null false alarms (CP 95 % upper) | gap reported, right variable | >= 3 partial effects |\n"
+        "|---|---|---|---|---|---|---|\n";
+  for (const auto& f : families) {
+    const bool is_null = f.rfind("null", 0) == 0;
+    const int n = f == "null" ? null_seeds : (f == "1 kHz" ? std::max(1, seeds / 2) : seeds);
+    const FamilyResult r = run_family(f, n, base, quick, log);
+    char buf[400];
+    std::snprintf(buf, sizeof buf, "| %s | %d | %.1f %% | %.1f %% | %s | %s | %s |\n", f.c_str(), r.runs, 100.0 * r.exact / r.runs,
+                  100.0 * r.any / r.runs,
+                  is_null ? (std::to_string(r.any) + " (" + std::to_string(100 * cp_upper(r.any, r.runs)).substr(0, 5) + " %)").c_str() : "",
+                  r.is_gap ? (std::to_string(100 * r.gap_right / r.runs) + " %").c_str() : "", r.is_gap ? std::to_string(r.stacked).c_str() : "");
+    md << buf;
+    std::printf("%s", buf);
+    std::fflush(stdout);
+  }
+  std::ofstream(doc) << md.str() << "\nMisses:\n\n```\n" << log.str() << "```\n";
+  std::printf("%s", log.str().c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   int n_null = 200, n_seeds = 20;
   std::string out = "examples/docs/discovery";
   std::string emps = "/work/shared/data/emps/emps_train.csv";
-  bool real_only = false;
-  for (int i = 1; i < argc; ++i)
-    if (std::string(argv[i]) == "--real-only") real_only = true;
+  bool real_only = false, unseen = false, quick = false;
+  std::uint64_t base = 2000;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    real_only |= a == "--real-only";
+    unseen |= a == "--unseen";
+    quick |= a == "--quick";
+    if (a == "--base" && i + 1 < argc) base = std::uint64_t(std::atoll(argv[i + 1]));
+  }
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--real-only") {
+    if (a == "--real-only" || a == "--unseen" || a == "--quick") {
       --i;
       continue;
     }
@@ -220,6 +381,7 @@ int main(int argc, char** argv) {
     else if (a == "--out") out = argv[i + 1];
     else if (a == "--emps") emps = argv[i + 1];
   }
+  if (unseen) return run_unseen(out + "/unseen.md", base, quick, n_null, n_seeds);
   if (real_only) {
     std::ofstream(out + "/real_records.md") << real_records(emps);
     std::printf("wrote %s/real_records.md\n", out.c_str());
