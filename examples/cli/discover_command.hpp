@@ -219,9 +219,47 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     x["name"] = e.name;
     x["heldout_gain"] = e.heldout_gain;
     x["heldout_z"] = e.heldout_z;
+    x["reason"] = e.rejected_because;
     rej.push_back(x);
   }
   j["rejected_on_heldout"] = rej;
+  json::Value weak = json::Value::array();
+  for (const auto& w : rep.weakly_identifiable) {
+    json::Value x = json::Value::object();
+    x["name"] = w.name;
+    x["outside_fraction"] = w.outside_fraction;
+    x["overlaps"] = w.overlaps;
+    weak.push_back(x);
+  }
+  j["weakly_identifiable"] = weak;
+  json::Value refs = json::Value::array();
+  for (const auto& r : rep.refinements) {
+    json::Value x = json::Value::object();
+    x["parameter"] = r.parameter;
+    x["before"] = r.before;
+    x["after"] = r.after;
+    x["accepted"] = r.accepted;
+    x["heldout_z"] = r.heldout_z;
+    refs.push_back(x);
+  }
+  j["shape_refinements"] = refs;
+  j["stop"] = rep.stop;
+  if (rep.gap.found) {
+    json::Value g = json::Value::object(), bins = json::Value::array();
+    g["message"] = rep.gap.message();
+    g["variable"] = rep.gap.variable;
+    g["z"] = rep.gap.z;
+    for (const auto& b : rep.gap.bins) {
+      json::Value x = json::Value::object();
+      x["centre"] = b.centre;
+      x["mean"] = b.mean;
+      x["half_width"] = b.half_width;
+      x["samples"] = double(b.samples);
+      bins.push_back(x);
+    }
+    g["bins"] = bins;
+    j["not_in_library"] = g;
+  }
   json::Value fin = json::Value::object();
   for (int i = 0; i < rep.model.num_params(); ++i) fin[rep.model.parameter_name(i)] = rep.zeta(i);
   j["final_parameters"] = fin;
@@ -252,7 +290,12 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     os << " (p = " << fmt(e.p_value, 2) << ")\n";
   }
   for (const auto& n : rep.not_identifiable) os << "not identifiable from this data: " << n.name << " (absorbed by " << n.absorbed_by << ")\n";
-  for (const auto& e : rep.rejected) os << "not confirmed on held-out data: " << e.name << " (held-out gain " << fmt(e.heldout_gain, 2) << ")\n";
+  for (const auto& w : rep.weakly_identifiable)
+    os << "weakly identifiable: " << w.name << ", " << fmt(100 * w.outside_fraction, 2) << " % outside the model's span (overlaps " << w.overlaps << ")\n";
+  for (const auto& r : rep.refinements)
+    if (r.accepted) os << "shape refined: " << r.parameter << " " << fmt(r.before, 3) << " \u2192 " << fmt(r.after, 3) << "\n";
+  for (const auto& e : rep.rejected) os << "not named: " << e.name << " (" << e.rejected_because << ")\n";
+  if (rep.gap.found) os << rep.gap.message() << "\n";
   os << "residual RMS " << fmt(rep.rms_before) << " \u2192 " << fmt(rep.rms_after) << " (training), " << fmt(rep.heldout_rms_before)
      << " \u2192 " << fmt(rep.heldout_rms_after) << " (held-out); relative error " << fmt(100 * rep.relative_error_before) << " % \u2192 "
      << fmt(100 * rep.relative_error_after) << " %; noise std " << fmt(rep.before.noise_std) << "\n";
@@ -274,6 +317,25 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       f.columns = {f.xlabel, "before", "after"};
       f.data = {v == 0 ? motion->q : motion->qd, rep.residual_before, rep.residual_after};
       f.series = {{"before", "before (initial model)", "points"}, {"after", "after (with the named effects)", "points"}};
+      write_figure(o.plot_dir, f);
+    }
+    if (rep.gap.found) {
+      // The residual's binned shape against the variable it depends on, with its confidence band.
+      Figure f;
+      f.name = "discover_not_in_library";
+      f.title = "Residual not explained by the library";
+      f.xlabel = rep.gap.variable == "sign_qd" ? "qd" : rep.gap.variable;
+      f.ylabel = "mean residual";
+      f.columns = {f.xlabel, "mean", "lower", "upper"};
+      f.data.assign(4, VectorX<double>(Index(rep.gap.bins.size())));
+      for (std::size_t i = 0; i < rep.gap.bins.size(); ++i) {
+        const auto& b = rep.gap.bins[i];
+        f.data[0](Index(i)) = b.centre;
+        f.data[1](Index(i)) = b.mean;
+        f.data[2](Index(i)) = b.mean - b.half_width;
+        f.data[3](Index(i)) = b.mean + b.half_width;
+      }
+      f.series = {{"mean", "binned mean", "linespoints"}, {"lower", "95 % band", "lines"}, {"upper", "95 % band", "lines"}};
       write_figure(o.plot_dir, f);
     }
   }
