@@ -1,0 +1,217 @@
+// Discovery on logs unlike the ones its rules were first tuned on: statistical identifiability,
+// shape refinement before adding, physical plausibility, parsimony and "not in the library".
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <pgnn/discovery/discovery.hpp>
+#include <pgnn/pgnn.hpp>
+
+using namespace pgnn;
+using namespace pgnn::discovery;
+
+namespace {
+
+using Rep = DiscoveryReport<LinearAxisModeld>;
+
+Rep run(const SyntheticRecord& rec, DiscoveryOptions<double> opt = {}) {
+  return discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, interleaved_split(rec.m.size()), opt);
+}
+
+std::string names(const Rep& rep) {
+  std::string s;
+  for (const auto& e : rep.effects) s += e.name + " ";
+  for (const auto& e : rep.rejected) s += "[rejected " + e.name + ": " + e.rejected_because + "] ";
+  for (const auto& r : rep.refinements) s += "[refined " + r.parameter + " " + std::to_string(r.before) + " -> " + std::to_string(r.after) + (r.accepted ? "" : " not kept") + "] ";
+  if (rep.gap.found) s += "[" + rep.gap.message() + "] ";
+  return s + "(stop: " + rep.stop + ")";
+}
+
+HiddenEffect scaled(EffectKind k, std::array<double, 3> p, std::vector<double> shape, double rms, const SyntheticOptions& so) {
+  Effect<double> e;
+  e.kind = k;
+  e.p = p;
+  return scaled_effect(e, shape, rms, multisine_motion(so));
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("identifiability: a column mostly in the span is testable when the data can estimate its outside part", "[discovery]",
+                   float, double) {
+  using S = TestType;
+  // Model tangent: cos q (a gravity-like term) over +-0.8 rad, where a constant offset keeps only a
+  // few per cent of its norm outside the span; the data: a 0.2 offset, the model fitted, white noise.
+  SyntheticOptions so;
+  so.range = 0.8;
+  for (Index N : {Index(20000), Index(300)}) {
+    so.samples = N;
+    const Motion<double> md = multisine_motion(so);
+    const Motion<S> m{md.q.cast<S>(), md.qd.cast<S>(), md.qdd.cast<S>()};
+    MatrixX<S> T(N, 1);
+    VectorX<S> r(N);
+    SplitMix64 rng(7);
+    for (Index k = 0; k < N; ++k) {
+      T(k, 0) = std::cos(m.q(k));
+      r(k) = S(0.2 + 0.02 * rng.normal());
+    }
+    r -= T.col(0) * (T.col(0).dot(r) / T.col(0).squaredNorm());  // the model's fit absorbs what it can
+    std::vector<Index> rows(static_cast<std::size_t>(N));
+    for (Index k = 0; k < N; ++k) rows[std::size_t(k)] = k;
+    CandidateOptions co;
+    co.kinds = {EffectKind::offset};
+    const auto res = name_missing_effect<S>(T, {"m"}, r, default_candidates(m, co), m, rows);
+    const auto& sc = res.scores.at(0);
+    INFO("N = " << N << ", outside fraction " << sc.outside_fraction << ", tolerance " << res.span_tolerance);
+    if (N == 20000) {
+      CHECK(sc.outside_fraction < 0.1);  // the old fixed rule (10 % of the norm) called it absorbed at every N
+      CHECK(sc.identifiable);
+      CHECK(sc.weak);
+      CHECK(res.winner == 0);
+      CHECK(res.excess() > 0);
+    } else {
+      // 300 samples: an offset as large as the noise would leave an outside part below the noise.
+      CHECK_FALSE(sc.identifiable);
+      CHECK(sc.absorbed_by == "m");
+    }
+  }
+}
+
+TEST_CASE("refine before adding: smooth Coulomb friction is Coulomb with its smoothing, not Coulomb plus Stribeck") {
+  SyntheticOptions so;
+  so.samples = 10000;
+  so.Fc = 0;
+  const double v = 0.05;
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::coulomb_friction, {v, 0, 0}, {1.0}, 0.25, so)});
+  DiscoveryOptions<double> opt;
+  opt.fit.fixed = {2};
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  REQUIRE(rep.effects.size() == 1);
+  CHECK(rep.effects[0].name == "coulomb_friction");
+  bool refined = false;
+  for (const auto& r : rep.refinements)
+    if (r.parameter == "coulomb_friction.v_eps" && r.accepted) refined = std::abs(r.after - v) < 0.15 * v;
+  CHECK(refined);
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+  // Without the refinement the fixed smoothing is patched by a second effect.
+  opt.refine_shapes = false;
+  const Rep fixed_shape = run(rec, opt);
+  INFO("without refinement: " << names(fixed_shape));
+  CHECK(fixed_shape.effects.size() >= 2);
+}
+
+TEST_CASE("refine before adding: the base's exact sign is smoothed when the log's friction is smooth, no Stribeck is named") {
+  SyntheticOptions so;
+  so.samples = 10000;
+  so.v_eps = 0.05;  // the log's friction: Fc tanh(qd / 0.05); the model's default is the exact sign
+  for (std::uint64_t seed : {1u, 2u}) {
+    so.seed = seed;
+    const Rep rep = run(make_synthetic(so, {}));
+    INFO("seed " << seed << ": " << names(rep));
+    CHECK(rep.effects.empty());
+    CHECK(rep.model.base.v_eps == Approx(so.v_eps).epsilon(0.2));
+    DiscoveryOptions<double> off;
+    off.refine_shapes = false;
+    const Rep exact = run(make_synthetic(so, {}), off);
+    INFO("without refinement: " << names(exact));
+    CHECK(!exact.effects.empty());  // the exact sign's residual is explained by something else
+  }
+}
+
+TEST_CASE("plausibility: one rule per kind, violations count beyond the tolerance") {
+  PlausibilityInput in;
+  in.q_lo = -1;
+  in.q_hi = 1;
+  in.model = {{"M", 2, 0.01}, {"Fv", 1, 0.01}, {"Fc", 0.3, 0.01}, {"offset", 0, 0.01}};
+  auto check = [&](EffectKind k, std::vector<NamedValue> a, std::array<double, 3> p = {}) {
+    in.kind = k;
+    in.amplitudes = std::move(a);
+    in.p = p;
+    return implausible(in);
+  };
+  CHECK(check(EffectKind::stribeck_friction, {{"a", -0.1, 0.01}}).find("static friction below Coulomb") != std::string::npos);
+  CHECK(check(EffectKind::stribeck_friction, {{"a", -0.01, 0.01}}).empty());  // within 3 standard errors
+  CHECK(check(EffectKind::stribeck_friction, {{"a", 0.2, 0.01}}).empty());
+  CHECK(!check(EffectKind::one_sided_spring, {{"k", -2, 0.1}}, {0.5, 1, 0}).empty());
+  CHECK(check(EffectKind::one_sided_spring, {{"k", 2, 0.1}}, {0.5, 1, 0}).empty());
+  CHECK(!check(EffectKind::asymmetric_friction, {{"dFv", 0.1, 0.01}, {"dFc", 0.5, 0.01}}).empty());  // 0.3 - 0.5 < 0 on one side
+  CHECK(check(EffectKind::asymmetric_friction, {{"dFv", 0.1, 0.01}, {"dFc", 0.1, 0.01}}).empty());
+  CHECK(!check(EffectKind::configuration_dependent_friction, {{"a", -0.6, 0.01}}, {0, 0, 0}).empty());  // 0.3 - 0.6 |cos 0| < 0
+  CHECK(check(EffectKind::configuration_dependent_friction, {{"a", 0.6, 0.01}}, {0, 0, 0}).empty());
+  CHECK(!check(EffectKind::hysteresis, {{"a", -1, 0.1}}, {0.05, 0, 0}).empty());
+  CHECK(!check(EffectKind::configuration_dependent_inertia, {{"J_cos", 3, 0.1}, {"J_sin", 0, 0.1}}).empty());
+  CHECK(check(EffectKind::position_ripple, {{"a_sin", -3, 0.1}, {"a_cos", 3, 0.1}}, {0.3, 0, 0}).empty());
+  in.model = {{"M", 2, 0.01}, {"Fv", 1, 0.01}, {"Fc", 0.3, 0.01}};
+  CHECK(!check(EffectKind::coulomb_friction, {{"a", -0.5, 0.01}}).empty());  // total level 0.3 - 0.5 < 0
+  CHECK(check(EffectKind::coulomb_friction, {{"a", -0.2, 0.01}}).empty());
+}
+
+TEST_CASE("plausibility: static friction below Coulomb is not named Stribeck") {
+  SyntheticOptions so;
+  so.samples = 6000;
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::stribeck_friction, {0.3, 0, 0}, {-1.0}, 0.15, so)});
+  const Rep rep = run(rec);
+  INFO(names(rep));
+  for (const auto& e : rep.effects) CHECK(e.name != "stribeck_friction");
+  bool said = false;
+  for (const auto& e : rep.rejected) said |= e.name == "stribeck_friction" && e.rejected_because.find("static friction below Coulomb") != std::string::npos;
+  CHECK(said);
+  // Without the rules an implausible pick is named (a negative, i.e. energy-producing, hysteresis).
+  DiscoveryOptions<double> lax;
+  lax.plausibility_se = 1e9;
+  const Rep named = run(rec, lax);
+  INFO("without plausibility: " << names(named));
+  CHECK(named.effects.size() > rep.effects.size());
+}
+
+TEST_CASE("not in the library: a kind left out of the candidates is reported with its variable, not as partial matches") {
+  SyntheticOptions so;
+  so.samples = 6000;
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::one_sided_spring, {-0.5, -1, 0}, {1.0}, 0.15, so)});
+  DiscoveryOptions<double> opt;
+  opt.candidates.kinds.erase(std::find(opt.candidates.kinds.begin(), opt.candidates.kinds.end(), EffectKind::one_sided_spring));
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  CHECK(rep.effects.size() <= 2);
+  REQUIRE(rep.gap.found);
+  CHECK(rep.gap.variable == "q");
+  CHECK(rep.gap.closest.size() == 3);
+  // The binned shape shows the spring: the lowest-q bin's mean is well below zero, the middle ones are not.
+  REQUIRE(rep.gap.bins.size() == 16);
+  CHECK(rep.gap.bins.front().mean < -3 * rep.gap.bins.front().half_width);
+  CHECK(std::abs(rep.gap.bins[8].mean) < 3 * rep.gap.bins[8].half_width + 0.02);
+  CHECK(library_gap_csv(rep.gap).find("q,mean,lower,upper") == 0);
+}
+
+TEST_CASE("not in the library: a hardening spring is one gap, not a stack of partial matches") {
+  SyntheticOptions so;
+  so.samples = 6000;
+  SyntheticRecord rec = make_synthetic(so, {});
+  for (Index k = 0; k < rec.m.size(); ++k) rec.u(k) += 0.15 * std::pow(rec.m.q(k) / 0.8, 3);
+  const Rep rep = run(rec);
+  INFO(names(rep));
+  CHECK(rep.effects.size() <= 2);
+  // What is left is either close to the noise level or reported as a gap in q.
+  if (rep.gap.found) CHECK(rep.gap.variable == "q");
+  else CHECK(rep.heldout_rms_after < 1.25 * so.noise_std);
+  // Without the parsimony rules, partial matches stack up.
+  DiscoveryOptions<double> lax;
+  lax.min_share = 0;
+  lax.partial_share = 0;
+  const Rep stacked = run(rec, lax);
+  INFO("without parsimony: " << names(stacked));
+  CHECK(stacked.effects.size() >= rep.effects.size());
+}
+
+TEST_CASE("not in the library: null logs report no gap") {
+  SyntheticOptions so;
+  for (std::uint64_t seed = 11; seed <= 14; ++seed) {
+    so.seed = seed;
+    const Rep rep = run(make_synthetic(so, {}));
+    INFO("seed " << seed << ": " << names(rep));
+    CHECK(rep.effects.empty());
+    CHECK_FALSE(rep.gap.found);
+  }
+}
