@@ -195,11 +195,10 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
   SECTION("absurd values") {
     expect_fit_error("t,q,u\n0,1e300,2\n", {}, {"log.csv:2:2: column 'q': expected a number within"});
   }
-  SECTION("time non-monotonic, duplicated, non-uniform") {
+  SECTION("time going backwards or a long gap (jitter, dropped and doubled samples are repaired)") {
     expect_fit_error("t,q,u\n0,0,0\n0.002,0,0\n0.001,0,0\n", {}, {"column 't': time goes backwards at data row 3 (line 4)"});
-    expect_fit_error("t,q,u\n0,0,0\n0.001,0,0\n0.001,0,0\n", {}, {"column 't': duplicated time", "line 4"});
-    expect_fit_error("t,q,u\n0,0,0\n0.001,0,0\n0.002,0,0\n0.0035,0,0\n0.0045,0,0\n", {},
-                     {"column 't': non-uniform sampling at data row 4 (line 5)"});
+    expect_fit_error("t,q,u\n0,0,0\n0.001,0,0\n0.002,0,0\n0.0035,0,0\n0.0045,0,0\n0.0125,0,0\n", {},
+                     {"column 't': a gap of 0.008 s (8 sample times", "data row 6 (line 7)"});
   }
   SECTION("too few samples for the filter, the edges or the split") {
     expect_fit_error(synthetic_log(50), {}, {"log.csv: too few samples: 50 data rows", "--edge-samples"});
@@ -207,7 +206,7 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
                      {"log.csv: split: the record of 12 samples is too short"});
   }
   SECTION("cut-off above the Nyquist frequency") {
-    expect_fit_error(good, {"--cutoff", "600"}, {"--cutoff 600 Hz: expected a cut-off below the Nyquist frequency 500 Hz"});
+    expect_fit_error(good, {"--cutoff", "600"}, {"cut-off 600 Hz: expected a cut-off below the Nyquist frequency 500 Hz"});
   }
 }
 

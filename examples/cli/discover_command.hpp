@@ -112,8 +112,8 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       for (double& x : q) x *= 3.14159265358979323846 / 180.0;
     discovery::PreprocessOptions po = discovery::idim_ls_preprocessing(o.data.input_scale);
     po.order = o.data.filter_order > 0 ? o.data.filter_order : 4;
-    po.cutoff_hz = d.cutoff_hz > 0 ? d.cutoff_hz : 0.1 / d.sample_time;
-    po.edge = std::size_t(std::max<long>(0, o.data.edge_samples - 1));
+    po.cutoff_hz = o.data.cutoff_hz > 0 ? o.data.cutoff_hz : 0.1 / d.sample_time;
+    po.edge = std::size_t(std::max<long>(0, (o.data.edge_samples < 0 ? 50 : o.data.edge_samples) - 1));
     po.decimation = std::max(1, o.data.decimate);
     idim = discovery::preprocess_position_log(q, u, d.sample_time, po);
     opt.observation = idim.observation;

@@ -5,7 +5,7 @@
 //   auto f = butter_lowpass(4, 20.0, 1000.0);            // == scipy.signal.butter(4, 20/500)
 //   auto q = filtfilt(f, q_meas);                       // == scipy.signal.sosfiltfilt(sos, q_meas)
 //   auto qd = central_difference(q, 1e-3), qdd = second_difference(q, 1e-3);
-//   qd = decimate(qd, 10);                              // every 10th sample
+//   qd = decimate(qd, 10);                              // every 10th sample (no anti-alias filter)
 // Offline API (allocates, throws pgnn::Error); not for the real-time loop.
 #include <pgnn/error.hpp>
 
@@ -260,8 +260,21 @@ std::vector<Scalar> second_difference(const std::vector<Scalar>& x, double dt) {
   return d;
 }
 
-/// Every factor-th sample x[0], x[factor], ... No anti-alias filtering: filter first (filtfilt
-/// with fc below the new Nyquist frequency fs / (2 factor)).
+// Gautier's diffcent: central differences inside, first-order one-sided differences at the ends
+// (the IDIM-LS scripts take qdd = diffcent(diffcent(q))).
+template <class S>
+std::vector<S> diffcent(const std::vector<S>& y, double h) {
+  const std::size_t n = y.size();
+  if (n < 3 || !(h > 0)) throw Error("diffcent: need at least 3 samples and h > 0, got " + std::to_string(n) + " samples and h = " + detail::num(h));
+  std::vector<S> d(n);
+  d[0] = (y[1] - y[0]) / S(h);
+  for (std::size_t i = 1; i + 1 < n; ++i) d[i] = (y[i + 1] - y[i - 1]) / S(2 * h);
+  d[n - 1] = (y[n - 1] - y[n - 2]) / S(h);
+  return d;
+}
+
+/// Every factor-th sample x[0], x[factor], ... No anti-alias filtering: for decimation with one,
+/// see matlab_decimate (signal/decimate.hpp).
 template <class T>
 std::vector<T> decimate(const std::vector<T>& x, int factor) {
   if (factor < 1) throw Error("decimate: factor = " + std::to_string(factor) + " must be >= 1");

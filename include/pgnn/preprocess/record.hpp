@@ -1,0 +1,365 @@
+#pragma once
+// One logged record (one file) -> Motion and input, with every choice sized from the record:
+//  1. time: put on a uniform grid (time_grid.hpp: jitter, dropped and doubled samples repaired,
+//     backward time and long gaps refused), or a given sample time;
+//  2. position and input scaled (unit conversion, input gain);
+//  3. the position low-passed by a zero-phase Butterworth whose cut-off is chosen from the record
+//     (derivative_filter.hpp) unless given, padded by its settling time;
+//  4. qd, qdd by central differences;
+//  5. decimation by N: q, qd, qdd and the input through the anti-alias filter of Matlab's decimate
+//     (8th-order Chebyshev I at 0.8 x the new Nyquist frequency, zero-phase), then every N-th
+//     sample; pick_every takes every N-th sample without a filter;
+//  6. edges dropped: the settling time of the filters used (or a given count).
+// Preset idim-ls is the published EMPS IDIM-LS preprocessing (Janot et al. 2019): Butterworth at
+// fs/10 unless given, Matlab padding, diffcent derivatives, rows from edge_samples on (q_f(50:end)),
+// Matlab decimate(., N) of q, qd, qdd and the input (N: decimate, default 10).
+// Records are prepared one by one and joined with concatenate() (types.hpp), so that nothing is
+// filtered or differentiated across a seam. Offline API: allocates and throws pgnn::Error.
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "../error.hpp"
+#include "../io/json.hpp"
+#include "../signal/butterworth.hpp"
+#include "../signal/decimate.hpp"
+#include "../types.hpp"
+#include "derivative_filter.hpp"
+#include "time_grid.hpp"
+
+namespace pgnn::preprocess {
+
+struct RecordOptions {
+  std::string preset = "none";      // "none" | "idim-ls"
+  int filter_order = 4;             // 0: no filter
+  double cutoff_hz = 0;             // 0: chosen from the record (choose_cutoff)
+  long edge_samples = -1;           // -1: the filters' settling time
+  int decimate = 1;                 // with anti-alias filter (idim-ls: 0 means 10)
+  int pick_every = 1;               // without filter
+  double position_scale = 1;        // e.g. pi/180 for degrees
+  double input_scale = 1;
+  double dt = 0;                    // > 0: sample time given, the time column is not used
+  TimeGridOptions time;
+  CutoffCriterion criterion;
+};
+
+json::Value to_json(const RecordOptions& o);
+RecordOptions record_options_from_json(const json::Value& j);
+
+// The columns of one record; time empty when the sample time is given (RecordOptions::dt).
+struct RawRecord {
+  std::string source = "record";    // file name, for messages
+  std::string time_column = "t", position_column = "q", input_column = "u";
+  std::vector<double> time, position, input;  // input may be empty
+};
+
+struct PreparedRecord {
+  Motion<double> motion;
+  VectorX<double> input;            // size 0 without an input column
+  VectorX<double> time;             // grid time of each kept sample [s]
+  std::vector<std::size_t> grid_index;  // index on the time grid of each kept sample
+  double sample_time = 0, kept_sample_time = 0;
+  double cutoff_hz = 0;             // used (0: no filter)
+  std::string cutoff_reason;
+  std::size_t edge_begin = 0, edge_end = 0;
+  TimeGridReport time_report;       // rows_in == 0 when dt was given
+  double acceleration_noise = 0;    // std of the filtered qdd's noise, from the noise floor (0: unknown)
+  RecordOptions options;            // as given
+  std::vector<std::string> warnings;
+
+  bool has_input() const { return input.size() > 0; }
+  Index size() const { return motion.size(); }
+  // The options with every automatic choice fixed: preparing the record again with them gives the
+  // same samples (what `pgnn eval` must reuse).
+  RecordOptions resolved_options() const;
+  json::Value describe() const;
+};
+
+namespace detail {
+
+inline VectorX<double> pick(const std::vector<double>& x, std::size_t begin, std::size_t end, std::size_t step) {
+  VectorX<double> v(Index(end > begin ? (end - begin + step - 1) / step : 0));
+  for (Index k = 0; k < v.size(); ++k) v(k) = x[begin + std::size_t(k) * step];
+  return v;
+}
+
+// Noise std of qdd after zero-phase filtering (|H|^2) and second differences, for white position
+// noise of one-sided density N: N * integral of |H(f)|^4 |D2(f)|^2 df over [0, fs/2].
+inline double acceleration_noise_std(const signal::SosFilter& f, double N, double fs) {
+  const double pi = 3.14159265358979323846, dt = 1 / fs;
+  const int steps = 4000;
+  double s = 0;
+  for (int i = 0; i < steps; ++i) {
+    const double fr = (i + 0.5) / steps * fs / 2;
+    const double h2 = std::norm(signal::frequency_response(f, fr, fs));
+    const double d2 = (2 - 2 * std::cos(2 * pi * fr * dt)) / (dt * dt);
+    s += N * h2 * h2 * d2 * d2 * (fs / 2 / steps);
+  }
+  return std::sqrt(s);
+}
+
+}  // namespace detail
+
+inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& o) {
+  const std::string& src = raw.source;
+  if (o.preset != "none" && o.preset != "idim-ls")
+    throw Error(src + ": preprocessing preset '" + o.preset + "': expected none or idim-ls");
+  if (o.decimate < 0 || o.pick_every < 1 || o.filter_order < 0 || o.filter_order > 8)
+    throw Error(src + ": preprocessing: expected decimate >= 0, pick_every >= 1 and a filter order 0..8");
+  const bool idim = o.preset == "idim-ls";
+  PreparedRecord r;
+  r.options = o;
+  // 1. Time.
+  std::vector<double> q = raw.position, u = raw.input;
+  if (!u.empty() && u.size() != q.size())
+    throw Error(src + ": the input column '" + raw.input_column + "' has " + std::to_string(u.size()) +
+                " values, the position column " + std::to_string(q.size()));
+  std::vector<double> time;
+  if (o.dt > 0) {
+    r.sample_time = o.dt;
+    time.resize(q.size());
+    for (std::size_t i = 0; i < q.size(); ++i) time[i] = o.dt * double(i);
+  } else {
+    if (raw.time.size() != q.size())
+      throw Error(src + ": the time column '" + raw.time_column + "' has " + std::to_string(raw.time.size()) +
+                  " values, the position column " + std::to_string(q.size()));
+    const TimeGrid g = make_time_grid(raw.time, src, raw.time_column, o.time);
+    r.time_report = g.report;
+    r.sample_time = g.report.sample_time;
+    time = g.time;
+    q = g.apply(q);
+    if (!u.empty()) u = g.apply(u);
+    if (g.report.resampled) r.warnings.push_back(src + ": time column '" + raw.time_column + "': " + g.report.summary());
+  }
+  const double fs = 1 / r.sample_time;
+  const std::size_t n = q.size();
+  if (n < 4) throw Error(src + ": too few samples: " + std::to_string(n) + " data rows, expected at least 4");
+  // 2. Scaling.
+  for (double& x : q) x *= o.position_scale;
+  for (double& x : u) x *= o.input_scale;
+  // 3. Derivative filter.
+  signal::SosFilter flt;
+  double noise_density = 0;
+  if (o.filter_order > 0) {
+    if (o.cutoff_hz > 0) {
+      r.cutoff_hz = o.cutoff_hz;
+      r.cutoff_reason = "given";
+    } else if (idim) {
+      r.cutoff_hz = fs / 10;
+      r.cutoff_reason = "idim-ls preset: fs / 10";
+    } else {
+      if (n < 64)
+        throw Error(src + ": too few samples: " + std::to_string(n) +
+                    " data rows, expected at least 64 to choose the cut-off from the log (give the cut-off and "
+                    "the edge samples, --cutoff and --edge-samples, for shorter logs)");
+      CutoffCriterion c = o.criterion;
+      c.order = o.filter_order;
+      const CutoffChoice ch = choose_cutoff(q, fs, c);
+      r.cutoff_hz = ch.cutoff_hz;
+      r.cutoff_reason = ch.reason;
+      noise_density = ch.noise_density;
+    }
+    if (!(r.cutoff_hz < fs / 2))
+      throw Error(src + ": cut-off " + json::detail::format_number(r.cutoff_hz) +
+                  " Hz: expected a cut-off below the Nyquist frequency " + json::detail::format_number(fs / 2) +
+                  " Hz of this log (sample time " + json::detail::format_number(r.sample_time) + " s)");
+    flt = signal::butter_lowpass(o.filter_order, r.cutoff_hz, fs);
+    const std::size_t need = idim ? std::size_t(signal::matlab_padlen(flt)) + 1 : 4;
+    if (n < need) throw Error(src + ": too few samples for the filter: " + std::to_string(n));
+    q = idim ? signal::filtfilt(flt, q, signal::matlab_padlen(flt)) : filtfilt_settled(flt, q);
+    if (noise_density > 0) r.acceleration_noise = detail::acceleration_noise_std(flt, noise_density, fs);
+  }
+  // 4. Derivatives.
+  std::vector<double> qd, qdd;
+  if (idim) {
+    qd = signal::diffcent(q, r.sample_time);
+    qdd = signal::diffcent(qd, r.sample_time);
+  } else {
+    qd = signal::central_difference(q, r.sample_time);
+    qdd = signal::second_difference(q, r.sample_time);
+  }
+  // 5./6. Decimation and edges.
+  const int dec = idim && o.decimate == 0 ? 10 : std::max(1, o.decimate);
+  const std::size_t step = std::size_t(dec) * std::size_t(o.pick_every);
+  std::size_t b = 0, e = 0;
+  std::vector<std::size_t> rows;  // grid indices kept
+  if (idim) {
+    b = o.edge_samples >= 0 ? std::size_t(std::max<long>(0, o.edge_samples - 1)) : 49;
+    e = 0;
+    if (n < b + 100 * std::size_t(dec))
+      throw Error(src + ": too few samples for the idim-ls preset: " + std::to_string(n) + " rows, expected at least " +
+                  std::to_string(b + 100 * std::size_t(dec)));
+    const auto inner = [&](const std::vector<double>& x) {
+      return std::vector<double>(x.begin() + std::ptrdiff_t(b), x.end());
+    };
+    q = inner(q), qd = inner(qd), qdd = inner(qdd), time = inner(time);
+    if (!u.empty()) u = inner(u);
+    const auto kept = signal::matlab_decimate_rows(q.size(), dec);
+    q = signal::matlab_decimate(q, dec), qd = signal::matlab_decimate(qd, dec), qdd = signal::matlab_decimate(qdd, dec);
+    if (!u.empty()) u = signal::matlab_decimate(u, dec);
+    std::vector<double> tk;
+    for (std::size_t i = 0; i < kept.size(); i += std::size_t(o.pick_every)) rows.push_back(b + kept[i]), tk.push_back(time[kept[i]]);
+    r.motion = Motion<double>{detail::pick(q, 0, q.size(), std::size_t(o.pick_every)),
+                              detail::pick(qd, 0, qd.size(), std::size_t(o.pick_every)),
+                              detail::pick(qdd, 0, qdd.size(), std::size_t(o.pick_every))};
+    if (!u.empty()) r.input = detail::pick(u, 0, u.size(), std::size_t(o.pick_every));
+    r.time = Eigen::Map<const VectorX<double>>(tk.data(), Index(tk.size()));
+  } else {
+    std::size_t settle = o.filter_order > 0 ? settling_samples(flt, 1e-3) : 0;
+    if (dec > 1) {
+      const auto aa = signal::cheby1_lowpass(8, 0.05, 0.8 / dec);
+      if (!(0.8 * fs / 2 / dec > r.cutoff_hz) && o.filter_order > 0)
+        r.warnings.push_back(src + ": decimation by " + std::to_string(dec) + ": its anti-alias filter (" +
+                             json::detail::format_number(0.4 * fs / dec) + " Hz) is below the derivative cut-off " +
+                             json::detail::format_number(r.cutoff_hz) + " Hz and sets the bandwidth");
+      q = filtfilt_settled(aa, q), qd = filtfilt_settled(aa, qd), qdd = filtfilt_settled(aa, qdd);
+      if (!u.empty()) u = filtfilt_settled(aa, u);
+      settle = std::max(settle, settling_samples(aa, 1e-3));
+    }
+    b = e = o.edge_samples >= 0 ? std::size_t(o.edge_samples) : settle + 2;
+    const std::size_t min_kept = 10;
+    if (n < b + e + min_kept * step)
+      throw Error(src + ": too few samples: " + std::to_string(n) + " data rows, expected at least " +
+                  std::to_string(b + e + min_kept * step) + " (" + std::to_string(b) +
+                  " dropped at each end" + (o.edge_samples >= 0 ? " (--edge-samples)" : " (the filters' settling time)") +
+                  ", and at least " + std::to_string(min_kept) + " kept after taking every " + std::to_string(step) +
+                  "-th sample)");
+    r.motion = Motion<double>{detail::pick(q, b, n - e, step), detail::pick(qd, b, n - e, step), detail::pick(qdd, b, n - e, step)};
+    if (!u.empty()) r.input = detail::pick(u, b, n - e, step);
+    r.time = detail::pick(time, b, n - e, step);
+    for (std::size_t k = b; k < n - e; k += step) rows.push_back(k);
+  }
+  r.edge_begin = b;
+  r.edge_end = e;
+  r.grid_index = rows;
+  r.kept_sample_time = r.sample_time * double(step);
+  // Non-finite values name the row of the log they came from.
+  const char* what[4] = {"position", "velocity", "acceleration", "input"};
+  const VectorX<double>* sig[4] = {&r.motion.q, &r.motion.qd, &r.motion.qdd, &r.input};
+  for (int s = 0; s < 4; ++s)
+    for (Index k = 0; k < sig[s]->size(); ++k)
+      if (!std::isfinite((*sig[s])(k)))
+        throw Error(src + ": column '" + (s == 3 ? raw.input_column : raw.position_column) + "': the " +
+                    (s == 3 ? std::string("scaled input") : "estimated " + std::string(what[s])) +
+                    " is not finite near sample " + std::to_string(rows[std::size_t(k)] + 1) +
+                    " (absurdly large values or scale?)");
+  return r;
+}
+
+// Several records, each prepared on its own, joined with their seams in Motion::starts.
+struct PreparedRecords {
+  Motion<double> motion;
+  VectorX<double> input;
+  std::vector<PreparedRecord> records;  // without their samples' copies being needed afterwards
+};
+
+inline PreparedRecords prepare_records(const std::vector<RawRecord>& raws, const RecordOptions& o,
+                                       double sample_time_tolerance = 1e-3) {
+  PreparedRecords out;
+  std::vector<Motion<double>> ms;
+  std::vector<double> ts;
+  std::vector<std::string> names;
+  Index nu = 0;
+  for (const RawRecord& raw : raws) {
+    out.records.push_back(prepare_record(raw, o));
+    const PreparedRecord& r = out.records.back();
+    ms.push_back(r.motion);
+    ts.push_back(r.sample_time);
+    names.push_back(raw.source);
+    nu += r.input.size();
+    if (r.has_input() != out.records.front().has_input())
+      throw Error(raw.source + ": has " + (r.has_input() ? "an" : "no") + " input column, unlike " + raws.front().source);
+  }
+  check_same_sample_time(ts, names, sample_time_tolerance);
+  out.motion = concatenate(ms);
+  out.input.resize(nu);
+  Index at = 0;
+  for (const auto& r : out.records) out.input.segment(at, r.input.size()) = r.input, at += r.input.size();
+  return out;
+}
+
+inline RecordOptions PreparedRecord::resolved_options() const {
+  RecordOptions o = options;
+  if (o.filter_order > 0) o.cutoff_hz = cutoff_hz;
+  if (o.preset != "idim-ls") o.edge_samples = long(edge_begin);
+  if (o.dt <= 0) o.dt = 0;  // the grid is rebuilt from the time column
+  return o;
+}
+
+inline json::Value to_json(const RecordOptions& o) {
+  json::Value j = json::Value::object();
+  j["preset"] = o.preset;
+  j["filter_order"] = o.filter_order;
+  j["cutoff_hz"] = o.cutoff_hz;
+  j["edge_samples"] = double(o.edge_samples);
+  j["decimate"] = o.decimate;
+  j["pick_every"] = o.pick_every;
+  j["position_scale"] = o.position_scale;
+  j["input_scale"] = o.input_scale;
+  j["dt"] = o.dt;
+  j["on_grid_tolerance"] = o.time.on_grid_tolerance;
+  j["max_gap_samples"] = double(o.time.max_gap_samples);
+  j["cutoff_snr"] = o.criterion.snr;
+  j["cutoff_scale"] = o.criterion.scale;
+  return j;
+}
+
+// Every field is required: a stored model must say exactly how its data were prepared. Errors name
+// the field (and the file and line when j came from a parsed file).
+inline RecordOptions record_options_from_json(const json::Value& j) {
+  RecordOptions o;
+  o.preset = j.at("preset").as_string();
+  if (o.preset != "none" && o.preset != "idim-ls")
+    throw Error("preprocessing field 'preset': expected none or idim-ls, got '" + o.preset + "'");
+  o.filter_order = j.at("filter_order").as_int(0, 8);
+  o.cutoff_hz = j.at("cutoff_hz").as_number();
+  o.edge_samples = j.at("edge_samples").as_int(-1, 1 << 30);
+  o.decimate = j.at("decimate").as_int(0, 100000);
+  o.pick_every = j.at("pick_every").as_int(1, 100000);
+  o.position_scale = j.at("position_scale").as_number();
+  o.input_scale = j.at("input_scale").as_number();
+  o.dt = j.at("dt").as_number();
+  o.time.on_grid_tolerance = j.at("on_grid_tolerance").as_number();
+  o.time.max_gap_samples = j.at("max_gap_samples").as_int(1, 1 << 30);
+  o.criterion.snr = j.at("cutoff_snr").as_number();
+  o.criterion.scale = j.at("cutoff_scale").as_number();
+  return o;
+}
+
+inline json::Value PreparedRecord::describe() const {
+  json::Value j = json::Value::object();
+  j["options"] = to_json(options);
+  j["resolved"] = to_json(resolved_options());
+  j["sample_time"] = sample_time;
+  j["kept_sample_time"] = kept_sample_time;
+  if (time_report.rows_in > 0) {
+    json::Value t = json::Value::object();
+    t["summary"] = time_report.summary();
+    t["median_step"] = time_report.median_step;
+    t["largest_step_deviation"] = time_report.largest_step_deviation;
+    t["largest_step_row"] = double(time_report.largest_step_row + 1);
+    t["doubled"] = double(time_report.doubled);
+    t["dropped"] = double(time_report.dropped);
+    t["resampled"] = time_report.resampled;
+    j["time_grid"] = t;
+  }
+  j["filter"] = options.filter_order > 0
+                    ? json::Value("Butterworth low-pass, order " + std::to_string(options.filter_order) + ", cut-off " +
+                                  json::detail::format_number(cutoff_hz) + " Hz, zero-phase")
+                    : json::Value("none");
+  j["cutoff_hz"] = cutoff_hz;
+  j["cutoff_reason"] = cutoff_reason;
+  j["derivatives"] = options.preset == "idim-ls" ? "diffcent (qd = diffcent(q), qdd = diffcent(qd))"
+                                                 : "central differences of the filtered position";
+  j["edge_begin"] = double(edge_begin);
+  j["edge_end"] = double(edge_end);
+  j["acceleration_noise"] = acceleration_noise;
+  j["samples_kept"] = double(motion.size());
+  json::Value w = json::Value::array();
+  for (const auto& s : warnings) w.push_back(s);
+  j["warnings"] = w;
+  return j;
+}
+
+}  // namespace pgnn::preprocess

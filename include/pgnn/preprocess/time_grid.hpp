@@ -1,0 +1,207 @@
+#pragma once
+// Puts a logged record on a uniform time grid. Logs of PC-based loops have timestamp jitter, an
+// occasional dropped sample (a step of about 2 Ts) or a doubled one (a step of about 0); a strict
+// uniformity check would refuse them although they are easily repaired:
+//  1. every sample gets a grid index k_i = k_{i-1} + round(step_i / median step) (local rounding
+//     cannot drift on long logs); equal indices are a doubled sample (the later one is dropped),
+//     a jump of m > 1 is m - 1 dropped samples (filled by linear interpolation);
+//  2. the sample time is the least-squares slope of t_i over k_i (not the median step, which
+//     carries the timestamp quantisation), the grid is t = a + k Ts;
+//  3. if no sample was dropped or doubled and every timestamp is within `on_grid_tolerance` x Ts
+//     of the grid, the samples are used as they are; otherwise all columns are interpolated
+//     linearly onto the grid.
+// Refused, with file, line and time: non-finite or backward time, and gaps longer than
+// `max_gap_samples` sample times (interpolating across them would invent motion).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "../error.hpp"
+
+namespace pgnn::preprocess {
+
+struct TimeGridOptions {
+  double on_grid_tolerance = 0.01;  // |t_i - grid_i| / Ts below which timestamps are taken as on the grid
+  long max_gap_samples = 5;         // longest step (in sample times) that is repaired by interpolation
+};
+
+struct TimeGridReport {
+  double sample_time = 0;           // Ts of the grid [s]
+  double median_step = 0;           // of the log [s]
+  double largest_step_deviation = 0;  // max |step / Ts - m| over steps of m grid intervals (relative)
+  std::size_t largest_step_row = 0;   // data row (0-based) ending that step
+  double largest_grid_deviation = 0;  // max |t_i - grid_i| / Ts
+  std::size_t doubled = 0, dropped = 0;  // samples removed as doubled, inserted where missing
+  std::size_t first_doubled_row = 0, first_dropped_row = 0;  // data rows (0-based), valid if counts > 0
+  bool resampled = false;           // columns were interpolated onto the grid
+  std::size_t rows_in = 0, rows_out = 0;
+
+  std::string summary() const;
+};
+
+// The grid and how to map each column onto it.
+struct TimeGrid {
+  std::vector<double> time;                 // uniform grid times
+  std::vector<std::size_t> row;             // without resampling: the data row of every grid sample
+  std::vector<double> kept_time;            // with resampling: times of the kept (non-doubled) rows
+  std::vector<std::size_t> kept_row;        // and their data rows
+  TimeGridReport report;
+
+  // A column of the log (one value per data row) on the grid.
+  std::vector<double> apply(const std::vector<double>& x) const;
+};
+
+namespace detail {
+
+inline std::string fmt(double v, const char* f = "%.9g") {
+  char b[48];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+inline std::string at_row(std::size_t row) {
+  return "data row " + std::to_string(row + 1) + " (line " + std::to_string(row + 2) + ")";
+}
+
+}  // namespace detail
+
+inline std::string TimeGridReport::summary() const {
+  std::string s = "sample time " + detail::fmt(sample_time) + " s (least squares over the grid; median step " +
+                  detail::fmt(median_step) + " s); largest step deviation " +
+                  detail::fmt(100 * largest_step_deviation, "%.3g") + " % at data row " +
+                  std::to_string(largest_step_row + 1);
+  if (doubled > 0)
+    s += "; " + std::to_string(doubled) + " doubled sample(s) removed (first at data row " +
+         std::to_string(first_doubled_row + 1) + ")";
+  if (dropped > 0)
+    s += "; " + std::to_string(dropped) + " dropped sample(s) filled by interpolation (first before data row " +
+         std::to_string(first_dropped_row + 1) + ")";
+  s += resampled ? "; resampled onto the uniform grid (largest timestamp offset " +
+                       detail::fmt(100 * largest_grid_deviation, "%.3g") + " % of Ts)"
+                 : "; on the grid, not resampled";
+  return s;
+}
+
+// source and column name the log in errors ("file.csv", "t").
+inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& source, const std::string& column,
+                               const TimeGridOptions& o = {}) {
+  const std::string col = " column '" + column + "': ";
+  if (!(o.on_grid_tolerance >= 0) || o.max_gap_samples < 1)
+    throw Error("make_time_grid: on_grid_tolerance must be >= 0 and max_gap_samples >= 1");
+  const std::size_t n = t.size();
+  if (n < 2) throw Error(source + ":" + col + "expected at least 2 samples to determine the sample time, got " + std::to_string(n));
+  std::vector<double> steps;
+  steps.reserve(n - 1);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(t[i])) throw Error(source + ":" + col + "expected a finite time at " + detail::at_row(i) + ", got " + detail::fmt(t[i]));
+    if (i == 0) continue;
+    if (t[i] < t[i - 1])
+      throw Error(source + ":" + col + "time goes backwards at " + detail::at_row(i) + ": t = " + detail::fmt(t[i]) +
+                  " s after " + detail::fmt(t[i - 1]) + " s (cannot be repaired; split the log there)");
+    if (t[i] > t[i - 1]) steps.push_back(t[i] - t[i - 1]);
+  }
+  if (steps.empty()) throw Error(source + ":" + col + "the time never increases (all " + std::to_string(n) + " values equal)");
+  std::vector<double> sorted = steps;
+  std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2), sorted.end());
+  const double med = sorted[sorted.size() / 2];
+
+  // 1. Grid indices by local rounding.
+  TimeGrid g;
+  TimeGridReport& r = g.report;
+  r.rows_in = n;
+  r.median_step = med;
+  std::vector<long> k(n, 0);
+  std::vector<std::size_t> kept{0};
+  for (std::size_t i = 1; i < n; ++i) {
+    const double m = std::round((t[i] - t[i - 1]) / med);
+    if (m > double(o.max_gap_samples))
+      throw Error(source + ":" + col + "a gap of " + detail::fmt(t[i] - t[i - 1]) + " s (" +
+                  detail::fmt(m, "%.0f") + " sample times of " + detail::fmt(med) + " s) before " + detail::at_row(i) + ", t = " +
+                  detail::fmt(t[i]) + " s; at most " + std::to_string(o.max_gap_samples) +
+                  " are filled by interpolation (split the log there)");
+    k[i] = k[i - 1] + long(m);
+    if (m == 0) {
+      if (r.doubled++ == 0) r.first_doubled_row = i;
+      continue;
+    }
+    if (m > 1) {
+      if (r.dropped == 0) r.first_dropped_row = i;
+      r.dropped += std::size_t(m - 1);
+    }
+    kept.push_back(i);
+  }
+  // 2. Least-squares line t = a + Ts k over the kept rows.
+  double km = 0, tm = 0;
+  for (std::size_t i : kept) km += double(k[i]), tm += t[i];
+  km /= double(kept.size());
+  tm /= double(kept.size());
+  double sxx = 0, sxy = 0;
+  for (std::size_t i : kept) sxx += (double(k[i]) - km) * (double(k[i]) - km), sxy += (double(k[i]) - km) * (t[i] - tm);
+  const double Ts = sxx > 0 ? sxy / sxx : med;
+  const double a = tm - Ts * km;
+  r.sample_time = Ts;
+  for (std::size_t j = 0; j < kept.size(); ++j) {
+    const std::size_t i = kept[j];
+    r.largest_grid_deviation = std::max(r.largest_grid_deviation, std::abs(t[i] - (a + Ts * double(k[i]))) / Ts);
+    if (j == 0) continue;
+    const std::size_t p = kept[j - 1];
+    const double m = double(k[i] - k[p]);
+    const double dev = std::abs((t[i] - t[p]) / Ts - m) / m;
+    if (dev > r.largest_step_deviation) r.largest_step_deviation = dev, r.largest_step_row = i;
+  }
+  // 3. The grid; resample only when needed.
+  const long K = k[kept.back()];
+  r.resampled = r.doubled > 0 || r.dropped > 0 || r.largest_grid_deviation > o.on_grid_tolerance;
+  g.time.resize(std::size_t(K + 1));
+  for (long j = 0; j <= K; ++j) g.time[std::size_t(j)] = a + Ts * double(j);
+  if (r.resampled) {
+    for (std::size_t i : kept) g.kept_time.push_back(t[i]), g.kept_row.push_back(i);
+  } else {
+    g.row = kept;
+  }
+  r.rows_out = g.time.size();
+  return g;
+}
+
+inline std::vector<double> TimeGrid::apply(const std::vector<double>& x) const {
+  if (x.size() != report.rows_in)
+    throw Error("TimeGrid::apply: the column has " + std::to_string(x.size()) + " values, the time column " +
+                std::to_string(report.rows_in));
+  std::vector<double> y(time.size());
+  if (!report.resampled) {
+    for (std::size_t j = 0; j < y.size(); ++j) y[j] = x[row[j]];
+    return y;
+  }
+  std::size_t s = 0;  // kept_time[s] <= time[j] < kept_time[s + 1]
+  const std::size_t last = kept_time.size() - 1;
+  for (std::size_t j = 0; j < y.size(); ++j) {
+    const double tj = time[j];
+    while (s + 1 < last && kept_time[s + 1] <= tj) ++s;
+    const double t0 = kept_time[s], t1 = kept_time[s + 1];
+    const double w = std::clamp((tj - t0) / (t1 - t0), 0.0, 1.0);  // the grid ends may lie just outside
+    y[j] = (1 - w) * x[kept_row[s]] + w * x[kept_row[s + 1]];
+  }
+  return y;
+}
+
+// Whether records can be used together: sample times equal within a relative tolerance (two logs
+// of the same loop differ in the last digits of their estimated sample time).
+inline bool same_sample_time(double a, double b, double rel_tol = 1e-3) {
+  return std::abs(a - b) <= rel_tol * std::max(std::abs(a), std::abs(b));
+}
+
+// Throws naming both records, both sample times and the tolerance.
+inline void check_same_sample_time(const std::vector<double>& sample_times, const std::vector<std::string>& names,
+                                   double rel_tol = 1e-3) {
+  for (std::size_t i = 1; i < sample_times.size(); ++i)
+    if (!same_sample_time(sample_times[0], sample_times[i], rel_tol))
+      throw Error(names.at(i) + ": sample time " + detail::fmt(sample_times[i]) + " s differs from " +
+                  detail::fmt(sample_times[0]) + " s of " + names.at(0) + " by " +
+                  detail::fmt(100 * std::abs(sample_times[i] / sample_times[0] - 1), "%.3g") +
+                  " %, more than the tolerance " + detail::fmt(100 * rel_tol, "%.3g") +
+                  " % (--sample-time-tolerance); resample one of them or use records of the same loop");
+}
+
+}  // namespace pgnn::preprocess
