@@ -4,9 +4,9 @@
 // (in units of the input noise) with the default cut-off against the best fixed cut-off in
 // hindsight (a grid, 4 per octave).
 //
-//   robustness_eval [--quick] [--tune] [--snr X] [--scale X] [--seeds A B]
+//   robustness_eval [--quick] [--tune] [--margin X] [--only TEXT] [--scale X] [--seeds A B]
 //     --quick  a CI-sized subset (seconds); --tune: the tuning seed 1 (default: report seeds
-//     101..102, never used for a choice).
+//     101..102, never used for a choice); --only TEXT: scenarios whose name contains TEXT.
 // Per scenario: the record's first 80 % of kept samples fit, the last 20 % test; the model-based
 // choice (choose_cutoff_by_model) sees only the first 80 % of rows.
 #include <pgnn/models/augmented_model.hpp>
@@ -269,26 +269,29 @@ std::vector<Scenario> scenarios(bool quick, std::uint64_t seed) {
 
 int main(int argc, char** argv) {
   bool quick = false, tune = false;
+  std::string only;
   preprocess::RecordOptions base;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--quick")) quick = true;
     else if (!std::strcmp(argv[i], "--tune")) tune = true;
-    else if (!std::strcmp(argv[i], "--snr") && i + 1 < argc) base.criterion.snr = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
+    else if (!std::strcmp(argv[i], "--margin") && i + 1 < argc) base.criterion.margin = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--scale") && i + 1 < argc) base.criterion.scale = std::atof(argv[++i]);
     else {
-      std::fprintf(stderr, "usage: robustness_eval [--quick] [--tune] [--snr X] [--scale X]\n");
+      std::fprintf(stderr, "usage: robustness_eval [--quick] [--tune] [--margin X] [--only TEXT] [--scale X]\n");
       return 2;
     }
   }
   const std::vector<std::uint64_t> seeds = tune ? std::vector<std::uint64_t>{1} : std::vector<std::uint64_t>{101, 102};
-  std::printf("# seeds %s: %s (tuning seed 1, report seeds 101..102); criterion snr %g, scale %g\n",
-              tune ? "tuning" : "report", quick ? "first only (--quick)" : "all", base.criterion.snr, base.criterion.scale);
+  std::printf("# seeds %s: %s (tuning seed 1, report seeds 101..102); criterion margin %g, scale %g\n",
+              tune ? "tuning" : "report", quick ? "first only (--quick)" : "all", base.criterion.margin, base.criterion.scale);
   std::printf("# held-out RMS / input noise: default | model-based | best fixed cut-off in hindsight; cut-offs [Hz]\n");
   int total = 0, within = 0, within_model = 0;
   double worst = 0, worst_model = 0;
   const auto t0 = std::chrono::steady_clock::now();
   for (std::uint64_t seed : seeds) {
     for (const Scenario& s : scenarios(quick, seed)) {
+      if (!only.empty() && s.name().find(only) == std::string::npos) continue;
       const Log L = make_log(s);
       Result R;
       if (s.axis == "roll") {

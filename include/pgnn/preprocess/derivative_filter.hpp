@@ -5,13 +5,15 @@
 //    filtfilt padding and the samples dropped at each end (a fixed count is far too short at
 //    low cut-offs, where the transient spans thousands of samples).
 //
-// The criterion. Zero-phase filtering at fc removes everything above fc; its residual power
-// R(fc) = mean (q - LP_fc q)^2 falls as fc rises, with slope -dR/dfc = S(fc) + N, the position's
-// signal and noise power densities. Above the motion's bandwidth only noise is left: the slope is
-// the flat N there. The velocity and acceleration estimates are best (Wiener) when the filter passes
-// exactly the frequencies where S > N, so fc is the highest grid frequency whose density exceeds
-// `snr` x N; N is the mean density over the top of the band (above 0.25 fs, where trajectories
-// seldom have power). With no noise the cut-off goes to the top of the grid.
+// The criterion (Morozov's discrepancy principle). Zero-phase filtering at fc removes the
+// residual R(fc) = mean (q - LP_fc q)^2, which falls as fc rises. The position's noise has a
+// variance sigma^2 that can be estimated from the log: the encoder quantum D (the smallest step
+// the position takes, when the steps are its multiples) gives D^2 / 12, and white noise shows as
+// the flat power density N above 0.25 fs (sigma^2 = N fs / 2). The cut-off is the lowest grid
+// frequency whose residual does not exceed `margin` x sigma^2 (1 - 2 fc / fs), the part of white
+// noise above fc: the filter removes no more than the noise, so it takes out the noise, wherever its power lies (quantisation noise of a slow axis is
+// far from white), and as little of the motion as that allows. Without measurable noise the
+// cut-off goes to the top of the grid.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -63,17 +65,39 @@ struct CutoffChoice {
   double cutoff_hz = 0;
   std::string reason;                  // one line for the user
   std::vector<double> grid_hz;         // ascending
-  std::vector<double> density;         // -dR/dfc between grid_hz[j] and grid_hz[j+1]
-  double noise_density = 0;            // N
+  std::vector<double> residual;        // R(fc) on the grid
+  double quantum = 0;                  // encoder quantum found in the position (0: none)
+  double noise_variance = 0;           // sigma^2
+  double noise_density = 0;            // one-sided white-noise density N (for the acceleration noise)
 };
 
 struct CutoffCriterion {
   int order = 4;          // of the Butterworth low-pass
-  double snr = 2;         // density ratio S + N > snr N: the passed band's signal exceeds the noise
-  double scale = 1;       // factor on the crossing frequency
+  double margin = 1;      // residual allowed, in units of the noise variance
+  double scale = 1;       // factor on the chosen grid frequency
   int per_octave = 4;     // grid resolution
   double top = 0.45;      // highest grid frequency / fs
 };
+
+// The encoder quantum: the smallest non-zero step of x if (nearly) every step is a multiple of it.
+inline double position_quantum(const std::vector<double>& x) {
+  double amax = 0;
+  for (double v : x) amax = std::max(amax, std::abs(v));
+  const double floor = 1e-12 * std::max(amax, 1e-300);
+  double d = 0;
+  std::size_t moves = 0;
+  for (std::size_t k = 1; k < x.size(); ++k) {
+    const double s = std::abs(x[k] - x[k - 1]);
+    if (s > floor) d = d == 0 ? s : std::min(d, s), ++moves;
+  }
+  if (moves < 10 || d == 0) return 0;
+  std::size_t multiples = 0;
+  for (std::size_t k = 1; k < x.size(); ++k) {
+    const double r = std::abs(x[k] - x[k - 1]) / d;
+    if (r > 0.5 && std::abs(r - std::round(r)) < 0.02) ++multiples;
+  }
+  return double(multiples) >= 0.9 * double(moves) ? d : 0;
+}
 
 namespace detail {
 
@@ -113,37 +137,34 @@ inline CutoffChoice choose_cutoff(const std::vector<double>& q, double fs, const
     for (std::size_t k = e; k + e < n; ++k) s += (q[k] - y[k]) * (q[k] - y[k]);
     R[j] = s / double(n - 2 * e);
   }
-  out.density.resize(m - 1);
-  for (std::size_t j = 0; j + 1 < m; ++j)
-    out.density[j] = std::max(0.0, (R[j] - R[j + 1]) / (out.grid_hz[j + 1] - out.grid_hz[j]));
+  out.residual = R;
+  // White noise: the mean density over the top of the band.
   double N = 0;
   int cnt = 0;
   for (std::size_t j = 0; j + 1 < m; ++j)
-    if (out.grid_hz[j] >= 0.25 * fs) N += out.density[j], ++cnt;
-  N = cnt > 0 ? N / cnt : out.density.back();
+    if (out.grid_hz[j] >= 0.25 * fs) N += std::max(0.0, (R[j] - R[j + 1]) / (out.grid_hz[j + 1] - out.grid_hz[j])), ++cnt;
+  N = cnt > 0 ? N / cnt : 0;
   out.noise_density = N;
-  std::size_t cross = 0;  // first band above which every density is noise-like
-  bool found = false;
-  for (std::size_t j = m - 1; j-- > 0;)
-    if (out.grid_hz[j] < 0.25 * fs && out.density[j] > c.snr * N) {
-      cross = j + 1;
-      found = true;
-      break;
-    }
-  if (!found || N <= 0) {
+  out.quantum = position_quantum(q);
+  const double var_white = N * fs / 2, var_quant = out.quantum * out.quantum / 12;
+  out.noise_variance = std::max(var_white, var_quant);
+  char b[320];
+  if (!(out.noise_variance > 0)) {
     out.cutoff_hz = f_hi;
-    out.reason = N <= 0 ? "no measurable position noise: highest cut-off " + detail::fmt_hz(f_hi) + " Hz"
-                        : "the position's power density exceeds " + detail::fmt_hz(c.snr) +
-                              "x the noise floor at every frequency: highest cut-off " + detail::fmt_hz(f_hi) + " Hz";
+    out.reason = "no measurable position noise: highest cut-off " + detail::fmt_hz(f_hi) + " Hz";
     return out;
   }
-  out.cutoff_hz = std::min(f_hi, c.scale * out.grid_hz[cross]);
-  const double sigma = std::sqrt(N * fs / 2);
-  char b[256];
+  std::size_t j = 0;
+  // White noise below fc stays in the signal: at fc the filter removes only 1 - 2 fc / fs of it.
+  while (j + 1 < m && R[j] > c.margin * out.noise_variance * (1 - 2 * out.grid_hz[j] / fs)) ++j;
+  out.cutoff_hz = std::min(f_hi, c.scale * out.grid_hz[j]);
   std::snprintf(b, sizeof b,
-                "noise floor: the position's power density falls below %gx its high-frequency floor (white noise of "
-                "std %.3g) above %.4g Hz; cut-off %.4g Hz",
-                c.snr, sigma, out.grid_hz[cross], out.cutoff_hz);
+                "noise floor: the lowest cut-off that removes no more than the position's noise (variance %.3g from %s) "
+                "is %.4g Hz",
+                out.noise_variance,
+                var_quant >= var_white ? ("an encoder quantum of " + detail::fmt_hz(out.quantum)).c_str()
+                                       : ("white noise of std " + detail::fmt_hz(std::sqrt(var_white))).c_str(),
+                out.cutoff_hz);
   out.reason = b;
   return out;
 }

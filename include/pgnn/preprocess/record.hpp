@@ -158,7 +158,7 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
       const CutoffChoice ch = choose_cutoff(q, fs, c);
       r.cutoff_hz = ch.cutoff_hz;
       r.cutoff_reason = ch.reason;
-      noise_density = ch.noise_density;
+      noise_density = 2 * ch.noise_variance / fs;  // as white noise
     }
     if (!(r.cutoff_hz < fs / 2))
       throw Error(src + ": cut-off " + json::detail::format_number(r.cutoff_hz) +
@@ -208,7 +208,11 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
   } else {
     std::size_t settle = o.filter_order > 0 ? settling_samples(flt, 1e-3) : 0;
     if (dec > 1) {
-      const auto aa = signal::cheby1_lowpass(8, 0.05, 0.8 / dec);
+      // Matlab's anti-alias filter, scaled to unit DC gain (an even-order Chebyshev I starts at the
+      // bottom of its ripple, which would shrink q, qd, qdd and u by 1.2 % after two passes).
+      auto aa = signal::cheby1_lowpass(8, 0.05, 0.8 / dec);
+      const double dc = std::real(signal::frequency_response(aa, 0.0, 1.0));
+      for (double& c : aa.sections.front().b) c /= dc;
       if (!(0.8 * fs / 2 / dec > r.cutoff_hz) && o.filter_order > 0)
         r.warnings.push_back(src + ": decimation by " + std::to_string(dec) + ": its anti-alias filter (" +
                              json::detail::format_number(0.4 * fs / dec) + " Hz) is below the derivative cut-off " +
@@ -300,7 +304,7 @@ inline json::Value to_json(const RecordOptions& o) {
   j["dt"] = o.dt;
   j["on_grid_tolerance"] = o.time.on_grid_tolerance;
   j["max_gap_samples"] = double(o.time.max_gap_samples);
-  j["cutoff_snr"] = o.criterion.snr;
+  j["cutoff_margin"] = o.criterion.margin;
   j["cutoff_scale"] = o.criterion.scale;
   return j;
 }
@@ -308,22 +312,36 @@ inline json::Value to_json(const RecordOptions& o) {
 // Every field is required: a stored model must say exactly how its data were prepared. Errors name
 // the field (and the file and line when j came from a parsed file).
 inline RecordOptions record_options_from_json(const json::Value& j) {
+  // A value built in memory has no path: name the field ourselves.
+  const auto field = [&j](const char* name, auto read) {
+    try {
+      return read(j.at(name));
+    } catch (const Error& e) {
+      if (j.contains(name) && !j.at(name).path().empty()) throw;
+      std::string what = e.what();
+      const std::string top = "top-level value: ";
+      if (what.compare(0, top.size(), top) == 0) what = what.substr(top.size());
+      throw Error(std::string("preprocessing field '") + name + "': " + what);
+    }
+  };
+  const auto num = [](const json::Value& v) { return v.as_number(); };
+  const auto integer = [](int lo, int hi) { return [lo, hi](const json::Value& v) { return v.as_int(lo, hi); }; };
   RecordOptions o;
-  o.preset = j.at("preset").as_string();
+  o.preset = field("preset", [](const json::Value& v) { return v.as_string(); });
   if (o.preset != "none" && o.preset != "idim-ls")
     throw Error("preprocessing field 'preset': expected none or idim-ls, got '" + o.preset + "'");
-  o.filter_order = j.at("filter_order").as_int(0, 8);
-  o.cutoff_hz = j.at("cutoff_hz").as_number();
-  o.edge_samples = j.at("edge_samples").as_int(-1, 1 << 30);
-  o.decimate = j.at("decimate").as_int(0, 100000);
-  o.pick_every = j.at("pick_every").as_int(1, 100000);
-  o.position_scale = j.at("position_scale").as_number();
-  o.input_scale = j.at("input_scale").as_number();
-  o.dt = j.at("dt").as_number();
-  o.time.on_grid_tolerance = j.at("on_grid_tolerance").as_number();
-  o.time.max_gap_samples = j.at("max_gap_samples").as_int(1, 1 << 30);
-  o.criterion.snr = j.at("cutoff_snr").as_number();
-  o.criterion.scale = j.at("cutoff_scale").as_number();
+  o.filter_order = field("filter_order", integer(0, 8));
+  o.cutoff_hz = field("cutoff_hz", num);
+  o.edge_samples = field("edge_samples", integer(-1, 1 << 30));
+  o.decimate = field("decimate", integer(0, 100000));
+  o.pick_every = field("pick_every", integer(1, 100000));
+  o.position_scale = field("position_scale", num);
+  o.input_scale = field("input_scale", num);
+  o.dt = field("dt", num);
+  o.time.on_grid_tolerance = field("on_grid_tolerance", num);
+  o.time.max_gap_samples = field("max_gap_samples", integer(1, 1 << 30));
+  o.criterion.margin = field("cutoff_margin", num);
+  o.criterion.scale = field("cutoff_scale", num);
   return o;
 }
 

@@ -1,0 +1,302 @@
+// Preprocessing of one log (include/pgnn/preprocess/): the time grid repairs jitter, dropped and
+// doubled samples and refuses what it cannot repair; the default cut-off and edges work on a log
+// the old fixed fs/10 and 50 samples got wrong; decimation filters; the idim-ls preset is the
+// discovery module's published preprocessing; options survive a JSON round trip; records are
+// prepared one by one and joined at seams.
+#include <catch2/catch.hpp>
+
+#include <pgnn/discovery/scenarios.hpp>
+#include <pgnn/fit/physical_fit.hpp>
+#include <pgnn/models/augmented_model.hpp>
+#include <pgnn/models/roll_axis_model.hpp>
+#include <pgnn/preprocess/cutoff_search.hpp>
+#include <pgnn/preprocess/record.hpp>
+
+#include <cmath>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+using namespace pgnn;
+using namespace pgnn::preprocess;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// The roll-axis log of the first problem: 500 Hz, a 0.0119 deg encoder, slow sums of sines
+// (0.05-0.6 Hz), 30,000 samples, input noise 0.02 V, the physical model exact.
+struct RollLog {
+  RawRecord raw;
+  double noise = 0.02;
+};
+
+RollLog slow_roll_log(std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> U(0, 1);
+  std::normal_distribution<double> N(0, 1);
+  const double fs = 500, res = 0.0119 * kPi / 180;
+  const double m = 10, J = 2, d = 2.5, y = 0.022, z = -0.013, phi = 20 * kPi / 180, M = m * (y * y + z * z) + J;
+  double f[4], a[4], p[4];
+  for (int i = 0; i < 4; ++i) f[i] = 0.05 * std::pow(12.0, U(rng)), a[i] = 0.25, p[i] = 2 * kPi * U(rng);
+  RollLog L;
+  L.raw.source = "roll.csv";
+  for (int k = 0; k < 30000; ++k) {
+    const double t = k / fs;
+    double q = 0, qd = 0, qdd = 0;
+    for (int i = 0; i < 4; ++i) {
+      const double w = 2 * kPi * f[i];
+      q += a[i] * std::sin(w * t + p[i]), qd += a[i] * w * std::cos(w * t + p[i]), qdd -= a[i] * w * w * std::sin(w * t + p[i]);
+    }
+    L.raw.time.push_back(t);
+    L.raw.position.push_back(std::round(q / res) * res);
+    L.raw.input.push_back(M * qdd + m * 9.81 * (y * std::cos(q) - z * std::sin(q)) * std::cos(phi) + d * qd + L.noise * N(rng));
+  }
+  return L;
+}
+
+struct HeldOut {
+  double rms = 0, mz = 0;
+};
+
+// Fit on the first 80 % of the kept samples, RMS on the last 20 %.
+HeldOut roll_fit(const PreparedRecord& r) {
+  AugmentedModel<RollAxisModel<double>> model;
+  model.base.set_phi(20 * kPi / 180);
+  VectorX<double> z0(5);
+  z0 << 10, 1, 1, 0.05, 0.05;
+  PhysicalFitOptions<double> fo;
+  for (double y : {-0.05, 0.05})
+    for (double z : {-0.05, 0.05}) fo.zn_candidates.push_back((VectorX<double>(2) << y, z).finished());
+  const Index n = r.size(), ntr = n * 8 / 10;
+  const auto seg = [&](Index a, Index len) {
+    return Motion<double>{r.motion.q.segment(a, len), r.motion.qd.segment(a, len), r.motion.qdd.segment(a, len)};
+  };
+  const auto f = fit_physical(model, seg(0, ntr), VectorX<double>(r.input.head(ntr)), z0, fo);
+  const VectorX<double> e = model.evaluate(seg(ntr, n - ntr), f.zeta) - r.input.tail(n - ntr);
+  return {std::sqrt(e.squaredNorm() / double(e.size())), f.zeta(0) * f.zeta(4)};
+}
+
+std::vector<double> steps_of(double dt, std::size_t n) {
+  std::vector<double> t(n);
+  for (std::size_t i = 0; i < n; ++i) t[i] = dt * double(i);
+  return t;
+}
+
+}  // namespace
+
+TEST_CASE("time grid: jitter, dropped and doubled samples are repaired and reported", "[preprocess][time]") {
+  SECTION("a PC loop's jitter: one step 1.04 % long (the pendulum log) is accepted") {
+    std::vector<double> t = steps_of(2.0003e-3, 3000);
+    for (std::size_t i = 1700; i < t.size(); ++i) t[i] += 0.0207e-3;  // the step before row 1700 is 2.021 ms
+    const TimeGrid g = make_time_grid(t, "p.csv", "time");
+    CHECK(g.report.doubled == 0);
+    CHECK(g.report.dropped == 0);
+    CHECK(g.report.largest_step_row == 1700);
+    CHECK(g.report.largest_step_deviation == Approx(0.0207 / 2.0003).epsilon(0.02));
+    CHECK(g.report.sample_time == Approx(2.0003e-3).epsilon(1e-4));
+    CHECK(g.time.size() == 3000);
+    CHECK(contains(g.report.summary(), "largest step deviation 1.03 % at data row 1701"));
+  }
+  SECTION("a dropped sample is filled by interpolation, a doubled one removed") {
+    std::vector<double> t = steps_of(1e-3, 200), x(200);
+    for (std::size_t i = 0; i < 200; ++i) x[i] = 3 + 2 * t[i];
+    t.erase(t.begin() + 50), x.erase(x.begin() + 50);              // dropped
+    t.insert(t.begin() + 120, t[120]), x.insert(x.begin() + 120, x[120]);  // doubled
+    const TimeGrid g = make_time_grid(t, "a.csv", "t");
+    CHECK(g.report.dropped == 1);
+    CHECK(g.report.first_dropped_row == 50);
+    CHECK(g.report.doubled == 1);
+    CHECK(g.report.first_doubled_row == 121);
+    REQUIRE(g.report.resampled);
+    const std::vector<double> y = g.apply(x);
+    REQUIRE(y.size() == 200);
+    for (std::size_t i = 0; i < 200; ++i) CHECK(y[i] == Approx(3 + 2 * 1e-3 * double(i)).margin(1e-12));
+  }
+  SECTION("timestamps on the grid are used as they are") {
+    const std::vector<double> t = steps_of(1e-3, 100);
+    const TimeGrid g = make_time_grid(t, "a.csv", "t");
+    CHECK_FALSE(g.report.resampled);
+    CHECK(g.report.sample_time == Approx(1e-3).epsilon(1e-12));
+  }
+  SECTION("backward time and long gaps are refused, naming file, line and time") {
+    std::vector<double> t = steps_of(1e-3, 20);
+    t[7] = 0.0055;
+    const std::string e1 = error_of([&] { make_time_grid(t, "b.csv", "t"); });
+    CHECK(contains(e1, "b.csv: column 't': time goes backwards at data row 8 (line 9): t = 0.0055 s after 0.006 s"));
+    t = steps_of(1e-3, 20);
+    for (std::size_t i = 10; i < 20; ++i) t[i] += 0.01;
+    const std::string e2 = error_of([&] { make_time_grid(t, "b.csv", "t"); });
+    CHECK(contains(e2, "b.csv: column 't': a gap of 0.011 s (11 sample times"));
+    CHECK(contains(e2, "data row 11 (line 12), t = 0.02 s"));
+    TimeGridOptions o;
+    o.max_gap_samples = 20;
+    CHECK(make_time_grid(t, "b.csv", "t", o).report.dropped == 10);
+  }
+}
+
+TEST_CASE("records of one loop agree on the sample time within a tolerance", "[preprocess][time]") {
+  CHECK(same_sample_time(0.99998e-3, 1.00001e-3));
+  CHECK_FALSE(same_sample_time(1e-3, 1.01e-3));
+  const std::string e = error_of([] { check_same_sample_time({1e-3, 1.01e-3}, {"a.csv", "b.csv"}); });
+  CHECK(contains(e, "b.csv: sample time 0.00101 s differs from 0.001 s of a.csv by 1 %, more than the tolerance 0.1 %"));
+  CHECK_NOTHROW(check_same_sample_time({1e-3, 1.01e-3}, {"a.csv", "b.csv"}, 0.02));
+}
+
+TEST_CASE("the default cut-off and edges fit a slow, coarse roll-axis log (fs/10 and 50 edges did not)",
+          "[preprocess][cutoff]") {
+  const RollLog L = slow_roll_log(11);
+  RecordOptions o;  // defaults: cut-off from the noise floor, edges by settling time
+  const PreparedRecord r = prepare_record(L.raw, o);
+  const HeldOut h = roll_fit(r);
+  INFO("cut-off " << r.cutoff_hz << " Hz: " << r.cutoff_reason << "; edges " << r.edge_begin << "; rms " << h.rms);
+  CHECK(h.rms < 1.2 * L.noise);
+  CHECK(h.mz < 0);  // m z = -0.13
+  CHECK(r.edge_begin > 50);
+  CHECK(r.cutoff_hz < 25);
+  // The old default, fixed fs/10 and 50 edge samples: an order of magnitude above the noise.
+  RecordOptions old;
+  old.cutoff_hz = 50;
+  old.edge_samples = 50;
+  CHECK(roll_fit(prepare_record(L.raw, old)).rms > 5 * L.noise);
+  // A low cut-off with settling-time edges is fine; with 50 edge samples its transient is not.
+  RecordOptions low;
+  low.cutoff_hz = 2;
+  CHECK(roll_fit(prepare_record(L.raw, low)).rms < 1.2 * L.noise);
+  low.edge_samples = 50;
+  CHECK(roll_fit(prepare_record(L.raw, low)).rms > 2 * L.noise);
+  // The model-based choice lands in the same place.
+  AugmentedModel<RollAxisModel<double>> model;
+  model.base.set_phi(20 * kPi / 180);
+  VectorX<double> z0(5);
+  z0 << 10, 1, 1, 0.05, 0.05;
+  PhysicalFitOptions<double> fo;
+  for (double y : {-0.05, 0.05})
+    for (double z : {-0.05, 0.05}) fo.zn_candidates.push_back((VectorX<double>(2) << y, z).finished());
+  const ModelCutoffChoice mc = choose_cutoff_by_model(L.raw, o, physical_validation_score(model, z0, fo));
+  o.cutoff_hz = mc.cutoff_hz;
+  CHECK(roll_fit(prepare_record(L.raw, o)).rms < 1.2 * L.noise);
+}
+
+TEST_CASE("settling time: a filter's step response is within the tolerance after it", "[preprocess][cutoff]") {
+  for (double fc : {2.0, 20.0, 100.0}) {
+    const auto f = signal::butter_lowpass(4, fc, 1000);
+    const std::size_t n = settling_samples(f, 1e-3);
+    std::vector<double> step(4 * n + 100, 1.0);
+    const std::vector<double> y = signal::sosfilt(f, step);
+    CHECK(std::abs(y[n - 1] - 1) > 1e-3);
+    for (std::size_t k = n; k < y.size(); ++k) REQUIRE(std::abs(y[k] - 1) <= 1e-3);
+  }
+}
+
+TEST_CASE("decimation filters out the noise above the new Nyquist frequency; pick_every does not", "[preprocess][decimate]") {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> N(0, 1);
+  RawRecord raw;
+  const double fs = 1000;
+  for (int k = 0; k < 20000; ++k) {
+    const double t = k / fs;
+    raw.time.push_back(t);
+    raw.position.push_back(0.1 * std::sin(2 * kPi * 1.0 * t));
+    raw.input.push_back(std::sin(2 * kPi * 1.0 * t) + 0.1 * N(rng));  // white noise of std 0.1
+  }
+  RecordOptions o;
+  o.cutoff_hz = 20;
+  o.decimate = 10;
+  const PreparedRecord d = prepare_record(raw, o);
+  o.decimate = 1;
+  o.pick_every = 10;
+  const PreparedRecord p = prepare_record(raw, o);
+  CHECK(d.kept_sample_time == Approx(0.01));
+  CHECK(p.kept_sample_time == Approx(0.01));
+  const auto noise_std = [](const PreparedRecord& r) {
+    double s = 0;
+    for (Index k = 0; k < r.size(); ++k) {
+      const double e = r.input(k) - std::sin(2 * kPi * r.time(k));
+      s += e * e;
+    }
+    return std::sqrt(s / double(r.size()));
+  };
+  CHECK(noise_std(p) == Approx(0.1).epsilon(0.1));
+  CHECK(noise_std(d) == Approx(0.1 * std::sqrt(0.08)).epsilon(0.15));  // passband 0.8 x 50 Hz of 500 Hz
+  // The motion passes the anti-alias filter unchanged in its passband.
+  for (Index k = 0; k < d.size(); k += 97) CHECK(d.motion.q(k) == Approx(0.1 * std::sin(2 * kPi * d.time(k))).margin(1e-4));
+}
+
+TEST_CASE("the idim-ls preset is the published IDIM-LS preprocessing of the discovery module", "[preprocess][idim]") {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> N(0, 1);
+  RawRecord raw;
+  for (int k = 0; k < 5000; ++k) {
+    const double t = k * 1e-3;
+    raw.time.push_back(t);
+    raw.position.push_back(0.1 * std::sin(2 * kPi * 0.7 * t) + 1e-6 * N(rng));
+    raw.input.push_back(std::cos(2 * kPi * 0.7 * t) + 0.05 * N(rng));
+  }
+  RecordOptions o;
+  o.preset = "idim-ls";
+  o.decimate = 10;
+  o.input_scale = 35.15;
+  const PreparedRecord r = prepare_record(raw, o);
+  const auto ref = discovery::preprocess_position_log(raw.position, raw.input, 1e-3, discovery::idim_ls_preprocessing(35.15));
+  REQUIRE(r.size() == ref.m.size());
+  CHECK(r.cutoff_hz == Approx(100));
+  CHECK((r.motion.q - ref.m.q).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK((r.motion.qd - ref.m.qd).cwiseAbs().maxCoeff() < 1e-9);
+  CHECK((r.motion.qdd - ref.m.qdd).cwiseAbs().maxCoeff() < 1e-6);
+  CHECK((r.input - ref.u).cwiseAbs().maxCoeff() < 1e-9);
+}
+
+TEST_CASE("preprocessing options: JSON round trip, resolved choices reproduce the samples", "[preprocess][json]") {
+  const RollLog L = slow_roll_log(2);
+  RecordOptions o;
+  o.decimate = 2;
+  o.input_scale = 1.5;
+  o.time.max_gap_samples = 7;
+  const PreparedRecord r = prepare_record(L.raw, o);
+  const json::Value j = to_json(r.resolved_options());
+  const RecordOptions back = record_options_from_json(json::parse(json::dump(j), "options.json"));
+  CHECK(to_json(back) == j);
+  CHECK(back.cutoff_hz == r.cutoff_hz);
+  CHECK(back.edge_samples == long(r.edge_begin));
+  const PreparedRecord again = prepare_record(L.raw, back);
+  REQUIRE(again.size() == r.size());
+  CHECK(again.motion.qdd == r.motion.qdd);
+  CHECK(again.input == r.input);
+  json::Value bad = j;
+  bad["decimate"] = "ten";
+  CHECK(contains(error_of([&] { record_options_from_json(bad); }), "preprocessing field 'decimate': expected a number, got string"));
+  json::Value missing = json::Value::object();
+  CHECK(contains(error_of([&] { record_options_from_json(missing); }), "preset"));
+  CHECK(r.describe().at("cutoff_reason").as_string().find("noise floor") != std::string::npos);
+}
+
+TEST_CASE("records are prepared one by one and joined at their seams", "[preprocess][records]") {
+  const RollLog a = slow_roll_log(4), b = slow_roll_log(5);
+  RecordOptions o;
+  o.cutoff_hz = 5;
+  const PreparedRecords all = prepare_records({a.raw, b.raw}, o);
+  const PreparedRecord ra = prepare_record(a.raw, o), rb = prepare_record(b.raw, o);
+  REQUIRE(all.motion.size() == ra.size() + rb.size());
+  REQUIRE(all.motion.starts == std::vector<Index>{ra.size()});
+  CHECK(all.motion.qdd.head(ra.size()) == ra.motion.qdd);
+  CHECK(all.motion.qdd.tail(rb.size()) == rb.motion.qdd);
+  CHECK(all.input.tail(rb.size()) == rb.input);
+  RawRecord c = b.raw;
+  c.source = "c.csv";
+  for (double& t : c.time) t *= 1.01;
+  CHECK(contains(error_of([&] { prepare_records({a.raw, c}, o); }), "c.csv: sample time"));
+  CHECK_NOTHROW(prepare_records({a.raw, c}, o, 0.02));
+}
