@@ -314,14 +314,17 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   const pgnn::json::Value rep = pgnn::json::parse_file(dir / "model.report.json");
   CHECK(rep.at("status").as_string() == "ok");
   CHECK(rep.at("method").as_string() == "pgnn-op");
-  CHECK(rep.at("samples").as_number() == 2900);
+  // Edges: the filter's settling time at the chosen cut-off, dropped at both ends.
+  const double edge = rep.at("data").at("preprocessing").at("edge_begin").as_number();
+  CHECK(edge > 2);
+  CHECK(rep.at("samples").as_number() == 3000 - 2 * edge);
   for (const char* k : {"ma", "rms", "inf", "relative"}) CHECK(rep.at("residual").at(k).as_number() >= 0);
   CHECK(rep.at("residual").at("relative").as_number() < 0.2);
   CHECK(rep.at("rms_fc").as_number() >= 0);
   CHECK(rep.at("split").at("train").as_number() > 2000);
   CHECK(rep.at("parameters").at("M").as_number() > 0);
   CHECK(rep.at("data").at("features").as_string() == "measured");
-  CHECK(rep.at("data").at("preprocessing").at("filter_order").as_number() == 4);
+  CHECK(rep.at("data").at("preprocessing").at("options").at("filter_order").as_number() == 4);
   for (const char* f : {"fit.csv", "fit.gp", "residual.csv", "loss.csv"}) CHECK(fs::exists(dir / ("plots/" + std::string(f))));
 
   r = run(dir, {"eval", "--model", dir / "model.json", "--data", dir / "log.csv", "--out", dir / "ff.csv", "--quiet"});
@@ -329,7 +332,7 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   REQUIRE(r.exit_code == 0);
   const std::string csv = slurp(dir / "ff.csv");
   CHECK(csv.rfind("t,f,f_M,f_C\n", 0) == 0);
-  CHECK(std::count(csv.begin(), csv.end(), '\n') == 2901);
+  CHECK(std::count(csv.begin(), csv.end(), '\n') == 3000 - 2 * edge + 1);
   const pgnn::json::Value ev = pgnn::json::parse_file(dir / "ff.report.json");
   CHECK(ev.at("residual").at("relative").as_number() < 0.2);
   CHECK(ev.at("method").as_string() == "pgnn-op");

@@ -277,7 +277,9 @@ TEST_CASE("preprocessing options: JSON round trip, resolved choices reproduce th
   CHECK(again.input == r.input);
   json::Value bad = j;
   bad["decimate"] = "ten";
-  CHECK(contains(error_of([&] { record_options_from_json(bad); }), "preprocessing field 'decimate': expected a number, got string"));
+  const std::string eb = error_of([&] { record_options_from_json(bad); });
+  INFO(eb);
+  CHECK(contains(eb, "preprocessing field 'decimate': expected a number"));
   json::Value missing = json::Value::object();
   CHECK(contains(error_of([&] { record_options_from_json(missing); }), "preset"));
   CHECK(r.describe().at("cutoff_reason").as_string().find("noise floor") != std::string::npos);

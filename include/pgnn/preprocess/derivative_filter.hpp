@@ -9,10 +9,12 @@
 // residual R(fc) = mean (q - LP_fc q)^2, which falls as fc rises. The position's noise has a
 // variance sigma^2 that can be estimated from the log: the encoder quantum D (the smallest step
 // the position takes, when the steps are its multiples) gives D^2 / 12, and white noise shows as
-// the flat power density N above 0.25 fs (sigma^2 = N fs / 2). The cut-off is the lowest grid
-// frequency whose residual does not exceed `margin` x sigma^2 (1 - 2 fc / fs), the part of white
-// noise above fc: the filter removes no more than the noise, so it takes out the noise, wherever its power lies (quantisation noise of a slow axis is
-// far from white), and as little of the motion as that allows. Without measurable noise the
+// the flat power density N above 0.25 fs (N fs / 2); sigma^2 is their sum (white noise of a
+// tenth of the quantum does not whiten the quantisation error of a slow axis, so both add up).
+// The cut-off is the lowest grid frequency whose residual does not exceed `margin` x sigma^2: the
+// filter removes no more than the noise (the motion it removes is about the noise it lets
+// through), wherever the noise's power lies (quantisation noise of a slow axis is far from
+// white), and as little of the motion as that allows. Without measurable noise the
 // cut-off goes to the top of the grid.
 #include <algorithm>
 #include <array>
@@ -147,7 +149,7 @@ inline CutoffChoice choose_cutoff(const std::vector<double>& q, double fs, const
   out.noise_density = N;
   out.quantum = position_quantum(q);
   const double var_white = N * fs / 2, var_quant = out.quantum * out.quantum / 12;
-  out.noise_variance = std::max(var_white, var_quant);
+  out.noise_variance = var_white + var_quant;
   char b[320];
   if (!(out.noise_variance > 0)) {
     out.cutoff_hz = f_hi;
@@ -155,8 +157,7 @@ inline CutoffChoice choose_cutoff(const std::vector<double>& q, double fs, const
     return out;
   }
   std::size_t j = 0;
-  // White noise below fc stays in the signal: at fc the filter removes only 1 - 2 fc / fs of it.
-  while (j + 1 < m && R[j] > c.margin * out.noise_variance * (1 - 2 * out.grid_hz[j] / fs)) ++j;
+  while (j + 1 < m && R[j] > c.margin * out.noise_variance) ++j;
   out.cutoff_hz = std::min(f_hi, c.scale * out.grid_hz[j]);
   std::snprintf(b, sizeof b,
                 "noise floor: the lowest cut-off that removes no more than the position's noise (variance %.3g from %s) "
