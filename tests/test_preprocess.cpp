@@ -302,3 +302,17 @@ TEST_CASE("records are prepared one by one and joined at their seams", "[preproc
   CHECK(contains(error_of([&] { prepare_records({a.raw, c}, o); }), "c.csv: sample time"));
   CHECK_NOTHROW(prepare_records({a.raw, c}, o, 0.02));
 }
+
+TEST_CASE("a short, coarse record keeps most of its samples: the cut-off's settling fits the record", "[preprocess][cutoff]") {
+  // 0.8 s at 5 kHz, slow motion on a coarse encoder: the noise floor asks for a very low cut-off,
+  // whose settling time must not eat the record.
+  RawRecord raw;
+  for (int k = 0; k < 4000; ++k) {
+    const double t = k / 5000.0;
+    raw.time.push_back(t);
+    raw.position.push_back(std::round(0.05 * std::sin(2 * kPi * 0.3 * t) / 5e-4) * 5e-4);
+    raw.input.push_back(std::sin(2 * kPi * 0.3 * t));
+  }
+  const PreparedRecord r = prepare_record(raw, RecordOptions{});
+  CHECK(r.size() >= 3000);
+}

@@ -116,9 +116,10 @@ inline CutoffChoice choose_cutoff(const std::vector<double>& q, double fs, const
   const std::size_t n = q.size();
   if (n < 64) throw Error("choose_cutoff: need at least 64 samples, got " + std::to_string(n));
   if (!(fs > 0) || !std::isfinite(fs)) throw Error("choose_cutoff: the sample rate must be finite and > 0");
-  // Lowest grid frequency: a few periods over the record, and not so low that the filter's DC gain
-  // suffers from rounding (fc / fs > 1e-4).
-  const double f_lo = std::max(4.0 * fs / double(n), 1e-4 * fs), f_hi = c.top * fs;
+  // Lowest grid frequency: the filter's settling time (about 2.5 / fc for order 4 at 1e-3) at most
+  // an eighth of the record, so that the edges it costs leave most of the record; and not so low
+  // that the filter's DC gain suffers from rounding (fc / fs > 1e-4).
+  const double f_lo = std::max(20.0 * fs / double(n), 1e-4 * fs), f_hi = c.top * fs;
   CutoffChoice out;
   if (!(f_lo < f_hi / 2)) {
     out.cutoff_hz = f_hi;
