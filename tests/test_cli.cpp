@@ -196,11 +196,10 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
   SECTION("absurd values") {
     expect_fit_error("t,q,u\n0,1e300,2\n", {}, {"log.csv:2:2: column 'q': expected a number within"});
   }
-  SECTION("time non-monotonic, duplicated, non-uniform") {
+  SECTION("time going backwards or a long gap (jitter, dropped and doubled samples are repaired)") {
     expect_fit_error("t,q,u\n0,0,0\n0.002,0,0\n0.001,0,0\n", {}, {"column 't': time goes backwards at data row 3 (line 4)"});
-    expect_fit_error("t,q,u\n0,0,0\n0.001,0,0\n0.001,0,0\n", {}, {"column 't': duplicated time", "line 4"});
-    expect_fit_error("t,q,u\n0,0,0\n0.001,0,0\n0.002,0,0\n0.0035,0,0\n0.0045,0,0\n", {},
-                     {"column 't': non-uniform sampling at data row 4 (line 5)"});
+    expect_fit_error("t,q,u\n0,0,0\n0.001,0,0\n0.002,0,0\n0.0035,0,0\n0.0045,0,0\n0.0125,0,0\n", {},
+                     {"column 't': a gap of 0.008 s (8 sample times", "data row 6 (line 7)"});
   }
   SECTION("too few samples for the filter, the edges or the split") {
     expect_fit_error(synthetic_log(50), {}, {"log.csv: too few samples: 50 data rows", "--edge-samples"});
@@ -208,7 +207,7 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
                      {"log.csv: split: the record of 12 samples is too short"});
   }
   SECTION("cut-off above the Nyquist frequency") {
-    expect_fit_error(good, {"--cutoff", "600"}, {"--cutoff 600 Hz: expected a cut-off below the Nyquist frequency 500 Hz"});
+    expect_fit_error(good, {"--cutoff", "600"}, {"cut-off 600 Hz: expected a cut-off below the Nyquist frequency 500 Hz"});
   }
 }
 
@@ -325,14 +324,17 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   const pgnn::json::Value rep = pgnn::json::parse_file(dir / "model.report.json");
   CHECK(rep.at("status").as_string() == "ok");
   CHECK(rep.at("method").as_string() == "pgnn-op");
-  CHECK(rep.at("samples").as_number() == 2900);
+  // Edges: the filter's settling time at the chosen cut-off, dropped at both ends.
+  const double edge = rep.at("data").at("preprocessing").at("edge_begin").as_number();
+  CHECK(edge > 2);
+  CHECK(rep.at("samples").as_number() == 3000 - 2 * edge);
   for (const char* k : {"ma", "rms", "inf", "relative"}) CHECK(rep.at("residual").at(k).as_number() >= 0);
   CHECK(rep.at("residual").at("relative").as_number() < 0.2);
   CHECK(rep.at("rms_fc").as_number() >= 0);
   CHECK(rep.at("split").at("train").as_number() > 2000);
   CHECK(rep.at("parameters").at("M").as_number() > 0);
   CHECK(rep.at("data").at("features").as_string() == "measured");
-  CHECK(rep.at("data").at("preprocessing").at("filter_order").as_number() == 4);
+  CHECK(rep.at("data").at("preprocessing").at("options").at("filter_order").as_number() == 4);
   for (const char* f : {"fit.csv", "fit.gp", "residual.csv", "loss.csv"}) CHECK(fs::exists(dir / ("plots/" + std::string(f))));
 
   r = run(dir, {"eval", "--model", dir / "model.json", "--data", dir / "log.csv", "--out", dir / "ff.csv", "--quiet"});
@@ -340,7 +342,7 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   REQUIRE(r.exit_code == 0);
   const std::string csv = slurp(dir / "ff.csv");
   CHECK(csv.rfind("t,f,f_M,f_C\n", 0) == 0);
-  CHECK(std::count(csv.begin(), csv.end(), '\n') == 2901);
+  CHECK(std::count(csv.begin(), csv.end(), '\n') == 3000 - 2 * edge + 1);
   const pgnn::json::Value ev = pgnn::json::parse_file(dir / "ff.report.json");
   CHECK(ev.at("residual").at("relative").as_number() < 0.2);
   CHECK(ev.at("method").as_string() == "pgnn-op");
