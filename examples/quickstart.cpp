@@ -34,6 +34,6 @@ int main() {
   // -------------------------------------------------------------------------------------------
   const auto out = ff.evaluate(m);
   std::printf("%s after %ld iterations; test residual RMS %.4f V (physics part %.4f V); f(0.1, 0.2, 0) = %.4f V\n",
-              res.stop_reason.c_str(), res.iterations, rms(gather<double>(u - out.f, split.test)),
+              to_string(res.stop), res.iterations, rms(gather<double>(u - out.f, split.test)),
               rms(gather<double>(u - out.f_M, split.test)), f);
 }

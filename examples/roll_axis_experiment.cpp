@@ -164,7 +164,7 @@ ProgressCallback progress(const std::string& tag, bool tty) {
 }
 void report_training(const std::string& tag, const TrainResult& r, bool tty) {
   std::printf("%s    %s  %ld iterations (best at %ld), %s, validation MSE %.3e, %.1f s%s\n", tty ? "\r" : "", tag.c_str(),
-              r.iterations, r.best_iteration, r.stop_reason.c_str(), r.best_val, r.elapsed_s, tty ? "\x1b[K" : "");
+              r.iterations, r.best_iteration, to_string(r.stop), r.best_val, r.elapsed_s, tty ? "\x1b[K" : "");
   std::fflush(stdout);
 }
 

@@ -67,7 +67,7 @@ TEST_CASE("PGNN-OP recovers the unmodelled effects and stays out of the physical
     o.lambda = i == 0 ? 0.0 : 0.1;
     o.seed = 3;
     const TrainResult res = train_pgnn(ff, d.m, d.u, split, o);
-    REQUIRE(res.stop_reason == "early_stop");
+    REQUIRE(res.stop == StopReason::early_stop);
     const auto out = ff.evaluate(d.m);
     rms_res[i] = rms(gather<double>(d.u - out.f, split.test));
     const VectorX<double> fc = gather<double>(out.f_C, split.train);

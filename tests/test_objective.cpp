@@ -7,6 +7,7 @@
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/op/op_regularizer.hpp>
 #include <pgnn/train/pgnn_objective.hpp>
+#include <pgnn/train/trainer.hpp>
 
 using namespace pgnn;
 
@@ -195,4 +196,63 @@ TEST_CASE("Cached OP: a refresh gives U1^T g of fresh outputs; the pass-weighted
   const VectorX<double> biased = s0 + 0.25 * (s1 - s0);
   CHECK((mean_1 - biased).norm() <= 1e-12 * (1 + s1.norm()));
   CHECK((mean_1 - s1).norm() > 0.5 * (s1 - s0).norm());
+}
+
+TEST_CASE("Cached OP with the trainer's batch sequence: E[s] = U1^T g(theta) at a plain and at a wrapping batch",
+          "[objective][op]") {
+  // N = 48 training samples, B = 20: batches 1 and 2 are plain draws (R = 48, 28), batch 3 wraps
+  // (the old pass's last 8 and 12 of the 40 others in a new pass). Cache refreshed at th0, batches
+  // 1-2 at th1, batch 3 at th2: with the pass weights (detail::pass_stale_weight) the mean of the
+  // gradient's s over many shuffles is U1^T g at th1 (batch 2) and at th2 (batch 3), as documented.
+  Fixture fx(false);
+  VectorX<double> zscale = VectorX<double>::Ones(fx.model.num_params());
+  PgnnObjective<RollAxisModeld> obj(fx.model, fx.m, fx.u, fx.T, fx.idx, fx.net, fx.zeta0, zscale, 0.1, &fx.basis, true);
+  const Index N = obj.samples(), B = 20;
+  REQUIRE(N == 48);
+  const VectorX<double> th0 = obj.initial_theta(fx.net);
+  VectorX<double> th1 = th0, th2 = th0;
+  for (Index i = 0; i < obj.num_net(); ++i) {
+    th1(i) += 0.05 * std::sin(1.3 * double(i) + 0.2);
+    th2(i) += 0.1 * std::cos(0.7 * double(i));
+  }
+  MatrixX<double> Tt(fx.T.rows(), N);
+  for (Index k = 0; k < N; ++k) Tt.col(k) = fx.T.col(fx.idx[std::size_t(k)]);
+  auto fresh_s = [&](const VectorX<double>& th) {
+    Mlpd net = fx.net;
+    net.params() = th.head(obj.num_net());
+    return VectorX<double>(fx.basis.U1.transpose() * net.predict(Tt).transpose());
+  };
+  const VectorX<double> s1 = fresh_s(th1), s2 = fresh_s(th2);
+  const int runs = 3000;
+  const Index r = s1.size();
+  VectorX<double> sum2 = VectorX<double>::Zero(r), sq2 = sum2, sum3 = sum2, sq3 = sum2, g;
+  for (int seed = 1; seed <= runs; ++seed) {
+    obj.refresh_cache(th0);
+    BatchSampler sampler(N, B, std::uint64_t(seed));
+    for (int t = 1; t <= 3; ++t) {
+      const std::vector<Index>& batch = sampler.next();
+      const detail::StaleWeight w = detail::pass_stale_weight(sampler, N, B);
+      CHECK(w.from == (t == 3 ? 8 : 0));
+      obj.set_stale_weight(w.weight, w.from);
+      obj.gradient(t == 3 ? th2 : th1, batch, g);
+      const VectorX<double>& s = obj.op_gradient_coefficients();
+      if (t == 2) {
+        sum2 += s;
+        sq2 += s.cwiseAbs2();
+      } else if (t == 3) {
+        sum3 += s;
+        sq3 += s.cwiseAbs2();
+      }
+    }
+  }
+  auto check_mean = [&](const VectorX<double>& sum, const VectorX<double>& sq, const VectorX<double>& exact) {
+    const VectorX<double> mean = sum / runs;
+    for (Index i = 0; i < r; ++i) {
+      const double sd = std::sqrt(std::max(0.0, sq(i) / runs - mean(i) * mean(i)));
+      INFO("component " << i << ": mean " << mean(i) << ", exact " << exact(i) << ", sd " << sd);
+      CHECK(std::abs(mean(i) - exact(i)) <= 5 * sd / std::sqrt(double(runs)) + 1e-12 * (1 + exact.norm()));
+    }
+  };
+  check_mean(sum2, sq2, s1);
+  check_mean(sum3, sq3, s2);
 }

@@ -105,6 +105,11 @@ TEST_CASE("Linear-axis fit recovers M, Fv, Fc and offset; Fc stays non-negative"
   const VectorX<double> un = model.evaluate(m, zn);
   const auto fn = fit_physical(model, m, un, VectorX<double>::Zero(4));
   CHECK(fn.zeta(2) == 0.0);
+  // Held at its bound: reported as such, with no standard error; the others keep theirs.
+  CHECK(fn.at_bound[2]);
+  CHECK(fn.std_error(2) == 0.0);
+  CHECK(!fit.at_bound[2]);
+  for (int i : {0, 1, 3}) CHECK(!fn.at_bound[std::size_t(i)]);
   PhysicalFitOptions<double> free;
   free.nonnegative = false;
   CHECK(fit_physical(model, m, un, VectorX<double>::Zero(4), free).zeta(2) == Approx(-5).epsilon(1e-6));
@@ -124,4 +129,36 @@ TEST_CASE("A record without motion is rejected with a report of what cannot be i
   CHECK_THROWS_WITH(fit_physical(lin, onedir, u, VectorX<double>::Zero(4)), Catch::Contains("free direction"));
   CHECK_THROWS_WITH(fit_physical(model, m, u, VectorX<double>::Zero(3)), Catch::Contains("expected 5 initial parameters"));
   CHECK_THROWS_WITH(fit_physical(model, m, VectorX<double>::Zero(5), z0), Catch::Contains("different lengths"));
+}
+
+TEST_CASE("Standard errors of an ill-conditioned fit match sigma^2 (X^T X)^-1 from a long-double QR", "[fit][std-error]") {
+  // qdd = 1 + 2e-7 s_k: the inertia and offset columns are nearly collinear (cond(J) ~ 1e7 after
+  // column scaling, cond(J^T J) ~ 1e14). Forming J^T J in double loses about half of the digits
+  // of the small direction; the SVD of J keeps them.
+  AugmentedModel<LinearAxisModeld> model;
+  model.base.v_eps = 1e-3;
+  Motion<double> m = excitation<double>(4000, 0.001);
+  SplitMix64 r(4);
+  for (Index k = 0; k < m.size(); ++k) m.qdd(k) = 1.0 + 2e-7 * (2 * r.uniform() - 1);
+  VectorX<double> zt(4);
+  zt << 95.1, 203.5, 20.4, 3.16;
+  VectorX<double> u = model.evaluate(m, zt);
+  for (Index k = 0; k < u.size(); ++k) u(k) += 0.5 * r.normal();
+  const auto fit = fit_physical(model, m, u, zt);
+  REQUIRE(fit.identifiability.full_rank());
+  using LD = long double;
+  const MatrixX<double> X = model.jacobian(m, fit.zeta);
+  const Eigen::Matrix<LD, Eigen::Dynamic, Eigen::Dynamic> Xl = X.cast<LD>();
+  // (X^T X)^-1 = R^-1 R^-T from a long-double QR of X (error ~ cond(X) * 1e-19).
+  using MatL = Eigen::Matrix<LD, Eigen::Dynamic, Eigen::Dynamic>;
+  const Eigen::HouseholderQR<MatL> qr(Xl);
+  const MatL R = qr.matrixQR().topRows(4).template triangularView<Eigen::Upper>();
+  const MatL Ri = R.inverse();
+  const MatL C = Ri * Ri.transpose();
+  const LD sigma2 = LD(fit.rss) / LD(m.size() - 4);
+  for (int i = 0; i < 4; ++i) {
+    const double ref = double(std::sqrt(sigma2 * C(i, i)));
+    INFO(model.parameter_name(i) << ": std error " << fit.std_error(i) << ", reference " << ref);
+    CHECK(fit.std_error(i) == Approx(ref).epsilon(1e-6));
+  }
 }

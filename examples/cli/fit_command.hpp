@@ -281,13 +281,13 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
       });
     }
     progress.finish();
-    if (tr.stop_reason == "interrupted") {
+    if (tr.stop == StopReason::interrupted) {
       status = "interrupted";
       message = "interrupted by SIGINT at iteration " + std::to_string(tr.iterations) +
                 "; the best model so far (iteration " + std::to_string(tr.best_iteration) + ") was saved";
-    } else if (tr.stop_reason.rfind("diverged", 0) == 0) {
+    } else if (tr.stop == StopReason::diverged) {
       status = "diverged";
-      message = "training " + tr.stop_reason + " Setting to change: --learning-rate (now " +
+      message = "training " + tr.message + " Setting to change: --learning-rate (now " +
                 format_number(o.learning_rate) + "; try 10x smaller); also check --input-scale and --position-unit";
     }
   }
@@ -376,7 +376,7 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
     t["iterations"] = static_cast<double>(tr.iterations);
     t["best_iteration"] = static_cast<double>(tr.best_iteration);
     t["best_validation_loss"] = number_or_null(tr.best_val);
-    t["stop_reason"] = tr.stop_reason;
+    t["stop_reason"] = to_string(tr.stop);
     t["elapsed_s"] = tr.elapsed_s;
     t["op_rank"] = tr.op_rank;
     json::Value hist = json::Value::array();
@@ -456,7 +456,7 @@ int fit_with(const ArgParser& p, const FitOptions& o, const LoadedData& d) {
          format_number(100 * res_j.at("relative").as_number()) + " % (physical model: " +
          format_number(100 * pf.at("residual").at("relative").as_number()) + " %), rms " +
          format_number(res_j.at("rms").as_number()) + ", rms f_C " + format_number(r.at("rms_fc").as_number());
-    if (trained) s += "\n  training: " + tr.stop_reason + " after " + std::to_string(tr.iterations) + " iterations";
+    if (trained) s += "\n  training: " + std::string(to_string(tr.stop)) + " after " + std::to_string(tr.iterations) + " iterations";
     s += "\n  wrote " + o.out + " and " + o.report;
     if (!o.plot_dir.empty()) s += " and figures in " + o.plot_dir;
     std::fprintf(stderr, "%s\n", s.c_str());

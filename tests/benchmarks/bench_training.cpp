@@ -263,10 +263,10 @@ void seed_runs(const Problem& P, long seeds, long max_it, bool json, const std::
       std::printf("{\"bench\":\"train_to_stop_seed\",\"mode\":\"lambda0\",\"n\":%ld,\"seed\":%ld,\"seconds\":%.4f,\"iterations\":%ld,"
                   "\"best_iteration\":%ld,\"val_loss\":%.6e,\"test_rms\":%.6e,\"stop\":\"%s\"}\n",
                   long(P.rec.u.size()), s, q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms,
-                  q.res.stop_reason.c_str());
+                  to_string(q.res.stop));
     else
       std::printf("  seed %3ld  %7.2f s  %6ld it (best %6ld)  val loss %.4e  test RMS %.4e  %s\n", s, q.res.elapsed_s, q.res.iterations,
-                  q.res.best_iteration, q.res.best_val, q.test_rms, q.res.stop_reason.c_str());
+                  q.res.best_iteration, q.res.best_val, q.test_rms, to_string(q.res.stop));
     std::fflush(stdout);
   }
   const Spread t = spread(secs), i = spread(its), v = spread(vals);
@@ -342,11 +342,11 @@ int main(int argc, char** argv) {
       std::printf("{\"bench\":\"train_to_stop\",\"mode\":\"%s\",\"n\":%ld,\"seconds\":%.4f,\"iterations\":%ld,\"best_iteration\":%ld,"
                   "\"val_loss\":%.6e,\"test_rms\":%.6e,\"rms_fc\":%.6e,\"fc_inside_U1\":%.4e,\"stop\":\"%s\"}\n",
                   name.c_str(), long(n), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc,
-                  q.inside, q.res.stop_reason.c_str());
+                  q.inside, to_string(q.res.stop));
     else
       std::printf("  %-17s %7.2f s  %6ld it (best %6ld)  val loss %.4e  test RMS %.4e  RMS(f_C) %.4e  |P_U1 f_C|/|f_C| %.3e  %s\n",
                   name.c_str(), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc, q.inside,
-                  q.res.stop_reason.c_str());
+                  to_string(q.res.stop));
   }
   if (seeds > 1) seed_runs(P, seeds, max_it, json, dir);
   return 0;

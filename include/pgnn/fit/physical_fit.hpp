@@ -7,7 +7,10 @@
 //     never moved along: free directions keep their initial value. Non-negative parameters are
 //     kept >= 0 by projection with an active set.
 //  3. Identifiability of the result, and standard errors from sigma^2 (J^T J)^+ (white-noise
-//     assumption; with autocorrelated residuals they are optimistic).
+//     assumption; with autocorrelated residuals they are optimistic), computed from the SVD of
+//     the column-scaled J itself (QR, then SVD of R), not from J^T J, whose condition number is
+//     the square of J's. A parameter held at its bound is conditioned on (like a fixed one): it
+//     gets no standard error (0, at_bound set) and is left out of the others' covariance.
 // A rank deficiency beyond the model's structural one (e.g. a record without motion) is an error
 // that names the parameters and directions.
 #include <cmath>
@@ -38,7 +41,8 @@ struct PhysicalFitOptions {
 template <class S>
 struct PhysicalFit {
   VectorX<S> zeta;
-  VectorX<S> std_error;          // +inf where not identifiable, 0 where fixed
+  VectorX<S> std_error;          // +inf where not identifiable, 0 where fixed or at its bound
+  std::vector<bool> at_bound;    // per parameter: held at its bound (0) by the non-negativity
   S rss = S(0);
   S rms = S(0);
   Index samples = 0;
@@ -183,28 +187,43 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
   out.samples = m.size();
   out.rms = std::sqrt(rss / S(m.size()));
   out.std_error = VectorX<S>::Zero(p);
+  out.at_bound.assign(std::size_t(p), false);
   {
+    // Active bounds: at 0 with the residual pulling further down (the LM projection held it).
+    const VectorX<S> grad = J.transpose() * r;
     std::vector<Index> freei;
-    for (int i = 0; i < p; ++i)
-      if (!fixed[static_cast<std::size_t>(i)]) freei.push_back(i);
-    MatrixX<S> Jf(J.rows(), Index(freei.size()));
+    for (int i = 0; i < p; ++i) {
+      if (fixed[static_cast<std::size_t>(i)]) continue;
+      if (bounded(i) && zeta(i) <= S(0) && grad(i) <= S(0)) {
+        out.at_bound[std::size_t(i)] = true;
+        continue;
+      }
+      freei.push_back(i);
+    }
+    const Index q = Index(freei.size());
+    MatrixX<S> Jf(J.rows(), q);
     for (std::size_t c = 0; c < freei.size(); ++c) Jf.col(Index(c)) = J.col(freei[c]);
     const Index dof = m.size() - out.identifiability.rank;
     const S sigma2 = dof > 0 ? rss / S(dof) : S(0);
-    // Covariance via the truncated pseudo-inverse of the column-scaled normal matrix.
-    VectorX<S> norms(Jf.cols());
-    for (Index j = 0; j < Jf.cols(); ++j) {
+    // Covariance sigma^2 V S^-2 V^T of the column-scaled J_f = Q U S V^T, truncated like the rank.
+    VectorX<S> norms(q);
+    for (Index j = 0; j < q; ++j) {
       norms(j) = Jf.col(j).norm();
       if (norms(j) > S(0)) Jf.col(j) /= norms(j);
     }
-    Eigen::JacobiSVD<MatrixX<S>> svd(Jf.transpose() * Jf, Eigen::ComputeFullV);
-    const VectorX<S>& sv = svd.singularValues();
-    MatrixX<S> Vs = svd.matrixV();
-    for (Index i = 0; i < sv.size(); ++i) Vs.col(i) *= (sv(i) > opt.rank_rtol * opt.rank_rtol * sv(0)) ? S(1) / std::sqrt(sv(i)) : S(0);
-    for (std::size_t c = 0; c < freei.size(); ++c) {
-      const Index i = freei[c];
-      if (!out.identifiability.identifiable[static_cast<std::size_t>(i)]) out.std_error(i) = std::numeric_limits<S>::infinity();
-      else out.std_error(i) = std::sqrt(sigma2 * Vs.row(Index(c)).squaredNorm()) / norms(Index(c));
+    if (q > 0) {
+      Eigen::HouseholderQR<MatrixX<S>> qr(Jf);
+      const MatrixX<S> R = qr.matrixQR().topRows(q).template triangularView<Eigen::Upper>();
+      Eigen::JacobiSVD<MatrixX<S>> svd(R, Eigen::ComputeFullV);
+      const VectorX<S>& sv = svd.singularValues();
+      MatrixX<S> Vs = svd.matrixV();
+      for (Index i = 0; i < sv.size(); ++i) Vs.col(i) *= (sv(i) > opt.rank_rtol * sv(0)) ? S(1) / sv(i) : S(0);
+      for (std::size_t c = 0; c < freei.size(); ++c) {
+        const Index i = freei[c];
+        if (!out.identifiability.identifiable[static_cast<std::size_t>(i)] || !(norms(Index(c)) > S(0)))
+          out.std_error(i) = std::numeric_limits<S>::infinity();
+        else out.std_error(i) = std::sqrt(sigma2 * Vs.row(Index(c)).squaredNorm()) / norms(Index(c));
+      }
     }
   }
   return out;

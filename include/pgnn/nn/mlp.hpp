@@ -92,6 +92,16 @@ public:
     }
   }
 
+  // Zero output layer: the network outputs 0 everywhere while its hidden layers keep their
+  // weights, so the gradient of w_out is non-zero and training can start from g = 0.
+  void zero_output() noexcept { params_.segment(output_offset(), width(num_layers())).setZero(); }
+  // 1 for the weights (W_l, w_out), 0 for the biases: the entries weight decay applies to.
+  VectorX<S> weight_mask() const {
+    VectorX<S> w = VectorX<S>::Ones(num_params());
+    for (int l = 1; l <= num_layers(); ++l) w.segment(bias_offset(l), width(l)).setZero();
+    return w;
+  }
+
   // Batch forward: X is inputs x B, returns 1 x B network outputs; keeps activations in ws.
   void forward(const Eigen::Ref<const MatrixX<S>>& X, RowVectorX<S>& y, Workspace& ws) const {
     const Index B = X.cols();

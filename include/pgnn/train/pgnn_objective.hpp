@@ -6,10 +6,16 @@
 //   J_B = (N/B) sum_{k in B} eps_k^2 + lambda ||s||^2,
 //   dJ_B/dg_k = (N/B) (-2 eps_k + 2 lambda U1[k,:] s),
 // where s = U1^T g is kept up to date from a per-sample cache of network outputs (O(B r) per
-// step). The cache entries outside the batch are stale (up to a pass over the data old); the
-// gradient's s adds (w - 1) d, d = U1[batch,:]^T (g_batch - cache_batch), to the cache sum, with a
-// weight w set by the trainer (set_stale_weight; train_pgnn's default: R/B, R the samples not yet
-// drawn in the current pass, which removes the staleness bias of those samples in expectation).
+// step). The cache entries outside the batch are stale (as old as their last draw); the
+// gradient's s adds (w - 1) d_P, d_P = U1[P,:]^T (g_P - cache_P), to the cache sum, where P are
+// the batch positions from `from` on and w is set by the trainer (set_stale_weight).
+// What holds (train_pgnn's default, w = |pool| / |P|): if the positions P are a uniform draw from a
+// pool of samples (the samples of the current pass not drawn before), then, given the history,
+//   E[s] = U1^T h,  h_k = g_k(theta) on the pool and on the batch, h_k = cache_k elsewhere,
+// i.e. the pool's staleness is removed in expectation, and the samples drawn earlier in the pass
+// keep theirs (their output at their last draw, at most one pass old): the estimate is unbiased
+// only while theta has not moved since those draws. The penalty gradient lambda ||s||^2 is
+// quadratic in s, so it carries in addition a variance term (of order r/B for B samples and rank r).
 // With B = N (and w = 1) the estimate is the exact J and gradient. The exact mode recomputes s and
 // the penalty gradient over all N samples every step instead (reference, O(N) per step).
 #include <algorithm>
@@ -148,16 +154,20 @@ public:
       } else {
         // d = U1[batch,:]^T (g_batch - gcache_batch): the batch's part of the cache's staleness.
         d_.setZero(s_.size());
+        dw_.setZero(s_.size());
         for (Index b = 0; b < B; ++b) {
           const Index k = pos[std::size_t(b)];
+          if (b == op_from_) dw_ = d_;  // d_ before the weighted part
           d_ += basis_->U1.row(k).transpose() * (g_(b) - gcache_(k));
           gcache_(k) = g_(b);
         }
+        if (op_from_ >= B) dw_ = d_;
+        dw_ = d_ - dw_;  // the weighted part d_P
         s_ += d_;
-        // The gradient's s: the updated cache sum plus (w - 1) d, the batch's staleness
-        // extrapolated to the samples it stands for (w = 1: the plain cache).
+        // The gradient's s: the updated cache sum plus (w - 1) d_P, the staleness of the drawn
+        // part extrapolated to the pool it stands for (w = 1: the plain cache).
         sh_ = s_;
-        if (op_w_ != S(1)) sh_ += (op_w_ - S(1)) * d_;
+        if (op_w_ != S(1)) sh_ += (op_w_ - S(1)) * dw_;
         J += lambda_ * sh_.squaredNorm();
         for (Index b = 0; b < B; ++b) dy_(b) += c * S(2) * lambda_ * basis_->U1.row(pos[std::size_t(b)]).dot(sh_);
       }
@@ -186,11 +196,14 @@ public:
     return J;
   }
 
-  // Cached OP mode: the weight w of the batch's staleness d = U1[batch,:]^T (g - gcache) in the
-  // gradient's s = U1^T gcache + (w - 1) d (after the cache update). 1 (default): the plain cache;
-  // R/B, with the batch drawn uniformly from R samples whose cache entries are all older than the
-  // batch's, estimates U1^T g over those R without bias. With B = N and w = 1 the gradient is exact.
-  void set_stale_weight(S w) noexcept { op_w_ = w; }
+  // Cached OP mode: the weight w of the staleness d_P = U1[P,:]^T (g - gcache) of the batch
+  // positions P = pos[from..B) in the gradient's s = U1^T gcache + (w - 1) d_P (after the cache
+  // update). 1 (default): the plain cache; |pool| / |P| for P drawn uniformly from a pool: see the
+  // header comment for what that estimates. With B = N and w = 1 the gradient is exact.
+  void set_stale_weight(S w, Index from = 0) noexcept {
+    op_w_ = w;
+    op_from_ = from;
+  }
   S stale_weight() const noexcept { return op_w_; }
   // s = U1^T gcache (cached OP mode; empty before the first refresh or gradient).
   const VectorX<S>& op_cache_coefficients() const noexcept { return s_; }
@@ -221,8 +234,9 @@ private:
   typename Mlp<S>::Workspace wse_;
   VectorX<S> se_, gR_;
   static constexpr Index kRefreshBlock = 2048;
-  VectorX<S> gcache_, s_, d_, sh_;
+  VectorX<S> gcache_, s_, d_, dw_, sh_;
   S op_w_ = S(1);
+  Index op_from_ = 0;
   VectorX<S> zeta_, fM_, eps_, gn_, gz_;
 };
 
