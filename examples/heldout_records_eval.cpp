@@ -63,7 +63,7 @@ struct Args {
   std::string what = "kuka", data;
   int axis = 1;
   std::uint64_t seed_from = 1, seed_to = 3;
-  double lambda = 0.1, weight_decay = 0, margin = 0.01, fc = 0;
+  double lambda = 0.1, weight_decay = 0, margin = TrainOptions<double>{}.physical_margin, fc = 0;
   bool keep_physical = true, interleaved = false;
   long eval_interval = 0, min_iterations = 0;
   int hidden = 30;
