@@ -298,9 +298,7 @@ TEST_CASE("min_iterations: evaluations during the warm-up do not count towards p
 }
 
 // The cached OP estimator's default stale correction follows the exact OP term (recomputed over all
-// N samples each step): after training the part of f_C inside span(U1) agrees within 1.5x (seen:
-// 0.93-1.09x over seeds 1-4). The former default (the plain cache, refreshed at every validation)
-// gave 0.27x and 1.6x for these seeds.
+// N samples each step): after training the part of f_C inside span(U1) agrees within 1.5x.
 TEST_CASE("The cached OP estimator ends with as much of f_C inside span(U1) as the exact OP term", "[train][op]") {
   const auto d = make_data<double>(6000);
   const Split sp = make_split(d.m.size(), SplitOptions{});
