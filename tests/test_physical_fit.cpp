@@ -153,7 +153,7 @@ TEST_CASE("Standard errors of an ill-conditioned fit match sigma^2 (X^T X)^-1 fr
   using MatL = Eigen::Matrix<LD, Eigen::Dynamic, Eigen::Dynamic>;
   const Eigen::HouseholderQR<MatL> qr(Xl);
   const MatL R = qr.matrixQR().topRows(4).template triangularView<Eigen::Upper>();
-  const MatL Ri = R.inverse();
+  const MatL Ri = R.triangularView<Eigen::Upper>().solve(MatL::Identity(4, 4));
   const MatL C = Ri * Ri.transpose();
   const LD sigma2 = LD(fit.rss) / LD(m.size() - 4);
   for (int i = 0; i < 4; ++i) {
