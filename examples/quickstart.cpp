@@ -21,7 +21,7 @@ double pgnn_part(const Motion<double>& m, const VectorX<double>& u, double Ts, d
   ff.zeta = fit_physical(ff.model, mt, gather(u, split.train), zeta0).zeta;  // best physical fit
   TrainOptions<double> opt;                                  // 2x30 tanh, Adam, lambda = 0.1 (OP)
   const TrainResult res = train_pgnn(ff, m, u, split, opt);
-  std::printf("%s after %ld iterations; test RMS of u - f: %.4f V\n", res.stop_reason.c_str(), res.iterations,
+  std::printf("%s after %ld iterations; test RMS of u - f: %.4f V\n", to_string(res.stop), res.iterations,
               rms(gather<double>(u - ff.evaluate(m).f, split.test)));
   save_model(ff, "pgnn_op.model.json");
 

@@ -46,7 +46,10 @@ struct FitOptions {
   double learning_rate = 1e-3;
   long batch_size = 256;
   int patience = 5;
-  long eval_interval = 0;
+  long eval_interval = 0;     // 0: automatic (the trainer's rule)
+  long warm_up = 0;           // --warm-up; 0: automatic
+  double weight_decay = 0.0;
+  std::string keep_physical = "on";
   long max_iterations = 100000;
   long long seed = 1;
   double train = 0.8, validation = 0.1, test = 0.1;
@@ -109,8 +112,15 @@ inline void add_fit_options(ArgParser& p, FitOptions& o) {
   p.add_int("--batch-size", "N", &o.batch_size, "minibatch size", 1, 100000000);
   p.add_int("--patience", "N", &o.patience, "early stopping: evaluations without improvement of the validation loss",
             1, 1000000000);
-  p.add_int("--eval-interval", "N", &o.eval_interval, "iterations between evaluations; 0 = one epoch", 0,
+  p.add_int("--eval-interval", "N", &o.eval_interval,
+            "iterations between evaluations; 0 = automatic: one epoch, at least 100 iterations", 0, 1000000000000LL);
+  p.add_int("--warm-up", "N", &o.warm_up,
+            "iterations before early stopping may stop; 0 = automatic: 10 evaluations, at least 2000", 0,
             1000000000000LL);
+  p.add_double("--weight-decay", "W", &o.weight_decay, "decoupled weight decay on the network weights", 0.0, 1e6);
+  p.add_choice("--keep-physical", &o.keep_physical, {"on", "off"},
+               "on: when the trained network does not beat the physical model on the validation samples by 5 %, "
+               "write the physical model (and say so); off: write the network anyway");
   p.add_int("--max-iterations", "N", &o.max_iterations, "maximum number of Adam iterations", 1, 1000000000000LL);
   p.add_int("--seed", "N", &o.seed, "seed of the initialisation, the minibatches and the random split", 0,
             9007199254740991LL);
@@ -147,7 +157,7 @@ inline void finish_fit_options(const ArgParser& p, FitOptions& o) {
   if (p.given("--op-subspace") && o.method != "pgnn-op") p.bad("--op-subspace", "goes with --method pgnn-op only");
   if (o.method == "physical") {
     for (const char* opt : {"--hidden", "--learning-rate", "--batch-size", "--patience", "--eval-interval",
-                            "--max-iterations", "--validation-data"})
+                            "--max-iterations", "--validation-data", "--warm-up", "--weight-decay", "--keep-physical"})
       if (p.given(opt)) p.bad(opt, "has no effect with --method physical (no network is trained)");
   }
   check_model_options(p, o.model);
@@ -363,6 +373,9 @@ TrainOutcome train_network(PgnnFeedforward<Base>& ff, const FitOptions& o, const
   to.seed = static_cast<std::uint64_t>(o.seed);
   to.hidden = o.hidden_widths;
   to.fixed_zeta = fixed_zeta;
+  to.min_iterations = o.warm_up;
+  to.weight_decay = o.weight_decay;
+  to.keep_physical = o.keep_physical == "on";
   to.stop_flag = interrupt_flag();
   TrainOutcome out;
   TrainResult& tr = out.result;
@@ -375,13 +388,13 @@ TrainOutcome train_network(PgnnFeedforward<Base>& ff, const FitOptions& o, const
     });
   }
   progress.finish();
-  if (tr.stop_reason == "interrupted") {
+  if (tr.stop == StopReason::interrupted) {
     out.status = "interrupted";
     out.message = "interrupted by SIGINT at iteration " + std::to_string(tr.iterations) +
                   "; the best model so far (iteration " + std::to_string(tr.best_iteration) + ") was saved";
-  } else if (tr.stop_reason.rfind("diverged", 0) == 0) {
+  } else if (tr.stop == StopReason::diverged) {
     out.status = "diverged";
-    out.message = "training " + tr.stop_reason + " Setting to change: --learning-rate (now " +
+    out.message = "training " + tr.message + " Setting to change: --learning-rate (now " +
                   format_number(o.learning_rate) + "; try 10x smaller); also check --input-scale and --position-unit";
   }
   json::Value t = json::Value::object();
@@ -393,13 +406,21 @@ TrainOutcome train_network(PgnnFeedforward<Base>& ff, const FitOptions& o, const
   t["learning_rate"] = o.learning_rate;
   t["batch_size"] = static_cast<double>(o.batch_size);
   t["patience"] = o.patience;
-  t["eval_interval"] = static_cast<double>(o.eval_interval);
+  t["eval_interval"] = static_cast<double>(tr.eval_interval);
+  t["warm_up"] = static_cast<double>(tr.min_iterations);
+  t["weight_decay"] = o.weight_decay;
+  t["keep_physical"] = o.keep_physical;
   t["max_iterations"] = static_cast<double>(o.max_iterations);
   t["seed"] = static_cast<double>(o.seed);
   t["iterations"] = static_cast<double>(tr.iterations);
   t["best_iteration"] = static_cast<double>(tr.best_iteration);
   t["best_validation_loss"] = number_or_null(tr.best_val);
-  t["stop_reason"] = tr.stop_reason;
+  t["stop_reason"] = to_string(tr.stop);
+  t["stop_message"] = tr.message;
+  // The guard: the network against the physical model it started from, on the validation samples.
+  t["physical_validation_loss"] = number_or_null(tr.physical_val);
+  t["network_beats_physical"] = tr.best_iteration > 0 && tr.best_val < tr.physical_val;
+  t["network_dropped"] = tr.network_dropped;
   t["elapsed_s"] = tr.elapsed_s;
   t["op_rank"] = tr.op_rank;
   json::Value hist = json::Value::array();
@@ -443,6 +464,8 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   r["pgnn_version"] = kVersion;
   r["samples"] = static_cast<double>(fd.size());
   r["method"] = o.method;
+  r["method_written"] = R.ff.method;  // "physical" when the guard dropped the network
+  r["network_dropped"] = R.trained && R.training.result.network_dropped;
   r["model"] = Base::kKind;
   json::Value consts = json::Value::object();
   for (const auto& kv : R.ff.model.base.constants()) consts[kv.first] = kv.second;
@@ -606,11 +629,22 @@ int fit_summary(const FitOptions& o, const FitData& fd, const FitResult<Base>& R
            format_number(100 * t.at("residual").at("relative").as_number()) + " % (physical model: " +
            format_number(100 * t.at("physical_residual").at("relative").as_number()) + " %)";
     if (R.trained)
-      s += "\n  training: " + R.training.result.stop_reason + " after " +
+      s += "\n  training: " + std::string(to_string(R.training.result.stop)) + " after " +
            std::to_string(R.training.result.iterations) + " iterations";
     s += "\n  wrote " + o.out + " and " + o.report;
     if (!o.plot_dir.empty()) s += " and figures in " + o.plot_dir;
     std::fprintf(stderr, "%s\n", s.c_str());
+  }
+  // The guard speaks even with --quiet: a model file without the network asked for is news.
+  if (R.trained && status == "ok") {
+    const TrainResult& tr = R.training.result;
+    if (tr.network_dropped)
+      std::fprintf(stderr, "pgnn fit: warning: %s; %s holds the physical model only (--keep-physical off keeps the network)\n",
+                   tr.message.c_str(), o.out.c_str());
+    else if (!(tr.best_iteration > 0 && tr.best_val < tr.physical_val))
+      std::fprintf(stderr, "pgnn fit: warning: the network does not beat the physical model on the validation samples "
+                           "(validation loss %.4g vs %.4g); it was kept because of --keep-physical off\n",
+                   tr.best_val, tr.physical_val);
   }
   if (status == "interrupted") {
     std::fprintf(stderr, "pgnn fit: %s; report status \"interrupted\"\n", R.training.message.c_str());
