@@ -23,6 +23,7 @@
 
 #include "args.hpp"
 #include "common.hpp"
+#include "cutoff.hpp"
 #include "data.hpp"
 #include "models.hpp"
 #include "plots.hpp"
@@ -436,7 +437,15 @@ inline int run_discover(int argc, char** argv) {
   if (o.idim_ls && o.model != "linear-axis") p.bad("--idim-ls", "needs --model linear-axis (a model linear in its parameters)");
   if (!o.report.empty()) prepare_output(p, "--report", o.report);
   if (!o.out.empty()) prepare_output(p, "--out", o.out);
-  const LoadedData d = load_data(o.data);
+  // The automatic cut-off is chosen by the model, as in pgnn fit (--idim-ls has its own).
+  std::string cutoff_reason;
+  if (!o.idim_ls)
+    with_model(o.model, [&](auto entry) {
+      cutoff_reason = choose_cutoff_for_model<decltype(entry)>(o.data, o.data.file, o.model_options, false, false, "discover");
+      return 0;
+    });
+  LoadedData d = load_data(o.data);
+  if (!cutoff_reason.empty()) d.prepared.cutoff_reason = cutoff_reason;
   return with_model(o.model, [&](auto entry) { return discover_detail::discover_with<decltype(entry)>(p, o, d); });
 }
 

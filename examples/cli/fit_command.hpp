@@ -13,6 +13,7 @@
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
 #include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/io/model_file.hpp>
+#include <pgnn/preprocess/time_grid.hpp>
 #include <pgnn/train/split.hpp>
 #include <pgnn/train/trainer.hpp>
 #include <pgnn/version.hpp>
@@ -24,6 +25,7 @@
 
 #include "args.hpp"
 #include "common.hpp"
+#include "cutoff.hpp"
 #include "data.hpp"
 #include "models.hpp"
 #include "plots.hpp"
@@ -60,6 +62,7 @@ struct FitOptions {
   bool quiet = false;
   double progress_every = 2.0;
   std::string command_line;
+  std::string cutoff_reason;  // set when the cut-off was chosen by the model (choose_cutoff_for_model)
 };
 
 inline std::string fit_notes() {
@@ -241,14 +244,14 @@ inline FitData load_records(const FitOptions& o) {
   const LoadedData& d0 = fd.first();
   fd.sample_time = d0.sample_time;
   std::vector<Motion<double>> motions;
+  // The model runs at one rate (the controller's), so every record must have it.
+  std::vector<double> times;
+  std::vector<std::string> names;
+  for (const FitRecord& r : fd.records) times.push_back(r.data.sample_time), names.push_back(r.data.options.file);
+  preprocess::check_same_sample_time(times, names, o.data.sample_time_tolerance);
   Index n = 0;
   for (FitRecord& r : fd.records) {
-    const double ts = r.data.sample_time;
-    // The model runs at one rate (the controller's), so every record must have it.
-    if (std::abs(ts - d0.sample_time) > 1e-6 * d0.sample_time)
-      throw Error(r.data.options.file + ": sample time " + format_number(ts) + " s differs from " +
-                  format_number(d0.sample_time) + " s of " + d0.options.file +
-                  "; every record of a fit must have the controller's sample time (resample the log)");
+    if (!o.cutoff_reason.empty()) r.data.prepared.cutoff_reason = o.cutoff_reason;
     r.begin = n;
     n += r.size();
     motions.push_back(r.data.motion);
@@ -694,6 +697,11 @@ inline int run_fit(int argc, char** argv) {
   if (!p.parse(argc, argv, 2)) return kExitOk;
   finish_fit_options(p, o);
   o.command_line = join_args(argc, argv);
+  with_model(o.model, [&](auto entry) {
+    o.cutoff_reason =
+        choose_cutoff_for_model<decltype(entry)>(o.data, o.data_files.front(), o.model_options, o.fix_mass, o.quiet, "fit");
+    return 0;
+  });
   const FitData fd = load_records(o);
   return with_model(o.model, [&](auto entry) { return fit_with<decltype(entry)>(p, o, fd); });
 }

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "../fit/physical_fit.hpp"
+#include "../fit/starting_fit.hpp"
 #include "record.hpp"
 
 namespace pgnn::preprocess {
@@ -105,7 +105,7 @@ struct PhysicalValidationScore {
     VectorX<double> ut, uv;
     gather(thin(tr), mt, ut);
     gather(thin(va), mv, uv);
-    const PhysicalFit<double> f = fit_physical(model, mt, ut, zeta0, fit_options);
+    const PhysicalFit<double> f = starting_fit(model, mt, ut, zeta0, fit_options);  // robust start (roll axis)
     const VectorX<double> e = model.evaluate(mv, f.zeta) - uv;
     return std::sqrt(e.squaredNorm() / double(e.size()));
   }
