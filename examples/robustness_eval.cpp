@@ -285,7 +285,8 @@ int main(int argc, char** argv) {
   const std::vector<std::uint64_t> seeds = tune ? std::vector<std::uint64_t>{1} : std::vector<std::uint64_t>{101, 102};
   std::printf("# seeds %s: %s (tuning seed 1, report seeds 101..102); criterion margin %g, scale %g\n",
               tune ? "tuning" : "report", quick ? "first only (--quick)" : "all", base.criterion.margin, base.criterion.scale);
-  std::printf("# held-out RMS / input noise: default | model-based | best fixed cut-off in hindsight; cut-offs [Hz]\n");
+  std::printf("# held-out RMS / input noise: model-free (library default without a model) | model-based (the pgnn fit "
+              "and discover default) | best fixed cut-off in hindsight; cut-offs [Hz]\n");
   int total = 0, within = 0, within_model = 0;
   double worst = 0, worst_model = 0;
   const auto t0 = std::chrono::steady_clock::now();
@@ -316,14 +317,14 @@ int main(int argc, char** argv) {
       worst_model = std::max(worst_model, qm);
       std::printf("%s seed %-3llu | %7.3f %7.3f %7.3f | %8.4g %8.4g %8.4g%s\n", s.name().c_str(),
                   (unsigned long long)seed, R.dflt, R.model, R.best, R.fc_default, R.fc_model, R.fc_best,
-                  q > 1.2 ? "  <- default > 1.2x best" : "");
+                  qm > 1.2 ? "  <- model-based > 1.2x best" : "");
       std::fflush(stdout);
     }
     if (quick) break;
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("# %d scenarios: default within 1.2x of the best in hindsight in %d (%.1f %%), worst %.2fx; "
-              "model-based %d (%.1f %%), worst %.2fx; %.0f s\n",
+  std::printf("# %d scenarios, within 1.2x of the best in hindsight: model-free %d (%.1f %%), worst %.2fx; "
+              "model-based (tool default) %d (%.1f %%), worst %.2fx; %.0f s\n",
               total, within, 100.0 * within / total, worst, within_model, 100.0 * within_model / total, worst_model, secs);
   return 0;
 }

@@ -454,8 +454,9 @@ TEST_CASE("pgnn CLI: several records are preprocessed each on its own and joined
   // Record b sits 1 rad away: joined before differencing, the jump would be a derivative spike.
   write(dir / "a.csv", synthetic_log(3000));
   write(dir / "b.csv", synthetic_log(3000, 1e-3, "\n", 1.0));
+  // 50 edge samples per record end (fixed, so the counts below are exact).
   const Run r = run(dir, {"fit", "--data", dir / "a.csv", "--data", dir / "b.csv", "--method", "physical",
-                          "--validation", "0", "--test", "0", "--out", dir / "m.json", "--quiet"});
+                          "--validation", "0", "--test", "0", "--edge-samples", "50", "--out", dir / "m.json", "--quiet"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
@@ -470,7 +471,7 @@ TEST_CASE("pgnn CLI: several records are preprocessed each on its own and joined
 
   // A comma list is the same as the repeated option.
   const Run r2 = run(dir, {"fit", "--data", dir / "a.csv," + dir / "b.csv", "--method", "physical", "--validation", "0",
-                           "--test", "0", "--out", dir / "m2.json", "--quiet"});
+                           "--test", "0", "--edge-samples", "50", "--out", dir / "m2.json", "--quiet"});
   REQUIRE(r2.exit_code == 0);
   CHECK(pgnn::json::parse_file(dir / "m2.report.json").at("samples").as_number() == 2 * 2900);
 }
@@ -484,7 +485,7 @@ TEST_CASE("pgnn CLI: --test-data and --validation-data hold whole records out", 
   write(dir / "c.csv", synthetic_log(3000, 1e-3, "\n", -0.05));
   const Run r = run(dir, {"fit", "--data", dir / "a.csv", "--validation-data", dir / "v.csv", "--test-data", dir / "b.csv",
                           "--test-data", dir / "c.csv", "--method", "pgnn-ls", "--hidden", "4", "--max-iterations", "200",
-                          "--out", dir / "m.json", "--quiet"});
+                          "--edge-samples", "50", "--out", dir / "m.json", "--quiet"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");

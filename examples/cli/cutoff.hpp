@@ -22,8 +22,15 @@ std::string choose_cutoff_for_model(DataOptions& d, const std::string& file, con
   PhysicalFitOptions<double> po;
   if (fix_mass) po.fixed = Entry::structurally_free();
   const preprocess::RawRecord raw = read_record(d, file);
-  const auto choice =
-      preprocess::choose_cutoff_by_model(raw, record_options(d), preprocess::physical_validation_score(model, Entry::initial_guess(), po));
+  preprocess::ModelCutoffChoice choice;
+  try {
+    choice = preprocess::choose_cutoff_by_model(raw, record_options(d),
+                                                preprocess::physical_validation_score(model, Entry::initial_guess(), po));
+  } catch (const Error&) {
+    // No cut-off gave a finite residual (a short record, data that cannot identify the model):
+    // the model-free rule chooses, and the fit reports what is wrong with the data.
+    return {};
+  }
   d.cutoff_hz = choice.cutoff_hz;
   if (!choice.warning.empty()) print_note(quiet, "pgnn " + std::string(command) + ": warning: " + choice.warning);
   return choice.reason;

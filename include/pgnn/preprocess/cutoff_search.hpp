@@ -29,10 +29,13 @@ struct ModelCutoffChoice {
   std::string warning;  // set when derivative noise, not the model, dominates the residual
 };
 
-// Log-spaced cut-offs from a few periods of the record to 0.45 fs, `per_octave` per octave.
+// Log-spaced cut-offs up to 0.45 fs, `per_octave` per octave. The lowest keeps the filter's settling
+// time (about 2.5 / fc for order 4) at most a twentieth of the record at each end, as the model-free
+// rule does with an eighth: the validation residual does not see the samples the edges cost, and a
+// record evaluated later (pgnn eval reuses the cut-off) must not be eaten by them.
 inline std::vector<double> cutoff_grid(double fs, std::size_t n, int per_octave = 2) {
   std::vector<double> g;
-  const double lo = std::max(8.0 * fs / double(n), 2e-4 * fs), hi = 0.45 * fs;
+  const double lo = std::max(50.0 * fs / double(n), 2e-4 * fs), hi = 0.45 * fs;
   for (double f = hi; f >= lo; f /= std::pow(2.0, 1.0 / per_octave)) g.insert(g.begin(), f);
   if (g.empty()) g.push_back(hi);
   return g;
