@@ -16,9 +16,10 @@ mkdir -p "$OUT"
 
 # The benchmark's preprocessing: force = gtau * u (gtau = 35.15065188248547 N/V); q_meas filtered by a
 # 4th-order Butterworth at 100 Hz forward and backward; central differences; 50 samples dropped at
-# each edge; decimation by 10. Exact sign in the Coulomb term (--v-eps 0, the default).
+# each edge; every 10th row (the script's row picking, --pick-every: an anti-alias --decimate that does not
+# also decimate the sign column in parallel fits worse, see docs/preprocessing.md). Exact sign in the Coulomb term (--v-eps 0, the default).
 COMMON=(--data "$DATA" --time t --position q_meas --reference q_ref --input u --position-unit m
-        --input-scale 35.15065188248547 --filter-order 4 --cutoff 100 --edge-samples 50 --decimate 10
+        --input-scale 35.15065188248547 --filter-order 4 --cutoff 100 --edge-samples 50 --pick-every 10
         --features measured --model linear-axis)
 BLOCK=(--split block --train 0.7 --validation 0.15 --test 0.15)
 TRAIN=(--hidden 30,30 --learning-rate 1e-3 --batch-size 256 --patience 20 --max-iterations 30000 --seed 1)

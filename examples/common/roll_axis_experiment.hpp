@@ -86,16 +86,16 @@ struct Config {
 
   Config() {
     gains = demo_gains();
-    // Batch size fixed; learning rate and warm-up (evaluations before min_iterations do not count
-    // towards patience) chosen by --select from {1e-3, 3e-3} x {0, 2000, 8000} on the selection
-    // seeds and trajectory: with lr 3e-3 the warm-up changed no network there.
+    // Batch size fixed; learning rate, warm-up (evaluations before min_iterations do not count
+    // towards patience; 0 = the trainer's automatic warm-up) and ILC trials chosen by --select
+    // from {1e-3, 3e-3} x {0, 2000, 8000} x {4, 8} on the selection seeds and trajectory only.
     train.batch_size = 256;
-    train.adam.learning_rate = 3e-3;
+    train.adam.learning_rate = 1e-3;
     train.max_iterations = 60000;
     // Validation every epoch (the trainer's default), patience 5 epochs.
     train.eval_interval = 0;
     train.patience = 5;
-    train.min_iterations = 0;
+    train.min_iterations = 8000;
     train.hidden = {30, 30};
   }
 };
