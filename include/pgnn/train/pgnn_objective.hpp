@@ -57,7 +57,8 @@ public:
     // Effect columns depend on the time-ordered record (state), not on zeta: compute once.
     const MatrixX<S> E = model.effect_columns(m);
     E_.resize(n, E.cols());
-    for (Index k = 0; k < n; ++k) E_.row(k) = E.row(idx[std::size_t(k)]);
+    if (E.cols() > 0)  // a row of a matrix without columns offsets a null pointer (UB)
+      for (Index k = 0; k < n; ++k) E_.row(k) = E.row(idx[std::size_t(k)]);
   }
 
   Index samples() const noexcept { return u_.size(); }
@@ -84,7 +85,7 @@ public:
     const auto ze = zeta.segment(kBL, nl - kBL);
     for (Index b = 0; b < B; ++b) {
       const Index k = pos[std::size_t(b)];
-      fM(b) = model_.base.row(m_.q(k), m_.qd(k), m_.qdd(k), zn).dot(zb) + E_.row(k).dot(ze);
+      fM(b) = model_.base.row(m_.q(k), m_.qd(k), m_.qdd(k), zn).dot(zb) + (E_.cols() > 0 ? E_.row(k).dot(ze) : S(0));
     }
   }
 
