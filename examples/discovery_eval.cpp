@@ -360,7 +360,7 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
 int main(int argc, char** argv) {
   int n_null = 200, n_seeds = 20;
   std::string out = "docs/discovery";
-  std::string emps = "/work/shared/data/emps/emps_train.csv";
+  std::string emps = "examples/data/emps/emps_train.csv";
   bool real_only = false, unseen = false, quick = false;
   std::uint64_t base = 2000;
   for (int i = 1; i < argc; ++i) {

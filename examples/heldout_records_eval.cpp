@@ -1,9 +1,9 @@
 // Held-out evaluation of the trainer's defaults on real logs: does the PGNN beat its physical
 // model on a record it was not trained on?
-//  kuka AXIS: /work/shared/data/kuka_kr300 (or --data DIR), axis 1 or 2. Fit the linear-axis model
+//  kuka AXIS: examples/data/kuka_kr300 (or --data DIR), axis 1 or 2. Fit the linear-axis model
 //             (M, Fv, Fc, offset) and train on record A (training: its first 85 %, validation: its
 //             last 15 %); report the relative error ||tau - f|| / ||tau|| on record B.
-//  emps:      /work/shared/data/emps decimated by 10 (100 Hz); the library's default 80/10/10
+//  emps:      examples/data/emps decimated by 10 (100 Hz); the library's default 80/10/10
 //             interleaved split; report the relative error on the test samples.
 // Preprocessing as the EMPS benchmark: 4th-order Butterworth filtfilt of q (cut-off --fc, Hz),
 // central differences for qd and qdd, --edge samples dropped at each end.
@@ -108,7 +108,7 @@ int main(int argc, char** argv) {
     Record train, test;
     Split split;
     if (a.what == "kuka") {
-      const std::string dir = a.data.empty() ? "/work/shared/data/kuka_kr300" : a.data;
+      const std::string dir = a.data.empty() ? "examples/data/kuka_kr300" : a.data;
       const double fc = a.fc > 0 ? a.fc : 20.0;
       const std::string ax = std::to_string(a.axis);
       train = load(dir + "/recording_A_axis" + ax + ".csv", "q_rad", "tau_motor_Nm", "time_s", 1.0, fc, 1, 10);
@@ -125,7 +125,7 @@ int main(int argc, char** argv) {
         for (Index k = cut; k < n; ++k) split.validation.push_back(k);
       }
     } else {
-      const std::string dir = a.data.empty() ? "/work/shared/data/emps" : a.data;
+      const std::string dir = a.data.empty() ? "examples/data/emps" : a.data;
       const double fc = a.fc > 0 ? a.fc : 100.0;
       train = load(dir + "/emps_train.csv", "q_meas", "u", "t", 35.15065188248547, fc, 10, 50);
       split = make_split(train.m.size(), SplitOptions{});
