@@ -5,7 +5,7 @@ CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 # ccache, when installed, is used for the compiles (CI installs it; it shares objects between clones).
 CMAKE_FLAGS += $(if $(shell command -v ccache 2>/dev/null),-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 
-.PHONY: all demo test configure clean
+.PHONY: all demo test configure format format-check clean
 
 all: configure
 	cmake --build $(BUILD) -j $(JOBS)
@@ -25,6 +25,13 @@ demo:
 	cmake --build $(BUILD) -j $(JOBS) --target roll_axis_experiment pgnn_cli
 	$(BUILD)/examples/roll_axis_experiment --out out/roll_axis
 	bash examples/emps_example.sh $(BUILD)/examples/pgnn out/emps
+
+# Sources in the style of .clang-format (clang-format 14); format-check is the CI's dry run.
+format:
+	bash .ci/format-check --fix
+
+format-check:
+	bash .ci/format-check
 
 clean:
 	rm -rf $(BUILD) out

@@ -62,7 +62,7 @@ struct EffectCase {
 
 // The simulated cable inertia term on the rows `rows` of a roll-axis record, and how much of it the
 // final model of a run leaves visible (see real_records.md).
-std::string cable_inertia_row(const RollAxisScenario& s, const DiscoveryReport<RollAxisModeld>& rep, const RecordSplit& split,
+std::string cable_inertia_row(const RollAxisScenario& s, const DiscoveryReport<RollAxisModeld>& rep, const Split& split,
                               std::uint64_t seed) {
   const auto& p = s.plant;
   const auto& m = s.data.m;
@@ -99,7 +99,7 @@ std::string cable_inertia_row(const RollAxisScenario& s, const DiscoveryReport<R
     se = std::sqrt(estimate_noise(q.r).lrv) / cp.norm();
     return cp.dot(q.r) / cp.squaredNorm();
   };
-  const Part tr = part(split.train), ho = part(split.heldout);
+  const Part tr = part(split.train), ho = part(split.test);
   const double n = double(tr.c.size());
   const VectorX<double> cp = perp(tr.T, tr.c);
   const MatrixX<double> Cp = perp(tr.T, tr.C);

@@ -17,6 +17,7 @@
 #include <pgnn/fit/physical_fit.hpp>
 #include <pgnn/io/csv.hpp>
 #include <pgnn/metrics.hpp>
+#include <pgnn/rows.hpp>
 #include <pgnn/models/linear_axis_model.hpp>
 #include <pgnn/signal/butterworth.hpp>
 #include <pgnn/train/trainer.hpp>
@@ -129,19 +130,19 @@ int main(int argc, char** argv) {
       const double fc = a.fc > 0 ? a.fc : 100.0;
       train = load(dir + "/emps_train.csv", "q_meas", "u", "t", 35.15065188248547, fc, 10, 50);
       split = make_split(train.m.size(), SplitOptions{});
-      test.m = Motion<double>{gather(train.m.q, split.test), gather(train.m.qd, split.test), gather(train.m.qdd, split.test)};
-      test.u = gather(train.u, split.test);
+      test.m = select_rows(train.m, split.test);
+      test.u = select_rows(train.u, split.test);
     }
     AugmentedModel<Model> model;
-    const Motion<double> mt{gather(train.m.q, split.train), gather(train.m.qd, split.train), gather(train.m.qdd, split.train)};
-    const PhysicalFit<double> pf = fit_physical(model, mt, gather(train.u, split.train), VectorX<double>::Zero(model.num_params()));
+    const Motion<double> mt = select_rows(train.m, split.train);
+    const PhysicalFit<double> pf = fit_physical(model, mt, select_rows(train.u, split.train), VectorX<double>::Zero(model.num_params()));
     PgnnFeedforward<Model> phys;
     phys.zeta = pf.zeta;
     // EMPS test samples are scattered: evaluate on the whole record and take them (effect-free model).
     auto test_error = [&](const PgnnFeedforward<Model>& ff) {
       if (a.what == "emps") {
         const auto out = ff.evaluate(train.m);
-        return relative_error(gather(train.u, split.test), gather(out.f, split.test));
+        return relative_error(select_rows(train.u, split.test), select_rows(out.f, split.test));
       }
       return relative_error(test.u, ff.evaluate(test.m).f);
     };

@@ -15,14 +15,13 @@ double pgnn_part(const Motion<double>& m, const VectorX<double>& u, double Ts, d
   ff.model.base.set_phi(phi);
   ff.sample_time = Ts;
   const Split split = make_split(m.size(), SplitOptions{});  // 80/10/10, interleaved with guards
-  VectorX<double> zeta0(5);
-  zeta0 << 5, 1, 1, 0.05, 0.05;                              // [m, J_xx, d, y, z] initial guess
-  const Motion<double> mt{gather(m.q, split.train), gather(m.qd, split.train), gather(m.qdd, split.train)};
-  ff.zeta = fit_physical(ff.model, mt, gather(u, split.train), zeta0).zeta;  // best physical fit
+  const VectorX<double> zeta0 = RollAxisModeld::initial_guess();  // [m, J_xx, d, y, z]
+  const Motion<double> mt = select_rows(m, split.train);
+  ff.zeta = fit_physical(ff.model, mt, select_rows(u, split.train), zeta0).zeta;  // best physical fit
   TrainOptions<double> opt;                                  // 2x30 tanh, Adam, lambda = 0.1 (OP)
   const TrainResult res = train_pgnn(ff, m, u, split, opt);
   std::printf("%s after %ld iterations; test RMS of u - f: %.4f V\n", to_string(res.stop), res.iterations,
-              rms(gather<double>(u - ff.evaluate(m).f, split.test)));
+              rms(select_rows(u - ff.evaluate(m).f, split.test)));
   save_model(ff, "pgnn_op.model.json");
 
   // In the controller: after construction nothing allocates, throws or locks.

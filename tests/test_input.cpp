@@ -6,6 +6,7 @@
 #include <pgnn/input/standardizer.hpp>
 #include <pgnn/models/augmented_model.hpp>
 #include <pgnn/models/linear_axis_model.hpp>
+#include <pgnn/rows.hpp>
 
 using namespace pgnn;
 
@@ -67,6 +68,36 @@ TEMPLATE_TEST_CASE("Streaming derivatives and T equal the batch ones on the same
   for (Index j = 1; j < n; ++j) check(sd.push(q(j)));
   check(sd.flush());
   CHECK(k == n);
+}
+
+TEMPLATE_TEST_CASE("select_rows picks rows of vectors, matrices, expressions and motions, in the given order", "[input][rows]",
+                   double, float) {
+  using S = TestType;
+  VectorX<S> v(6);
+  MatrixX<S> A(6, 2);
+  for (Index k = 0; k < 6; ++k) v(k) = S(k), A(k, 0) = S(10 + k), A(k, 1) = S(20 + k);
+  const std::vector<Index> idx{4, 0, 5, 5};
+  const VectorX<S> sv = select_rows(v, idx);
+  const MatrixX<S> sA = select_rows(A, idx);
+  REQUIRE(sv.size() == 4);
+  REQUIRE((sA.rows() == 4 && sA.cols() == 2));
+  for (Index k = 0; k < 4; ++k) {
+    CHECK(sv(k) == v(idx[std::size_t(k)]));
+    CHECK(sA(k, 0) == A(idx[std::size_t(k)], 0));
+    CHECK(sA(k, 1) == A(idx[std::size_t(k)], 1));
+  }
+  const VectorX<S> se = select_rows(v - S(2) * v, idx);  // an expression is evaluated before picking
+  for (Index k = 0; k < 4; ++k) CHECK(se(k) == -v(idx[std::size_t(k)]));
+  CHECK(select_rows(MatrixX<S>(6, 0), idx).rows() == 4);
+  CHECK(select_rows(v, {}).size() == 0);
+  Motion<S> m{v, S(2) * v, S(3) * v, {3}};
+  const Motion<S> sm = select_rows(m, idx);
+  REQUIRE(sm.size() == 4);
+  for (Index k = 0; k < 4; ++k) {
+    const Index i = idx[std::size_t(k)];
+    CHECK((sm.q(k) == m.q(i) && sm.qd(k) == m.qd(i) && sm.qdd(k) == m.qdd(i)));
+  }
+  CHECK(sm.starts.empty());  // selected rows are samples, not a record
 }
 
 TEST_CASE("Standardizer maps training statistics to zero mean and unit scale", "[input]") {

@@ -6,6 +6,7 @@
 
 #include <pgnn/fit/physical_fit.hpp>
 #include <pgnn/metrics.hpp>
+#include <pgnn/rows.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/nn/random.hpp>
 #include <pgnn/train/trainer.hpp>
@@ -47,15 +48,15 @@ TEST_CASE("PGNN-OP recovers the unmodelled effects and stays out of the physical
   AugmentedModel<RollAxisModeld> model;
   model.base.set_phi(0.35);
   const Split split = make_split(d.m.size(), SplitOptions{});
-  const Motion<double> mt{gather(d.m.q, split.train), gather(d.m.qd, split.train), gather(d.m.qdd, split.train)};
+  const Motion<double> mt = select_rows(d.m, split.train);
   VectorX<double> z0(5);
   z0 << 5, 1, 1, 0.05, 0.05;
-  const auto pf = fit_physical(model, mt, gather(d.u, split.train), z0);
+  const auto pf = fit_physical(model, mt, select_rows(d.u, split.train), z0);
 
   PgnnFeedforward<RollAxisModeld> phys;
   phys.model = model;
   phys.zeta = pf.zeta;
-  const double rms_phys = rms(gather<double>(d.u - phys.evaluate(d.m).f, split.test));
+  const double rms_phys = rms(select_rows(d.u - phys.evaluate(d.m).f, split.test));
 
   const OpBasis<double> basis = OpBasis<double>::from_columns(model.regressor(mt, pf.zeta.tail(2)));
   double rms_fc[2], inside[2], rms_res[2];
@@ -69,8 +70,8 @@ TEST_CASE("PGNN-OP recovers the unmodelled effects and stays out of the physical
     const TrainResult res = train_pgnn(ff, d.m, d.u, split, o);
     REQUIRE(res.stop == StopReason::early_stop);
     const auto out = ff.evaluate(d.m);
-    rms_res[i] = rms(gather<double>(d.u - out.f, split.test));
-    const VectorX<double> fc = gather<double>(out.f_C, split.train);
+    rms_res[i] = rms(select_rows(d.u - out.f, split.test));
+    const VectorX<double> fc = select_rows(out.f_C, split.train);
     rms_fc[i] = rms(fc);
     inside[i] = basis.coefficients(fc).norm();  // ||P_U1 f_C||
   }

@@ -5,6 +5,7 @@
 
 #include <pgnn/io/model_file.hpp>
 #include <pgnn/metrics.hpp>
+#include <pgnn/rows.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/nn/random.hpp>
 #include <pgnn/train/trainer.hpp>
@@ -104,7 +105,7 @@ TEST_CASE("Early stopping restores the best validation parameters; a callback ca
   CHECK(r.best_val == best);
   // The restored model reproduces the best validation loss.
   const auto out = ff.evaluate(d.m);
-  const VectorX<double> e = gather<double>(d.u - out.f, sp.validation);
+  const VectorX<double> e = select_rows(d.u - out.f, sp.validation);
   CHECK(e.squaredNorm() / double(e.size()) == Approx(best).epsilon(1e-9));
   CHECK(seen.front().elapsed_s >= 0);
   auto ff2 = start(d);
@@ -140,9 +141,9 @@ TEMPLATE_TEST_CASE("Training reduces the residual in float and double, with both
     o.subspace = sub;
     o.max_iterations = 3000;
     auto ff = start(d);
-    const auto before = rms(gather<S>(d.u - ff.evaluate(d.m).f, sp.test));
+    const auto before = rms(select_rows(d.u - ff.evaluate(d.m).f, sp.test));
     const TrainResult r = train_pgnn(ff, d.m, d.u, sp, o);
-    const auto after = rms(gather<S>(d.u - ff.evaluate(d.m).f, sp.test));
+    const auto after = rms(select_rows(d.u - ff.evaluate(d.m).f, sp.test));
     INFO("subspace " << op_subspace_name(sub) << ": test RMS " << before << " -> " << after << ", OP rank " << r.op_rank);
     CHECK(after < before / 3);
     CHECK(r.op_rank == (sub == OpSubspace::regressor ? 3 : 4));
@@ -158,9 +159,9 @@ struct Scaled {
 Scaled scaled_coordinates(const Data<double>& d, const Split& sp, const VectorX<double>& zeta0) {
   AugmentedModel<RollAxisModeld> model;
   Scaled s;
-  s.J = detail::gather_rows<double>(model.jacobian(d.m, zeta0), sp.train);
+  s.J = select_rows(model.jacobian(d.m, zeta0), sp.train);
   const Identifiability<double> id = analyze_identifiability<double>(s.J, model.parameter_names());
-  const double urms = rms(gather<double>(d.u, sp.train));
+  const double urms = rms(select_rows(d.u, sp.train));
   s.zscale.resize(5);
   for (int i = 0; i < 5; ++i) {
     const double c = std::sqrt(s.J.col(i).squaredNorm() / double(s.J.rows()));
@@ -304,7 +305,7 @@ TEST_CASE("The cached OP estimator ends with as much of f_C inside span(U1) as t
   const Split sp = make_split(d.m.size(), SplitOptions{});
   const auto basis = [&] {
     AugmentedModel<RollAxisModeld> model;
-    const Motion<double> mt{gather(d.m.q, sp.train), gather(d.m.qd, sp.train), gather(d.m.qdd, sp.train)};
+    const Motion<double> mt = select_rows(d.m, sp.train);
     return OpBasis<double>::from_columns(model.regressor(mt, d.zeta.tail(2)));
   }();
   auto inside = [&](bool exact, std::uint64_t seed) {
@@ -314,7 +315,7 @@ TEST_CASE("The cached OP estimator ends with as much of f_C inside span(U1) as t
     o.op_exact = exact;
     auto ff = start(d);
     train_pgnn(ff, d.m, d.u, sp, o);
-    return double(basis.fraction_inside(gather<double>(ff.evaluate(d.m).f_C, sp.train)));
+    return double(basis.fraction_inside(select_rows(ff.evaluate(d.m).f_C, sp.train)));
   };
   for (std::uint64_t seed : {1, 4}) {
     const double ex = inside(true, seed), cached = inside(false, seed);
@@ -338,7 +339,7 @@ TEMPLATE_TEST_CASE("Training starts at the physical model: the output layer is z
   CHECK(ff.net.W(1).norm() > S(0));  // the hidden layers keep their random init
   const auto out = ff.evaluate(d.m);
   CHECK(out.f_C.isZero(0));
-  const VectorX<S> e = gather<S>(d.u - out.f_M, sp.validation);
+  const VectorX<S> e = select_rows(d.u - out.f_M, sp.validation);
   CHECK(r.physical_val == Approx(double(e.squaredNorm()) / double(e.size())).epsilon(1e-5));
   CHECK(r.best_val == r.physical_val);
 }

@@ -126,7 +126,7 @@ TEST_CASE("discovery: a hidden user effect is named, added, refitted, and the lo
   std::vector<ParamPoint<double>> grid;
   for (int i = 0; i <= 12; ++i) grid.push_back({-0.9 + 0.15 * i, 0, 0});
   opt.extra_candidates.push_back(user_candidate<double>(def, grid, 0));
-  const RecordSplit split = interleaved_split(rec.m.size());
+  const Split split = interleaved_split(rec.m.size());
   const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, split, opt);
   std::vector<std::string> found;
   for (const auto& e : rep.effects) found.push_back(e.name);

@@ -4,6 +4,7 @@
 #include <pgnn/io/atomic_file.hpp>
 #include <pgnn/io/json.hpp>
 #include <pgnn/metrics.hpp>
+#include <pgnn/rows.hpp>
 #include <pgnn/models/linear_axis_model.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 

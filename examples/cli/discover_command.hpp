@@ -167,8 +167,8 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   // The same robust start as pgnn fit, on the training rows.
   {
     std::vector<Index> tr(split.train.begin(), split.train.end());
-    const Motion<double> mtr{gather(motion->q, tr), gather(motion->qd, tr), gather(motion->qdd, tr)};
-    z0 = starting_point(model, mtr, VectorX<double>(gather(*input, tr)), z0, opt.fit.fixed);
+    const Motion<double> mtr = select_rows(*motion, tr);
+    z0 = starting_point(model, mtr, VectorX<double>(select_rows(*input, tr)), z0, opt.fit.fixed);
   }
   const auto rep = discovery::discover(model, z0, *motion, *input, split, opt, simerr);
 

@@ -315,10 +315,6 @@ inline Split make_fit_split(const FitOptions& o, const FitData& fd) {
 
 namespace detail {
 
-inline Motion<double> gather_motion(const Motion<double>& m, const std::vector<Index>& idx) {
-  return Motion<double>{gather(m.q, idx), gather(m.qd, idx), gather(m.qdd, idx)};
-}
-
 inline json::Value params_json(const std::vector<std::string>& names, const VectorX<double>& v) {
   json::Value j = json::Value::object();
   for (std::size_t i = 0; i < names.size(); ++i) j[names[i]] = number_or_null(v(Index(i)));
@@ -345,8 +341,8 @@ PhysicalFit<double> fit_physical_model(const ArgParser& p, const FitOptions& o, 
   parse_initial(p, "--initial", o.initial, model.parameter_names(), nonneg, z0);
   PhysicalFitOptions<double> po;
   if (o.fix_mass) po.fixed = Entry::structurally_free();
-  const Motion<double> mtr = detail::gather_motion(fd.motion, split.train);
-  const VectorX<double> utr = gather(fd.input, split.train);
+  const Motion<double> mtr = select_rows(fd.motion, split.train);
+  const VectorX<double> utr = select_rows(fd.input, split.train);
   try {
     return starting_fit(model, mtr, utr, z0, po);
   } catch (const Error& e) {
@@ -456,7 +452,7 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   const std::vector<std::string> names = R.ff.model.parameter_names();
   const bool on_test = !split.test.empty();
   const std::vector<Index>& eval_idx = on_test ? split.test : split.train;
-  const VectorX<double> ue = gather(fd.input, eval_idx);
+  const VectorX<double> ue = select_rows(fd.input, eval_idx);
 
   json::Value r = json::Value::object();
   r["format"] = "pgnn-fit-report";
@@ -479,8 +475,8 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   for (const auto& kv : Base::combinations(R.ff.zeta)) comb[kv.first] = number_or_null(kv.second);
   r["combinations"] = comb;
   r["norms_on"] = on_test ? "test" : "train";
-  r["residual"] = residual_json(ue, gather(R.out.f, eval_idx));
-  r["rms_fc"] = rms(gather(R.out.f_C, eval_idx));
+  r["residual"] = residual_json(ue, select_rows(R.out.f, eval_idx));
+  r["rms_fc"] = rms(select_rows(R.out.f_C, eval_idx));
 
   // Per held-out record: the model's norms next to the physical model's.
   json::Value tests = json::Value::array();
@@ -521,7 +517,7 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   pf["parameters"] = detail::params_json(names, R.fit.zeta);
   pf["std_errors"] = detail::params_json(names, R.fit.std_error);
   pf["fitted_on"] = "train";
-  pf["residual"] = residual_json(ue, gather(R.out_phys.f, eval_idx));
+  pf["residual"] = residual_json(ue, select_rows(R.out_phys.f, eval_idx));
   pf["rank"] = R.fit.identifiability.rank;
   pf["free_parameters"] = R.fit.identifiability.num_free;
   pf["identifiability"] = R.fit.identifiability.report();

@@ -18,6 +18,7 @@
 #include <pgnn/fit/physical_fit.hpp>
 #include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/metrics.hpp>
+#include <pgnn/rows.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/op/op_regularizer.hpp>
 #include <pgnn/realtime/realtime_feedforward.hpp>
@@ -171,10 +172,6 @@ inline VectorX<double> to_vector(const std::vector<double>& v) {
   return Eigen::Map<const VectorX<double>>(v.data(), Index(v.size()));
 }
 
-inline Motion<double> gather_motion(const Motion<double>& m, const std::vector<Index>& idx) {
-  return Motion<double>{gather(m.q, idx), gather(m.qd, idx), gather(m.qdd, idx)};
-}
-
 inline Model make_model(const Config& c) {
   Model model;
   model.base.set_phi(c.plant.phi);  // known angulation of the other axis
@@ -267,9 +264,9 @@ struct SplitNorms {
 inline SplitNorms split_norms(const VectorX<double>& eps, const Motion<double>& m, const std::vector<Index>& idx) {
   SplitNorms o;
   const auto parts = split_by_motion(m, idx);
-  o.all = norms(gather<double>(eps, idx));
-  o.moving = norms(gather<double>(eps, parts.first));
-  o.standstill = norms(gather<double>(eps, parts.second));
+  o.all = norms(select_rows(eps, idx));
+  o.moving = norms(select_rows(eps, parts.first));
+  o.standstill = norms(select_rows(eps, parts.second));
   o.standstill_fraction = idx.empty() ? 0.0 : double(parts.second.size()) / double(idx.size());
   return o;
 }
@@ -295,8 +292,8 @@ inline Residual residual_of(const Feedforward& ff, const DataSet& ds, const Fitt
   r.eps = sn.all;
   r.moving = sn.moving;
   r.standstill = sn.standstill;
-  r.rms_fc = rms(gather<double>(out.f_C, f.split.test));
-  const VectorX<double> fc_tr = gather<double>(out.f_C, f.split.train);
+  r.rms_fc = rms(select_rows(out.f_C, f.split.test));
+  const VectorX<double> fc_tr = select_rows(out.f_C, f.split.train);
   r.inside = f.basis_regressor.fraction_inside(fc_tr);
   r.inside_tangent = f.basis_tangent.fraction_inside(fc_tr);
   return r;
@@ -305,15 +302,15 @@ inline Residual residual_of(const Feedforward& ff, const DataSet& ds, const Fitt
 // RMS(u_hat - f) on the validation split: the residual that may be used to choose hyper-parameters.
 inline double validation_rms(const Feedforward& ff, const DataSet& ds, const Fitted& f) {
   const auto out = ff.evaluate(ds.motion);
-  return rms(gather<double>(VectorX<double>(ds.u - out.f), f.split.validation));
+  return rms(select_rows(VectorX<double>(ds.u - out.f), f.split.validation));
 }
 
 inline Fitted fit_physical_model(const DataSet& ds, const Config& c) {
   Fitted f;
   f.split = make_split(ds.motion.size(), SplitOptions{});
   const Model model = make_model(c);
-  const Motion<double> mtr = gather_motion(ds.motion, f.split.train);
-  f.fit = starting_fit(model, mtr, gather<double>(ds.u, f.split.train), VectorX<double>(RollAxisModel<double>::initial_guess()));
+  const Motion<double> mtr = select_rows(ds.motion, f.split.train);
+  f.fit = starting_fit(model, mtr, select_rows(ds.u, f.split.train), VectorX<double>(RollAxisModel<double>::initial_guess()));
   f.physical.ff.model = model;
   f.physical.ff.zeta = f.fit.zeta;
   f.physical.ff.sample_time = ds.ref.Ts;
@@ -362,8 +359,8 @@ inline DataSet decimate(const DataSet& ds, std::size_t factor) {
     o.ref.dtheta.push_back(ds.ref.dtheta[std::size_t(k)]);
     o.ref.ddtheta.push_back(ds.ref.ddtheta[std::size_t(k)]);
   }
-  o.motion = gather_motion(ds.motion, idx);
-  o.u = gather<double>(ds.u, idx);
+  o.motion = select_rows(ds.motion, idx);
+  o.u = select_rows(ds.u, idx);
   o.trial_rms_deg = ds.trial_rms_deg;
   return o;
 }

@@ -33,12 +33,4 @@ Norms norms(const Eigen::MatrixBase<Derived>& e) {
   return Norms{ma(e), rms(e), inf_norm(e)};
 }
 
-// Gathers v at the given indices.
-template <class S>
-VectorX<S> gather(const VectorX<S>& v, const std::vector<Index>& idx) {
-  VectorX<S> o(Index(idx.size()));
-  for (std::size_t k = 0; k < idx.size(); ++k) o(Index(k)) = v(idx[k]);
-  return o;
-}
-
 }  // namespace pgnn

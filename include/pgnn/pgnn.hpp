@@ -4,6 +4,7 @@
 #include "types.hpp"
 #include "version.hpp"
 #include "metrics.hpp"
+#include "rows.hpp"
 
 #include "models/roll_axis_model.hpp"
 #include "models/linear_axis_model.hpp"

@@ -17,10 +17,8 @@
 // program needs per-call percentiles, which Google Benchmark does not give.
 // Eigen's own float tanh and AVX-512 intrinsics hit the false GCC 12 warning noted in
 // pgnn/nn/tanh.hpp (GCC PR 105593); it is reported at the point of instantiation.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+#include <pgnn/detail/gcc_diagnostics.hpp>
+PGNN_GCC_PR105593_FILE
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/realtime/realtime_feedforward.hpp>
 #include <pgnn/sim/trajectory.hpp>

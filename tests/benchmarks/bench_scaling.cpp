@@ -8,10 +8,8 @@
 // Prints a least-squares log-log slope for each (linear growth: slope ~ 1) and the training
 // memory in bytes per sample (slope of peak RSS against N). Flags: --json. PGNN_BENCH_SMOKE=1:
 // N = 2,000, 5,000, 10,000. Google Benchmark flags are accepted and ignored.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC PR 105593, see bench_training.cpp
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+#include <pgnn/detail/gcc_diagnostics.hpp>
+PGNN_GCC_PR105593_FILE
 #include "roll_axis_record.hpp"
 
 #include <pgnn/train/trainer.hpp>
@@ -42,8 +40,8 @@ Result run(Index n) {
   const bench::Record rec = bench::roll_axis_record(n);
   const Split split = make_split(n, SplitOptions{});
   const auto model = bench::roll_axis_model();
-  const Motion<double> mt{gather(rec.m.q, split.train), gather(rec.m.qd, split.train), gather(rec.m.qdd, split.train)};
-  const VectorX<double> ut = gather(rec.u, split.train);
+  const Motion<double> mt = select_rows(rec.m, split.train);
+  const VectorX<double> ut = select_rows(rec.u, split.train);
   auto t0 = Clock::now();
   const VectorX<double> zeta0 = fit_physical(model, mt, ut, bench::initial_zeta()).zeta;
   r.fit_s = seconds_since(t0);

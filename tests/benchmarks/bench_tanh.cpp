@@ -39,9 +39,8 @@ struct StdLoop {
   }
 };
 // Eigen's own float tanh hits the same false GCC 12 AVX-512 warning as pgnn/nn/tanh.hpp notes.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
+#include <pgnn/detail/gcc_diagnostics.hpp>
+PGNN_GCC_PR105593_FILE
 template <class Scalar>
 struct EigenArray {
   static constexpr const char* name = "Eigen array .tanh()";

@@ -26,10 +26,8 @@
 // Google Benchmark flags (--benchmark_*) are accepted and ignored.
 // Eigen's GEMV inlines AVX-512 intrinsics on which GCC 12 reports a false (maybe-)uninitialized
 // use (GCC PR 105593, see pgnn/nn/tanh.hpp); it is reported at the point of instantiation.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
+#include <pgnn/detail/gcc_diagnostics.hpp>
+PGNN_GCC_PR105593_FILE
 #include "roll_axis_record.hpp"
 
 #include <pgnn/train/trainer.hpp>
@@ -63,8 +61,8 @@ Problem make_problem(Index n) {
   Problem P;
   P.rec = bench::roll_axis_record(n);
   P.split = make_split(n, SplitOptions{});
-  const Motion<double> mt{gather(P.rec.m.q, P.split.train), gather(P.rec.m.qd, P.split.train), gather(P.rec.m.qdd, P.split.train)};
-  P.zeta0 = fit_physical(P.model, mt, gather(P.rec.u, P.split.train), bench::initial_zeta()).zeta;
+  const Motion<double> mt = select_rows(P.rec.m, P.split.train);
+  P.zeta0 = fit_physical(P.model, mt, select_rows(P.rec.u, P.split.train), bench::initial_zeta()).zeta;
   const MatrixX<double> Traw = physics_guided_input(P.rec.m);
   MatrixX<double> Ttr(Traw.rows(), Index(P.split.train.size()));
   for (std::size_t k = 0; k < P.split.train.size(); ++k) Ttr.col(Index(k)) = Traw.col(P.split.train[k]);
@@ -180,8 +178,8 @@ Quality train(const Problem& P, double lambda, bool exact, long max_it, std::uin
     write_bin(final_path, w.data(), std::size_t(w.size()));
   }
   const auto out = ff.evaluate(P.rec.m);
-  q.test_rms = rms(gather<double>(P.rec.u - out.f, P.split.test));
-  const VectorX<double> fc = gather<double>(out.f_C, P.split.train);
+  q.test_rms = rms(select_rows(P.rec.u - out.f, P.split.test));
+  const VectorX<double> fc = select_rows(out.f_C, P.split.train);
   q.rms_fc = rms(fc);
   q.inside = P.basis.fraction_inside(fc);
   return q;

@@ -4,6 +4,7 @@
 // 5 mV of white noise, and small command-line helpers.
 #include <pgnn/fit/physical_fit.hpp>
 #include <pgnn/metrics.hpp>
+#include <pgnn/rows.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/nn/random.hpp>
 #include <pgnn/sim/roll_axis_plant.hpp>
@@ -45,11 +46,7 @@ inline pgnn::AugmentedModel<pgnn::RollAxisModeld> roll_axis_model() {
   return model;
 }
 
-inline pgnn::VectorX<double> initial_zeta() {
-  pgnn::VectorX<double> z(5);
-  z << 5, 1, 1, 0.05, 0.05;
-  return z;
-}
+inline pgnn::VectorX<double> initial_zeta() { return pgnn::RollAxisModel<double>::initial_guess(); }
 
 inline bool has_flag(int argc, char** argv, const char* f) {
   for (int i = 1; i < argc; ++i)

@@ -3,7 +3,7 @@
 //
 //   auto rep = discovery::discover(model, zeta0, m, u, split, opt);
 //
-// m, u: the whole time-ordered record; split.train / split.heldout: row indices (the held-out
+// m, u: the whole time-ordered record; split.train / split.test: row indices (the held-out
 // rows confirm every pick). Each step: residual on the training rows -> name_missing_effect ->
 // if significant at the family-wise alpha, add the winner through AugmentedModel::add_effect,
 // refit with fit_physical on the training rows, and confirm that the held-out residual drops
@@ -23,6 +23,8 @@
 
 #include "../fit/physical_fit.hpp"
 #include "../metrics.hpp"
+#include "../rows.hpp"
+#include "../train/split.hpp"
 #include "candidates.hpp"
 #include "localisation.hpp"
 #include "library_gap.hpp"
@@ -31,24 +33,17 @@
 
 namespace pgnn::discovery {
 
-struct RecordSplit {
-  std::vector<Index> train, heldout;
-};
-
-// Interleaved split of a record into training and held-out rows: `segments` contiguous segments,
-// each split train | held-out, with `guard` rows dropped at every boundary so correlated
-// neighbours do not leak across (guard < 0: 0.5 % of the record, at least 2).
-inline RecordSplit interleaved_split(Index n, double heldout = 0.3, int segments = 10, Index guard = -1) {
+// Discovery's training and held-out rows: make_split's interleaved split (train/split.hpp) with no
+// validation part, split.test holding the held-out rows. The guard is wider than the trainer's
+// (0.5 % of the record, at least 2 rows): held-out rows confirm each added effect, and correlated
+// noise leaking across a boundary would make that confirmation optimistic.
+inline Split interleaved_split(Index n, double heldout = 0.3, int segments = 10, Index guard = -1) {
   if (!(heldout > 0 && heldout < 1) || segments < 1) PGNN_THROW("interleaved_split: need 0 < heldout < 1 and segments >= 1");
-  if (guard < 0) guard = std::max<Index>(2, n / 200);
-  RecordSplit s;
-  for (int g = 0; g < segments; ++g) {
-    const Index a = n * g / segments, b = n * (g + 1) / segments;
-    const Index e = a + Index(std::llround((1 - heldout) * double(b - a)));
-    for (Index k = a + (g > 0 ? guard : 0); k < e - guard; ++k) s.train.push_back(k);
-    for (Index k = e; k < b; ++k) s.heldout.push_back(k);
-  }
-  return s;
+  SplitOptions o;
+  o.train = 1 - heldout, o.validation = 0, o.test = heldout;
+  o.method = SplitMethod::interleaved, o.segments = segments;
+  o.guard = guard >= 0 ? guard : std::max<Index>(2, n / 200);
+  return make_split(n, o);
 }
 
 // Parallel filtering of the observations (IDIM-LS practice, see decimation.hpp): the rows of the
@@ -236,17 +231,17 @@ struct LoopContext {
   using Model = AugmentedModel<Base>;
   const Motion<S>& m;
   const VectorX<S>& u;
-  const RecordSplit& split;
+  const Split& split;
   const DiscoveryOptions<S>& opt;
   const SimulationError<Base>& simulation;
   Motion<S> mtr;
   VectorX<S> utr;
 
-  LoopContext(const Motion<S>& m_, const VectorX<S>& u_, const RecordSplit& s, const DiscoveryOptions<S>& o, const SimulationError<Base>& se)
-      : m(m_), u(u_), split(s), opt(o), simulation(se), mtr{rows_of(m_.q, s.train), rows_of(m_.qd, s.train), rows_of(m_.qdd, s.train)},
-        utr(rows_of(u_, s.train)) {
+  LoopContext(const Motion<S>& m_, const VectorX<S>& u_, const Split& s, const DiscoveryOptions<S>& o, const SimulationError<Base>& se)
+      : m(m_), u(u_), split(s), opt(o), simulation(se), mtr(select_rows(m_, s.train)),
+        utr(select_rows(u_, s.train)) {
     if (u.size() != m.size()) PGNN_THROW("discover: input and motion have different lengths");
-    if (s.train.size() < 20 || s.heldout.size() < 20) PGNN_THROW("discover: need at least 20 training and 20 held-out rows");
+    if (s.train.size() < 20 || s.test.size() < 20) PGNN_THROW("discover: need at least 20 training and 20 held-out rows");
     if (observed() && o.observation.full.size() < m.size())
       PGNN_THROW("discover: the observation map's full-rate motion is shorter than the record");
   }
@@ -268,7 +263,7 @@ struct LoopContext {
     fo.fixed = fx;
     if (!observed()) return fit_physical(md, mtr, utr, z0, fo);
     if (md.num_nonlinear() > 0) PGNN_THROW("discover: an observation map needs a model linear in its parameters");
-    return linear_fit<S>(rows_of(tangent(md, z0), split.train), utr, z0, fx);
+    return linear_fit<S>(select_rows(tangent(md, z0), split.train), utr, z0, fx);
   }
   double simulation_error(const Model& md, const VectorX<S>& z) const {
     if (!simulation) return double(NAN);
@@ -294,9 +289,9 @@ struct LoopContext {
   Confirmation confirm(const VectorX<S>& r_old, const VectorX<S>& r_new) const {
     std::vector<double> delta, eb, ea;
     double rb = 0, ra = 0;
-    VectorX<S> ev(Index(split.heldout.size()));
-    for (std::size_t i = 0; i < split.heldout.size(); ++i) {
-      const Index k = split.heldout[i];
+    VectorX<S> ev(Index(split.test.size()));
+    for (std::size_t i = 0; i < split.test.size(); ++i) {
+      const Index k = split.test[i];
       eb.push_back(double(r_old(k)));
       ea.push_back(double(r_new(k)));
       delta.push_back(double(r_old(k) - r_new(k)));
@@ -307,7 +302,7 @@ struct LoopContext {
     Confirmation c;
     c.z = heldout_z(delta, eb, ea, std::size_t(std::ceil(4 * integrated_autocorrelation_time(ev))));
     c.gain = rb > 0 ? 1 - ra / rb : 0;
-    c.rms_after = std::sqrt(ra / double(split.heldout.size()));
+    c.rms_after = std::sqrt(ra / double(split.test.size()));
     return c;
   }
   bool confirmed(const Confirmation& c) const { return c.gain > 0 && c.z > normal_quantile(1 - opt.confirm_alpha); }
@@ -531,16 +526,16 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
                       const Candidate<typename Base::Scalar>& cand, int& partial_in_a_row) {
   using S = typename Base::Scalar;
   const auto& tr = cx.split.train;
-  const auto& ho = cx.split.heldout;
+  const auto& ho = cx.split.test;
   const auto& sc = nr.scores[std::size_t(nr.winner)];
-  const VectorX<S> rtr = rows_of(st.r_all, tr);
+  const VectorX<S> rtr = select_rows(st.r_all, tr);
   FoundEffect<S> fe;
   fe.name = cand.name;
   fe.kind = cand.kind;
   fe.p = sc.p;
   fe.p_value = nr.family_p;
   fe.rms_before = rms(rtr);
-  fe.heldout_rms_before = rms(rows_of(st.r_all, ho));
+  fe.heldout_rms_before = rms(select_rows(st.r_all, ho));
   fe.sim_error_before = st.sim;
   fe.base_before = LoopContext<Base>::base_values(st.model, st.zeta, st.se);
   if (!cand.addable()) {
@@ -571,7 +566,7 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   const auto c = cx.confirm(st.r_all, r_new);
   fe.heldout_z = c.z;
   fe.heldout_gain = c.gain;
-  fe.rms_after = rms(rows_of(r_new, tr));
+  fe.rms_after = rms(select_rows(r_new, tr));
   fe.heldout_rms_after = c.rms_after;
   for (int j = 0; j < cols; ++j)
     fe.amplitudes.push_back({cand.amplitude_names[std::size_t(j)], double(nf.zeta(nl_old + j)), double(nf.std_error(nl_old + j))});
@@ -638,12 +633,12 @@ void record_identifiability(const NamingResult<S>& nr, std::vector<NotIdentifiab
 template <class Base>
 DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX<typename Base::Scalar>& zeta0,
                                const Motion<typename Base::Scalar>& m, const VectorX<typename Base::Scalar>& u,
-                               const RecordSplit& split, const DiscoveryOptions<typename Base::Scalar>& opt = {},
+                               const Split& split, const DiscoveryOptions<typename Base::Scalar>& opt = {},
                                const SimulationError<Base>& simulation_error = {}) {
   using S = typename Base::Scalar;
   const detail::LoopContext<Base> cx(m, u, split, opt, simulation_error);
   const auto& tr = split.train;
-  const auto& ho = split.heldout;
+  const auto& ho = split.test;
   DiscoveryReport<Base> rep;
   detail::LoopState<Base> st;
   st.model = model0;
@@ -658,10 +653,10 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   rep.initial_zeta = st.zeta;
   st.r_all = cx.residual(st.model, st.zeta);
   rep.residual_before = st.r_all;
-  rep.rms_before = rms(detail::rows_of(st.r_all, tr));
-  rep.heldout_rms_before = rms(detail::rows_of(st.r_all, ho));
+  rep.rms_before = rms(select_rows(st.r_all, tr));
+  rep.heldout_rms_before = rms(select_rows(st.r_all, ho));
   rep.relative_error_before = double(st.r_all.norm() / u.norm());
-  rep.before = localise<S>(detail::rows_of(st.r_all, tr), cx.mtr, opt.localisation);
+  rep.before = localise<S>(select_rows(st.r_all, tr), cx.mtr, opt.localisation);
   rep.sim_error_before = st.sim = cx.simulation_error(st.model, st.zeta);
 
   std::vector<std::string> excluded;
@@ -681,7 +676,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     const MatrixX<S> T = detail::training_tangent(cx, st, names);
     NamingOptions no = opt.naming;
     no.seed = opt.naming.seed + std::uint64_t(step) * 7919u;
-    const NamingResult<S> nr = name_missing_effect<S>(T, names, detail::rows_of(st.r_all, tr), cands, m, tr, no);
+    const NamingResult<S> nr = name_missing_effect<S>(T, names, select_rows(st.r_all, tr), cands, m, tr, no);
     rep.steps.push_back(nr);
     detail::record_identifiability(nr, rep.not_identifiable, rep.weakly_identifiable);
     if (nr.winner < 0) {
@@ -701,17 +696,17 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   rep.zeta = st.zeta;
   rep.fixed = st.fixed;
   rep.residual_after = st.r_all;
-  rep.rms_after = rms(detail::rows_of(st.r_all, tr));
-  rep.heldout_rms_after = rms(detail::rows_of(st.r_all, ho));
+  rep.rms_after = rms(select_rows(st.r_all, tr));
+  rep.heldout_rms_after = rms(select_rows(st.r_all, ho));
   rep.relative_error_after = double(st.r_all.norm() / u.norm());
-  rep.after = localise<S>(detail::rows_of(st.r_all, tr), cx.mtr, opt.localisation);
+  rep.after = localise<S>(select_rows(st.r_all, tr), cx.mtr, opt.localisation);
   rep.sim_error_after = st.sim = cx.simulation_error(st.model, st.zeta);
   // The honest end: a localised residual that no candidate explains.
   std::vector<std::pair<std::string, double>> closest;
   if (!rep.steps.empty())
     for (const auto& sc : rep.steps.back().scores)
       if (sc.identifiable) closest.push_back({sc.name, sc.fraction});
-  rep.gap = library_gap<S>(detail::rows_of(st.r_all, tr), cx.mtr, closest, opt.gap);
+  rep.gap = library_gap<S>(select_rows(st.r_all, tr), cx.mtr, closest, opt.gap);
   return rep;
 }
 

@@ -45,10 +45,10 @@ Explanation<typename Base::Scalar> explain_network(const PgnnFeedforward<Base>& 
   using S = typename Base::Scalar;
   Explanation<S> ex;
   const VectorX<S> fc_all = ff.evaluate(m).f_C;
-  const VectorX<S> fc = detail::rows_of(fc_all, train);
+  const VectorX<S> fc = select_rows(fc_all, train);
   ex.fc_rms = rms(fc);
   // Tangent space of the physical model (free directions only matter through their span).
-  const MatrixX<S> T = detail::rows_of(ff.model.jacobian(m, ff.zeta), train);
+  const MatrixX<S> T = select_rows(ff.model.jacobian(m, ff.zeta), train);
   const auto names = ff.model.parameter_names();
   std::vector<Candidate<S>> cands = default_candidates(m, co);
   for (const auto& c : extra_candidates) cands.push_back(c);
@@ -99,7 +99,7 @@ Absorption<Base> absorb(const PgnnFeedforward<Base>& ff, const Explanation<typen
   Absorption<Base> a;
   a.before = ff;
   a.explanation = ex;
-  a.fc_rms_before = rms(detail::rows_of(VectorX<S>(ff.evaluate(m).f_C), split.train));
+  a.fc_rms_before = rms(select_rows(VectorX<S>(ff.evaluate(m).f_C), split.train));
   PgnnFeedforward<Base> nf = ff;
   VectorX<S> z = ff.zeta;
   std::vector<int> fixed = fopt.fixed;
@@ -120,15 +120,15 @@ Absorption<Base> absorb(const PgnnFeedforward<Base>& ff, const Explanation<typen
     z = z1;
     a.added.push_back(e.name);
   }
-  const Motion<S> mtr{detail::rows_of(m.q, split.train), detail::rows_of(m.qd, split.train), detail::rows_of(m.qdd, split.train)};
+  const Motion<S> mtr = select_rows(m, split.train);
   PhysicalFitOptions<S> fo = fopt;
   fo.fixed = fixed;
-  nf.zeta = fit_physical(nf.model, mtr, detail::rows_of(u, split.train), z, fo).zeta;
+  nf.zeta = fit_physical(nf.model, mtr, select_rows(u, split.train), z, fo).zeta;
   TrainOptions<S> to = topt;
   to.fixed_zeta = fixed;
   a.training = train_pgnn(nf, m, u, split, to);
   a.after = nf;
-  a.fc_rms_after = rms(detail::rows_of(VectorX<S>(nf.evaluate(m).f_C), split.train));
+  a.fc_rms_after = rms(select_rows(VectorX<S>(nf.evaluate(m).f_C), split.train));
   a.shrink = a.fc_rms_before > 0 ? 1 - a.fc_rms_after / a.fc_rms_before : 0;
   return a;
 }

@@ -28,6 +28,7 @@
 
 #include "../nn/random.hpp"
 #include "../op/op_regularizer.hpp"
+#include "../rows.hpp"
 #include "candidates.hpp"
 #include "localisation.hpp"
 
@@ -78,19 +79,6 @@ struct NamingResult {
 };
 
 namespace detail {
-
-template <class S>
-MatrixX<S> rows_of(const MatrixX<S>& A, const std::vector<Index>& idx) {
-  MatrixX<S> B(Index(idx.size()), A.cols());
-  for (std::size_t k = 0; k < idx.size(); ++k) B.row(Index(k)) = A.row(idx[k]);
-  return B;
-}
-template <class S>
-VectorX<S> rows_of(const VectorX<S>& a, const std::vector<Index>& idx) {
-  VectorX<S> b(Index(idx.size()));
-  for (std::size_t k = 0; k < idx.size(); ++k) b(Index(k)) = a(idx[k]);
-  return b;
-}
 
 // Orthonormal basis of the part of C outside span(U); columns kept where the projected,
 // normalised column's singular value exceeds tol. Also reports per-column absorption.
@@ -174,16 +162,6 @@ double share(const MatrixX<S>& Q, const VectorX<S>& r, double rr) {
 
 }  // namespace detail
 
-// Rows of a record (e.g. the training rows of a split).
-template <class S>
-VectorX<S> select_rows(const VectorX<S>& v, const std::vector<Index>& rows) {
-  return detail::rows_of(v, rows);
-}
-template <class S>
-Motion<S> select_rows(const Motion<S>& m, const std::vector<Index>& rows) {
-  return Motion<S>{detail::rows_of(m.q, rows), detail::rows_of(m.qd, rows), detail::rows_of(m.qdd, rows)};
-}
-
 // Candidate columns over the rows `rows` of the full time-ordered record m.
 template <class S>
 MatrixX<S> candidate_columns(const Candidate<S>& c, const Motion<S>& m, const std::vector<Index>& rows, const ParamPoint<S>& p) {
@@ -192,7 +170,7 @@ MatrixX<S> candidate_columns(const Candidate<S>& c, const Motion<S>& m, const st
     PGNN_THROW("candidate '" + c.name + "': the generator returned " + std::to_string(C.rows()) + " x " + std::to_string(C.cols()) +
                 ", expected " + std::to_string(m.size()) + " x " + std::to_string(c.columns));
   if (!C.allFinite()) PGNN_THROW("candidate '" + c.name + "': the generator returned non-finite values");
-  return detail::rows_of(C, rows);
+  return select_rows(C, rows);
 }
 
 // Outside fraction a column needs to be testable: an effect along it with RMS = sigma over N rows

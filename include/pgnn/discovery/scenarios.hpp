@@ -226,11 +226,8 @@ inline AugmentedModel<RollAxisModeld> roll_axis_base(const sim::RollAxisParamete
   b.set_gravity(p.g);
   return AugmentedModel<RollAxisModeld>(b);
 }
-inline VectorX<double> roll_axis_initial_zeta() {
-  VectorX<double> z(5);
-  z << 10.0, 2.0, 2.0, 0.02, -0.01;
-  return z;
-}
+// The roll-axis model's own default start (RollAxisModel::initial_guess, the one place it is written).
+inline VectorX<double> roll_axis_initial_zeta() { return RollAxisModeld::initial_guess(); }
 
 template <class Base>
 SimulationError<Base> roll_axis_simulation_error(const RollAxisScenario& s) {

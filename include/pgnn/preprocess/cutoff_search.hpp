@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "../fit/starting_fit.hpp"
+#include "../rows.hpp"
 #include "record.hpp"
 
 namespace pgnn::preprocess {
@@ -96,18 +97,9 @@ struct PhysicalValidationScore {
       for (std::size_t i = 0; i < idx.size(); i += step) o.push_back(idx[i]);
       return o;
     };
-    const auto gather = [&](const std::vector<Index>& idx, Motion<double>& m, VectorX<double>& u) {
-      m.q.resize(Index(idx.size())), m.qd.resize(Index(idx.size())), m.qdd.resize(Index(idx.size()));
-      u.resize(Index(idx.size()));
-      for (std::size_t i = 0; i < idx.size(); ++i) {
-        m.q(Index(i)) = r.motion.q(idx[i]), m.qd(Index(i)) = r.motion.qd(idx[i]), m.qdd(Index(i)) = r.motion.qdd(idx[i]);
-        u(Index(i)) = r.input(idx[i]);
-      }
-    };
-    Motion<double> mt, mv;
-    VectorX<double> ut, uv;
-    gather(thin(tr), mt, ut);
-    gather(thin(va), mv, uv);
+    const std::vector<Index> tr_rows = thin(tr), va_rows = thin(va);
+    const Motion<double> mt = select_rows(r.motion, tr_rows), mv = select_rows(r.motion, va_rows);
+    const VectorX<double> ut = select_rows(r.input, tr_rows), uv = select_rows(r.input, va_rows);
     const PhysicalFit<double> f = starting_fit(model, mt, ut, zeta0, fit_options);  // robust start (roll axis)
     const VectorX<double> e = model.evaluate(mv, f.zeta) - uv;
     return std::sqrt(e.squaredNorm() / double(e.size()));

@@ -37,6 +37,7 @@
 
 #include "../feedforward/pgnn_feedforward.hpp"
 #include "../fit/identifiability.hpp"
+#include "../rows.hpp"
 #include "adam.hpp"
 #include "batch_sampler.hpp"
 #include "pgnn_objective.hpp"
@@ -128,13 +129,6 @@ struct TrainResult {
 using ProgressCallback = std::function<bool(const ProgressInfo&)>;
 
 namespace detail {
-
-template <class S>
-MatrixX<S> gather_rows(const MatrixX<S>& A, const std::vector<Index>& idx) {
-  MatrixX<S> out(Index(idx.size()), A.cols());
-  for (std::size_t k = 0; k < idx.size(); ++k) out.row(Index(k)) = A.row(idx[k]);
-  return out;
-}
 
 // The automatic evaluation interval and warm-up (TrainOptions::eval_interval, min_iterations).
 struct Schedule {
@@ -269,7 +263,7 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
   // Set-up and scaling, all from the training samples. T over the whole record in time order
   // (the relay restarts at record seams).
   const MatrixX<S> Traw = physics_guided_input(m);
-  ff.standardizer = Standardizer<S>::fit(detail::gather_rows<S>(Traw.transpose(), split.train).transpose());
+  ff.standardizer = Standardizer<S>::fit(select_rows(Traw.transpose(), split.train).transpose());
   const MatrixX<S> T = ff.standardizer.apply(Traw);
   ff.net = Mlp<S>(kPhysicsGuidedInputs, opt.hidden);
   ff.net.init_glorot(opt.seed);
@@ -279,7 +273,7 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
   ff.envelope = Envelope<S>::of(m, split.train);
   const VectorX<S> zeta0 = ff.zeta;
   // The Jacobian must see the effect states of the time-ordered record: take its training rows.
-  const MatrixX<S> J = detail::gather_rows<S>(ff.model.jacobian(m, zeta0), split.train);
+  const MatrixX<S> J = select_rows(ff.model.jacobian(m, zeta0), split.train);
   S usq = S(0);
   for (Index k : split.train) usq += u(k) * u(k);
   const S utr = usq / S(split.train.size());  // mean square of u over the training samples
@@ -298,7 +292,7 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
   OpBasis<S> basis;
   if (opt.lambda > S(0)) {
     basis = opt.subspace == OpSubspace::regressor
-                ? OpBasis<S>::from_columns(detail::gather_rows<S>(ff.model.regressor(m, zeta0.tail(ff.model.num_nonlinear())), split.train))
+                ? OpBasis<S>::from_columns(select_rows(ff.model.regressor(m, zeta0.tail(ff.model.num_nonlinear())), split.train))
                 : OpBasis<S>::from_columns(J);
   }
   PgnnObjective<Base> obj(ff.model, m, u, T, split.train, ff.net, zeta0, zscale, opt.lambda, opt.lambda > S(0) ? &basis : nullptr,
