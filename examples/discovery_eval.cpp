@@ -21,12 +21,17 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include <pgnn/discovery/controller_view.hpp>
 #include <pgnn/discovery/discovery.hpp>
 #include <pgnn/pgnn.hpp>
+#include <pgnn/preprocess/cutoff_search.hpp>
+#include <pgnn/preprocess/record.hpp>
+#include <pgnn/sim/position_controller.hpp>
 
 using namespace pgnn;
 using namespace pgnn::discovery;
@@ -220,6 +225,95 @@ struct FamilyResult {
   bool is_null = false, is_gap = false;
 };
 
+// Shapes no kind has in exactly this form (shape variants of a kind, and genuine library gaps).
+// A one-sided spring (side -1) with a smooth onset of width w: -w softplus(-(q - q0) / w), which
+// tends to min(q - q0, 0) as w -> 0.
+VectorX<double> smooth_spring(const Motion<double>& m, double q0, double w) {
+  VectorX<double> x(m.size());
+  for (Index k = 0; k < m.size(); ++k) {
+    const double z = -(m.q(k) - q0) / w;
+    x(k) = -w * (z > 30 ? z : std::log1p(std::exp(z)));
+  }
+  return x;
+}
+// A position-dependent bump (e.g. a cable or a seal at one place): exp(-((q - qb) / w)^2).
+VectorX<double> position_bump(const Motion<double>& m, double qb, double w) {
+  VectorX<double> x(m.size());
+  for (Index k = 0; k < m.size(); ++k) x(k) = std::exp(-std::pow((m.q(k) - qb) / w, 2));
+  return x;
+}
+VectorX<double> with_rms(VectorX<double> x, double rms) {
+  x.array() -= x.mean();  // the model's offset takes the mean; the size is of the rest
+  return x * (rms / std::sqrt(x.squaredNorm() / double(x.size())));
+}
+
+// Encoder of 2^16 counts per revolution.
+constexpr double kQuantum = 6.283185307179586 / 65536;
+std::vector<double> quantised(const VectorX<double>& q) {
+  std::vector<double> out(std::size_t(q.size()));
+  for (Index k = 0; k < q.size(); ++k) out[std::size_t(k)] = kQuantum * std::round(q(k) / kQuantum);
+  return out;
+}
+
+// Measured position only: q as logged by the encoder, qd and qdd through the library's automatic
+// preprocessing with the cut-off chosen by the linear axis's validation residual, as pgnn discover
+// does by default (examples/cli/cutoff.hpp).
+void measured_position(Scenario& sc, const std::vector<double>& q_meas, const VectorX<double>& u, double Ts) {
+  preprocess::RawRecord raw;
+  raw.source = "synthetic";
+  raw.position = q_meas;
+  raw.input.assign(u.data(), u.data() + u.size());
+  preprocess::RecordOptions o;
+  o.dt = Ts;
+  const auto choice = preprocess::choose_cutoff_by_model(
+      raw, o, preprocess::physical_validation_score(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4)));
+  o.cutoff_hz = choice.cutoff_hz;
+  const auto pr = preprocess::prepare_record(raw, o);
+  sc.rec.m = pr.motion;
+  sc.rec.u = pr.input;
+}
+
+// Closed loop: the linear axis with the hidden effects as the plant, under a PID position loop
+// (5 Hz bandwidth, damping 0.7, velocity-type derivative on the encoder's position) with the nominal
+// model as feedforward, following the multi-sine reference. The AR(1) noise is a force disturbance
+// at the plant's input; the log has the controller's output and the encoder's position.
+void closed_loop(Scenario& sc, const SyntheticOptions& so, const std::vector<HiddenEffect>& h) {
+  const Motion<double> ref = multisine_motion(so);
+  AugmentedModel<LinearAxisModeld> plant;
+  std::vector<double> z = {so.M, so.Fv, so.Fc, so.offset};
+  for (const auto& he : h) {
+    plant.add_effect(he.effect);
+    z.insert(z.end(), he.amplitude.begin(), he.amplitude.end());
+  }
+  // zeta = [M, Fv, Fc, offset | amplitudes] (the linear axis has no nonlinear parameters)
+  const VectorX<double> zeta = Eigen::Map<const VectorX<double>>(z.data(), Index(z.size()));
+  VectorX<double> uff(ref.size());
+  for (Index k = 0; k < ref.size(); ++k)
+    uff(k) = so.M * ref.qdd(k) + so.Fv * ref.qd(k) + so.Fc * smooth_sign(ref.qd(k), 0.0) + so.offset;
+  sim::PositionControllerSpec spec;
+  const double w = 2 * 3.14159265358979323846 * 5;
+  spec.kp = so.M * w * w;
+  spec.kd = 2 * 0.7 * so.M * w;
+  spec.tf = 1 / (2 * 3.14159265358979323846 * 200);
+  spec.on = sim::DerivativeOn::velocity;
+  const LoopController<double> pid = position_controller_loop(spec, ref, so.Ts, uff);
+  SplitMix64 rng(so.seed ^ 0x5EEDull);
+  const double innov = so.noise_std * std::sqrt(1 - so.noise_ar * so.noise_ar);
+  auto logged = std::make_shared<VectorX<double>>(ref.size());
+  auto d = std::make_shared<double>(so.noise_std * rng.normal());
+  const LoopController<double> loop = [&, logged, d](Index k, double q) {
+    const double u = pid(k, kQuantum * std::round(q / kQuantum));
+    (*logged)(k) = u;
+    *d = so.noise_ar * *d + innov * rng.normal();
+    return u + *d;
+  };
+  const auto sim = simulate_model_loop(plant, zeta, ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
+  measured_position(sc, quantised(sim.q), *logged, so.Ts);
+}
+
+// The hidden-effect menu: 0-6 the first evaluation's kinds, 7-10 the kinds added since.
+constexpr int kOldKinds = 7, kAllKinds = 11;
+
 Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick) {
   SplitMix64 rng(seed * 7919 + 3);
   SyntheticOptions so;
@@ -227,6 +321,15 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
   so.samples = quick ? 3000 : 6000;
   so.Ts = 30.0 / double(so.samples);
   Scenario sc;
+  auto rate = [&](double Ts, double seconds) {
+    so.Ts = Ts;
+    so.samples = Index(std::lround(seconds / so.Ts));
+  };
+  if (family == "200 Hz") rate(0.005, quick ? 15.0 : 20.0);
+  if (family == "1 kHz" || family == "measured position, 1 kHz" || family == "null, measured position" ||
+      family == "closed loop, 1 kHz" || family == "null, closed loop")
+    rate(0.001, quick ? 15.0 : 20.0);
+  if (family == "5 kHz") rate(0.0002, quick ? 8.0 : 15.0);
   auto motion = [&]() { return multisine_motion(so); };
   auto effect = [&](EffectKind k, std::array<double, 3> p, std::vector<double> shape, double size) {
     Effect<double> e;
@@ -243,56 +346,114 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
       case 3: return effect(EffectKind::one_sided_spring, {-0.4 - 0.4 * rng.uniform(), -1, 0}, {1.0}, size);
       case 4: return effect(EffectKind::position_ripple, {0.1 + 0.4 * rng.uniform(), 0, 0}, {1.0, 0.5}, size);
       case 5: return effect(EffectKind::configuration_dependent_inertia, {0, 0, 0}, {0.3, 1.0}, size);
-      default: return effect(EffectKind::hysteresis, {0.02 + 0.08 * rng.uniform(), 0, 0}, {1.0}, size);
+      case 6: return effect(EffectKind::hysteresis, {0.02 + 0.08 * rng.uniform(), 0, 0}, {1.0}, size);
+      case 7: return effect(EffectKind::linear_spring, {0, 0, 0}, {1.0}, size);
+      case 8: return effect(EffectKind::cubic_stiffness, {-0.3 + 0.6 * rng.uniform(), 0, 0}, {0.5, 1.0}, size);
+      case 9: return effect(EffectKind::velocity_squared_drag, {0, 0, 0}, {1.0}, size);
+      default: return effect(EffectKind::time_shift, {so.Ts, 0, 0}, {rng.uniform() < 0.5 ? 1.0 : -1.0}, size);
     }
   };
   std::vector<HiddenEffect> h;
-  if (family == "null") {
-    so.samples = 2000;
-    so.Ts = 0.015;
+  VectorX<double> add;  // a hidden term not of a library kind's exact form (shape variants, gaps)
+  auto add_term = [&](const VectorX<double>& x) { add = add.size() ? VectorX<double>(add + x) : x; };
+  // Kinds of the menu that go together: not the same kind twice, and not two springs of which
+  // one contains the other (linear in cubic, one-sided next to linear).
+  auto compatible = [](const std::vector<int>& picked, int j) {
+    for (int i : picked) {
+      if (i == j) return false;
+      const auto spring = [](int x) { return x == 3 || x == 7 || x == 8 || x == 12 || x == 13; };
+      if (spring(i) && spring(j)) return false;
+      if ((i == 11 || i == 0) && (j == 11 || j == 0)) return false;  // two smooth sign levels
+    }
+    return true;
+  };
+  // 0-10 library kinds, 11 tanh Coulomb, 12 smooth spring onset, 13 hardening spring (the shape
+  // variants, named as the kind they are a variant of).
+  auto add_component = [&](int i, double size) {
+    const Motion<double> m = motion();
+    if (i < kAllKinds) {
+      h.push_back(pick_single(i, size));
+      sc.expect.push_back(effect_name(h.back().effect.kind));
+    } else if (i == 11) {
+      so.Fc = 0;
+      sc.fixed = {2};
+      h.push_back(effect(EffectKind::coulomb_friction, {vmax * (0.01 + 0.04 * rng.uniform()), 0, 0}, {1.0}, size));
+      sc.expect.push_back("coulomb_friction");
+    } else if (i == 12) {
+      const double q0 = -0.4 - 0.4 * rng.uniform(), w = 0.02 + 0.08 * rng.uniform();
+      add_term(with_rms(smooth_spring(m, q0, w), size * so.noise_std));
+      sc.expect.push_back("one_sided_spring");
+    } else {
+      const double q0 = 0.6 + 0.3 * rng.uniform();
+      VectorX<double> x = (m.q.array() / q0).cube().matrix();
+      add_term(with_rms(x, size * so.noise_std));
+      sc.expect.push_back("cubic_stiffness");
+    }
+  };
+  if (family == "null" || family == "null, measured position" || family == "null, closed loop") {
+    if (family == "null") {
+      so.samples = 2000;
+      so.Ts = 0.015;
+    }
   } else if (family == "null, smooth friction") {
     so.samples = 6000;
     so.Ts = 0.005;
     so.v_eps = vmax * (0.01 + 0.04 * rng.uniform());
   } else if (family == "single") {
-    const int i = int(rng.below(7));
-    h.push_back(pick_single(i, 3.0));
-    sc.expect = {effect_name(h.back().effect.kind)};
+    add_component(int(rng.below(kOldKinds)), 3.0);
+  } else if (family == "single, new kinds") {
+    add_component(kOldKinds + int(rng.below(kAllKinds - kOldKinds)), 3.0);
   } else if (family == "tanh Coulomb") {
-    so.Fc = 0;
-    sc.fixed = {2};
-    h.push_back(effect(EffectKind::coulomb_friction, {vmax * (0.01 + 0.04 * rng.uniform()), 0, 0}, {1.0}, 3.0));
-    sc.expect = {"coulomb_friction"};
-  } else if (family == "200 Hz" || family == "1 kHz") {
-    so.Ts = family == "200 Hz" ? 0.005 : 0.001;
-    so.samples = Index(std::lround((quick ? 15.0 : 20.0) / so.Ts));
-    const int i = int(rng.below(7));
-    h.push_back(pick_single(i, 3.0));
-    sc.expect = {effect_name(h.back().effect.kind)};
+    add_component(11, 3.0);
+  } else if (family == "smooth spring onset") {
+    add_component(12, 3.0);
+  } else if (family == "hardening spring") {
+    add_component(13, 3.0);
+  } else if (family == "200 Hz" || family == "1 kHz" || family == "5 kHz" || family == "measured position, 1 kHz" ||
+             family == "closed loop, 1 kHz") {
+    // The time shift is left out here: at 3 noise std its shift is more samples at high rates than
+    // a logging shift can be (time_shift's plausibility rule), and a plant has no time shift.
+    add_component(int(rng.below(kAllKinds - 1)), 3.0);
   } else if (family == "two effects") {
-    const int i = int(rng.below(7));
-    int j = int(rng.below(6));
+    const int i = int(rng.below(kOldKinds));
+    int j = int(rng.below(kOldKinds - 1));
     if (j >= i) ++j;
-    h.push_back(pick_single(i, 3.0));
-    h.push_back(pick_single(j, 3.0));
-    sc.expect = {effect_name(h[0].effect.kind), effect_name(h[1].effect.kind)};
+    add_component(i, 3.0);
+    add_component(j, 3.0);
+  } else if (family == "two effects, shape variants" || family == "three effects, shape variants") {
+    const int n = family[0] == 't' && family[1] == 'w' ? 2 : 3;
+    std::vector<int> picked;
+    while (int(picked.size()) < n) {
+      const int j = int(rng.below(14));
+      if (compatible(picked, j)) picked.push_back(j);
+    }
+    if (std::find(picked.begin(), picked.end(), 11) != picked.end()) add_component(11, 3.0);  // sets Fc = 0 first
+    for (int j : picked)
+      if (j != 11) add_component(j, 3.0);
   } else if (family == "gap: kind left out") {
     const int i = int(rng.below(3));
     const EffectKind k = i == 0 ? EffectKind::one_sided_spring : (i == 1 ? EffectKind::position_ripple : EffectKind::configuration_dependent_inertia);
     h.push_back(pick_single(i == 0 ? 3 : (i == 1 ? 4 : 5), 3.0));
     sc.left_out = {k};
+    if (k == EffectKind::one_sided_spring) sc.left_out.push_back(EffectKind::cubic_stiffness);  // the nearest spring kinds too
     sc.gap_variable = i == 2 ? "qdd" : "q";
-  } else if (family == "gap: hardening spring") {
+  } else if (family == "gap: position bump") {
+    const Motion<double> m = motion();
+    const double lo = m.q.minCoeff(), hi = m.q.maxCoeff();
+    const double qb = lo + (hi - lo) * (0.25 + 0.5 * rng.uniform()), w = (hi - lo) * (0.04 + 0.08 * rng.uniform());
+    add_term(with_rms(position_bump(m, qb, w), 3.0 * so.noise_std));
     sc.gap_variable = "q";
   }
-  sc.rec = make_synthetic(so, h);
-  if (family == "gap: hardening spring") {
-    const double c = 3.0 * so.noise_std, q0 = 0.6 + 0.3 * rng.uniform();
-    VectorX<double> add(sc.rec.m.size());
-    for (Index k = 0; k < add.size(); ++k) add(k) = std::pow(sc.rec.m.q(k) / q0, 3);
-    add *= c / std::sqrt(add.squaredNorm() / double(add.size()));
-    sc.rec.u += add;
+  if (family.rfind("closed loop", 0) == 0 || family == "null, closed loop") {
+    closed_loop(sc, so, h);
+    return sc;
   }
+  sc.rec = make_synthetic(so, h);
+  if (add.size()) {
+    sc.rec.u += add;
+    sc.rec.hidden += add;
+  }
+  if (family == "measured position, 1 kHz" || family == "null, measured position") measured_position(sc, quantised(sc.rec.m.q), sc.rec.u, so.Ts);
   return sc;
 }
 
@@ -332,14 +493,18 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
 }
 
 int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_seeds, int seeds) {
-  const std::vector<std::string> families = {"null", "null, smooth friction", "single", "tanh Coulomb", "200 Hz", "1 kHz", "two effects",
-                                             "gap: kind left out", "gap: hardening spring"};
+  const std::vector<std::string> families = {"null", "null, smooth friction", "null, measured position", "null, closed loop",
+                                             "single", "single, new kinds", "tanh Coulomb", "smooth spring onset", "hardening spring",
+                                             "200 Hz", "1 kHz", "5 kHz", "measured position, 1 kHz", "closed loop, 1 kHz",
+                                             "two effects", "two effects, shape variants", "three effects, shape variants",
+                                             "gap: kind left out", "gap: position bump"};
   std::ostringstream md, log;
   md << "| family | runs | exact set | anything named | null false alarms (CP 95 % upper) | gap reported, right variable | >= 3 partial effects |\n"
         "|---|---|---|---|---|---|---|\n";
   for (const auto& f : families) {
     const bool is_null = f.rfind("null", 0) == 0;
-    const int n = f == "null" ? null_seeds : (f == "1 kHz" ? std::max(1, seeds / 2) : seeds);
+    const bool costly = f == "1 kHz" || f == "5 kHz" || f.find("measured") != std::string::npos || f.find("closed") != std::string::npos;
+    const int n = f == "null" ? null_seeds : (costly ? std::max(1, seeds / 2) : seeds);
     const FamilyResult r = run_family(f, n, base, quick, log);
     char buf[400];
     std::snprintf(buf, sizeof buf, "| %s | %d | %.1f %% | %.1f %% | %s | %s | %s |\n", f.c_str(), r.runs, 100.0 * r.exact / r.runs,
