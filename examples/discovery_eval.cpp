@@ -11,9 +11,10 @@
 // The real and closed-loop records (3.) go to real_records.md; --real-only runs only those.
 //
 //   discovery_eval [--null N] [--seeds N] [--out DIR] [--emps FILE] [--real-only]
-//   discovery_eval --unseen [--quick] [--base SEED] [--null N] [--seeds N] [--out DIR]
+//   discovery_eval --unseen [--quick] [--base SEED] [--null N] [--seeds N] [--out DIR] [--only TEXT]
 // --unseen runs scenario families unlike the first evaluation's (shape variants, rates,
-// combinations, nulls, library gaps) and writes DIR/unseen.md; seeds base, base + 1, ...
+// combinations, nulls, library gaps) and writes DIR/unseen.md; seeds base, base + 1, ...; --only runs
+// the families whose name contains TEXT. PGNN_EVAL_TRACE=1 adds the decisions behind every miss.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -21,7 +22,6 @@
 #include <fstream>
 #include <iostream>
 #include <map>
-#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -274,19 +274,15 @@ void measured_position(Scenario& sc, const std::vector<double>& q_meas, const Ve
 }
 
 // Closed loop: the linear axis with the hidden effects as the plant, under a PID position loop
-// (5 Hz bandwidth, damping 0.7, velocity-type derivative on the encoder's position) with the nominal
-// model as feedforward, following the multi-sine reference. The AR(1) noise is a force disturbance
-// at the plant's input; the log has the controller's output and the encoder's position.
-void closed_loop(Scenario& sc, const SyntheticOptions& so, const std::vector<HiddenEffect>& h) {
+// (5 Hz bandwidth, damping 0.7, velocity-type derivative on the encoder's position, filtered at
+// 50 Hz) with the nominal model as feedforward, following the multi-sine reference. The AR(1)
+// noise is a force disturbance at the plant's input; the log has the controller's output and the
+// encoder's position. The loop feeds the encoder's quantisation back into the logged input, so the
+// residual's noise is larger than the disturbance: the hidden effects are sized against the noise
+// of the log itself (the true model's residual on the same log without them), like every other
+// family's.
+void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEffect> h) {
   const Motion<double> ref = multisine_motion(so);
-  AugmentedModel<LinearAxisModeld> plant;
-  std::vector<double> z = {so.M, so.Fv, so.Fc, so.offset};
-  for (const auto& he : h) {
-    plant.add_effect(he.effect);
-    z.insert(z.end(), he.amplitude.begin(), he.amplitude.end());
-  }
-  // zeta = [M, Fv, Fc, offset | amplitudes] (the linear axis has no nonlinear parameters)
-  const VectorX<double> zeta = Eigen::Map<const VectorX<double>>(z.data(), Index(z.size()));
   VectorX<double> uff(ref.size());
   for (Index k = 0; k < ref.size(); ++k)
     uff(k) = so.M * ref.qdd(k) + so.Fv * ref.qd(k) + so.Fc * smooth_sign(ref.qd(k), 0.0) + so.offset;
@@ -294,21 +290,44 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, const std::vector<Hid
   const double w = 2 * 3.14159265358979323846 * 5;
   spec.kp = so.M * w * w;
   spec.kd = 2 * 0.7 * so.M * w;
-  spec.tf = 1 / (2 * 3.14159265358979323846 * 200);
+  spec.tf = 1 / (2 * 3.14159265358979323846 * 50);
   spec.on = sim::DerivativeOn::velocity;
-  const LoopController<double> pid = position_controller_loop(spec, ref, so.Ts, uff);
-  SplitMix64 rng(so.seed ^ 0x5EEDull);
-  const double innov = so.noise_std * std::sqrt(1 - so.noise_ar * so.noise_ar);
-  auto logged = std::make_shared<VectorX<double>>(ref.size());
-  auto d = std::make_shared<double>(so.noise_std * rng.normal());
-  const LoopController<double> loop = [&, logged, d](Index k, double q) {
-    const double u = pid(k, kQuantum * std::round(q / kQuantum));
-    (*logged)(k) = u;
-    *d = so.noise_ar * *d + innov * rng.normal();
-    return u + *d;
+  auto run = [&](const std::vector<HiddenEffect>& hidden) {
+    AugmentedModel<LinearAxisModeld> plant;
+    std::vector<double> z = {so.M, so.Fv, so.Fc, so.offset};  // [base | amplitudes]: no nonlinear base parameters
+    for (const auto& he : hidden) {
+      plant.add_effect(he.effect);
+      z.insert(z.end(), he.amplitude.begin(), he.amplitude.end());
+    }
+    const VectorX<double> zeta = Eigen::Map<const VectorX<double>>(z.data(), Index(z.size()));
+    const LoopController<double> pid = position_controller_loop(spec, ref, so.Ts, uff);
+    SplitMix64 rng(so.seed ^ 0x5EEDull);
+    const double innov = so.noise_std * std::sqrt(1 - so.noise_ar * so.noise_ar);
+    VectorX<double> logged(ref.size());
+    double d = so.noise_std * rng.normal();
+    const LoopController<double> loop = [&](Index k, double q) {
+      const double u = pid(k, kQuantum * std::round(q / kQuantum));
+      logged(k) = u;
+      d = so.noise_ar * d + innov * rng.normal();
+      return u + d;
+    };
+    const auto sim = simulate_model_loop(plant, zeta, ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
+    Scenario out;
+    out.fixed = sc.fixed;
+    measured_position(out, quantised(sim.q), logged, so.Ts);
+    return out;
   };
-  const auto sim = simulate_model_loop(plant, zeta, ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
-  measured_position(sc, quantised(sim.q), *logged, so.Ts);
+  if (!h.empty()) {
+    const Scenario null = run({});
+    const Motion<double>& m = null.rec.m;
+    const VectorX<double> r = null.rec.u - (so.M * m.qdd + so.Fv * m.qd + so.offset * VectorX<double>::Ones(m.size()) +
+                                             so.Fc * m.qd.unaryExpr([](double v) { return smooth_sign(v, 0.0); }));
+    const double noise = std::sqrt((r.array() - r.mean()).square().mean());
+    for (auto& he : h)
+      for (auto& a : he.amplitude) a *= std::max(1.0, noise / so.noise_std);
+  }
+  const Scenario s = run(h);
+  sc.rec = s.rec;
 }
 
 // The hidden-effect menu: 0-6 the first evaluation's kinds, 7-10 the kinds added since.
@@ -487,12 +506,24 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
       log << "} got {";
       for (const auto& x : a) log << x << " ";
       log << "}" << (rep.gap.found ? " gap " + rep.gap.variable : "") << "; stop: " << rep.stop << "\n";
+      if (std::getenv("PGNN_EVAL_TRACE")) {  // the decisions behind a miss
+        for (const auto& e : rep.effects) log << "    named " << e.name << " share " << e.share << " held-out z " << e.heldout_z << "\n";
+        for (const auto& e : rep.rejected) log << "    rejected " << e.name << ": " << e.rejected_because << "\n";
+        for (const auto& e : rep.not_identifiable) log << "    not identifiable " << e.name << " (" << e.absorbed_by << ")\n";
+        for (const auto& e : rep.weakly_identifiable) log << "    weak " << e.name << " " << e.outside_fraction << "\n";
+        for (const auto& st : rep.steps) {
+          log << "    step: excess " << st.excess() << " of " << st.residual_energy << ";";
+          for (const auto& c : st.scores)
+            if (c.score > 0) log << " " << c.name << " (fraction " << c.fraction << ", score " << c.score << ")";
+          log << "\n";
+        }
+      }
     }
   }
   return fr;
 }
 
-int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_seeds, int seeds) {
+int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_seeds, int seeds, const std::string& only) {
   const std::vector<std::string> families = {"null", "null, smooth friction", "null, measured position", "null, closed loop",
                                              "single", "single, new kinds", "tanh Coulomb", "smooth spring onset", "hardening spring",
                                              "200 Hz", "1 kHz", "5 kHz", "measured position, 1 kHz", "closed loop, 1 kHz",
@@ -502,6 +533,7 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
   md << "| family | runs | exact set | anything named | null false alarms (CP 95 % upper) | gap reported, right variable | >= 3 partial effects |\n"
         "|---|---|---|---|---|---|---|\n";
   for (const auto& f : families) {
+    if (!only.empty() && f.find(only) == std::string::npos) continue;
     const bool is_null = f.rfind("null", 0) == 0;
     const bool costly = f == "1 kHz" || f == "5 kHz" || f.find("measured") != std::string::npos || f.find("closed") != std::string::npos;
     const int n = f == "null" ? null_seeds : (costly ? std::max(1, seeds / 2) : seeds);
@@ -524,7 +556,7 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
 
 int main(int argc, char** argv) {
   int n_null = 200, n_seeds = 20;
-  std::string out = "docs/discovery";
+  std::string out = "docs/discovery", only;
   std::string emps = "examples/data/emps/emps_train.csv";
   bool real_only = false, unseen = false, quick = false;
   std::uint64_t base = 2000;
@@ -545,8 +577,9 @@ int main(int argc, char** argv) {
     else if (a == "--seeds") n_seeds = std::atoi(argv[i + 1]);
     else if (a == "--out") out = argv[i + 1];
     else if (a == "--emps") emps = argv[i + 1];
+    else if (a == "--only") only = argv[i + 1];
   }
-  if (unseen) return run_unseen(out + "/unseen.md", base, quick, n_null, n_seeds);
+  if (unseen) return run_unseen(out + "/unseen.md", base, quick, n_null, n_seeds, only);
   if (real_only) {
     std::ofstream(out + "/real_records.md") << real_records(emps);
     std::printf("wrote %s/real_records.md\n", out.c_str());

@@ -185,24 +185,46 @@ TEST_CASE("not in the library: a kind left out of the candidates is reported wit
   CHECK(library_gap_csv(rep.gap).find("q,mean,lower,upper") == 0);
 }
 
-TEST_CASE("not in the library: a hardening spring is one gap, not a stack of partial matches") {
+TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a linear spring and a cubic") {
+  // A pure cubic (q / q0)^3 (the evaluation's "hardening spring" family, seed 1001 of its tuning
+  // range): the one-column linear spring scores higher per amplitude and is named first; the cubic
+  // stiffness named after it contains it, and it is dropped.
   SyntheticOptions so;
-  so.samples = 6000;
+  so.seed = 1001;
+  SplitMix64 rng(so.seed * 7919 + 3);
+  const double q0 = 0.6 + 0.3 * rng.uniform();
   SyntheticRecord rec = make_synthetic(so, {});
-  for (Index k = 0; k < rec.m.size(); ++k) rec.u(k) += 0.15 * std::pow(rec.m.q(k) / 0.8, 3);
+  VectorX<double> x = (rec.m.q.array() / q0).cube().matrix();
+  x.array() -= x.mean();
+  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  REQUIRE(rep.effects.size() == 1);
+  CHECK(rep.effects[0].name == "cubic_stiffness");
+  bool said = false;
+  for (const auto& e : rep.rejected) said |= e.name == "linear_spring" && e.rejected_because.find("made redundant by cubic_stiffness") != std::string::npos;
+  CHECK(said);
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+}
+
+TEST_CASE("stateful terms on the training rows: a time shift is named on an interleaved split") {
+  // The training rows skip the held-out blocks; the jerk (backward difference of qdd) across such
+  // a skip is not the signal's, and a fit on rows that run across it finds no time shift.
+  SyntheticOptions so;
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::time_shift, {so.Ts, 0, 0}, {1.0}, 0.15, so)});
   const Rep rep = run(rec);
   INFO(names(rep));
-  CHECK(rep.effects.size() <= 2);
-  // What is left is either close to the noise level or reported as a gap in q.
-  if (rep.gap.found) CHECK(rep.gap.variable == "q");
-  else CHECK(rep.heldout_rms_after < 1.25 * so.noise_std);
-  // Without the parsimony rules, partial matches stack up.
-  DiscoveryOptions<double> lax;
-  lax.min_share = 0;
-  lax.partial_share = 0;
-  const Rep stacked = run(rec, lax);
-  INFO("without parsimony: " << names(stacked));
-  CHECK(stacked.effects.size() >= rep.effects.size());
+  REQUIRE(rep.effects.size() == 1);
+  CHECK(rep.effects[0].name == "time_shift");
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+  // The training motion has a seam wherever the rows skip samples.
+  Motion<double> m{VectorX<double>::LinSpaced(8, 0, 7), VectorX<double>::Zero(8), VectorX<double>::Zero(8)};
+  m.starts = {6};
+  const Motion<double> t = discovery::detail::motion_rows(m, {0, 1, 2, 4, 5, 6, 7});
+  CHECK(t.starts == std::vector<Index>{3, 5});
+  CHECK(t.q(3) == 4.0);
 }
 
 TEST_CASE("not in the library: null logs report no gap") {

@@ -239,11 +239,11 @@ struct LoopContext {
   const RecordSplit& split;
   const DiscoveryOptions<S>& opt;
   const SimulationError<Base>& simulation;
-  Motion<S> mtr;
+  Motion<S> mtr;  // the training rows, with a seam wherever they skip samples (see motion_rows)
   VectorX<S> utr;
 
   LoopContext(const Motion<S>& m_, const VectorX<S>& u_, const RecordSplit& s, const DiscoveryOptions<S>& o, const SimulationError<Base>& se)
-      : m(m_), u(u_), split(s), opt(o), simulation(se), mtr{rows_of(m_.q, s.train), rows_of(m_.qd, s.train), rows_of(m_.qdd, s.train)},
+      : m(m_), u(u_), split(s), opt(o), simulation(se), mtr(motion_rows(m_, s.train)),
         utr(rows_of(u_, s.train)) {
     if (u.size() != m.size()) PGNN_THROW("discover: input and motion have different lengths");
     if (s.train.size() < 20 || s.heldout.size() < 20) PGNN_THROW("discover: need at least 20 training and 20 held-out rows");
@@ -618,6 +618,86 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   return AddOutcome::added;
 }
 
+// Backward check after an addition: an effect named earlier that a later one contains
+// (effect_contains: a linear spring once a cubic stiffness is in) is dropped when the model no
+// longer needs it, i.e. taking it out, with the rest refitted and the container's absorbed columns
+// freed, loses less than min_share of the training error it removed when it was added, or the
+// held-out rows do not confirm it against the model without it. Only contained kinds: two nearly
+// collinear effects of different kinds (an offset and the |sgn| column of asymmetric friction
+// under an exact sign) can each stand in for the other, and the one named first stays.
+// first_found: index in st.model.effects of the first named effect (the initial model's own
+// effects are never dropped).
+template <class Base>
+void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep, std::size_t first_found) {
+  using S = typename Base::Scalar;
+  const auto& tr = cx.split.train;
+  const double n = double(tr.size());
+  for (std::size_t i = 0; i + 1 < rep.effects.size();) {  // the last one was just confirmed against the rest
+    const std::size_t e = first_found + i;
+    bool contained = false;
+    for (std::size_t j = e + 1; j < st.model.effects.size(); ++j)
+      contained |= !st.model.effects[j].is_user() && !st.model.effects[e].is_user() &&
+                   effect_contains(st.model.effects[j].kind, st.model.effects[e].kind);
+    if (!contained) {
+      ++i;
+      continue;
+    }
+    int c0 = Base::kLinear;
+    for (std::size_t j = 0; j < e; ++j) c0 += st.model.effects[j].columns();
+    const int cols = st.model.effects[e].columns(), nl = st.model.num_linear();
+    AugmentedModel<Base> nm = st.model;
+    nm.effects.erase(nm.effects.begin() + std::ptrdiff_t(e));
+    VectorX<S> z(nm.num_params());
+    z.head(c0) = st.zeta.head(c0);
+    z.tail(nm.num_params() - c0) = st.zeta.tail(st.zeta.size() - c0 - cols);
+    // The columns of a later effect that contains it (effect_contains) were absorbed by it when
+    // added (fixed at 0): they carry its part now. Every other fixed column stays fixed.
+    std::vector<int> fx;
+    {
+      std::vector<bool> frees(std::size_t(nl), false);
+      int c = Base::kLinear;
+      for (std::size_t j = 0; j < st.model.effects.size(); ++j) {
+        const auto& ej = st.model.effects[j];
+        const bool contains = j > e && !ej.is_user() && !st.model.effects[e].is_user() && effect_contains(ej.kind, st.model.effects[e].kind);
+        for (int k = 0; k < ej.columns(); ++k) frees[std::size_t(c + k)] = contains;
+        c += ej.columns();
+      }
+      for (int k : st.fixed) {
+        if (k >= c0 && k < c0 + cols) continue;
+        if (k < nl && frees[std::size_t(k)]) continue;
+        fx.push_back(k < c0 ? k : k - cols);
+      }
+    }
+    PhysicalFit<S> nf;
+    try {
+      nf = cx.fit(nm, z, fx);
+    } catch (const Error&) {
+      ++i;  // the others cannot do without it
+      continue;
+    }
+    const VectorX<S> r_without = cx.residual(nm, nf.zeta);
+    const double loss = double(rows_of(r_without, tr).squaredNorm()) - double(rows_of(st.r_all, tr).squaredNorm());
+    const FoundEffect<S>& fe = rep.effects[i];
+    const double gained = n * (fe.rms_before * fe.rms_before - fe.rms_after * fe.rms_after);
+    if (loss >= cx.opt.min_share * gained && cx.confirmed(cx.confirm(r_without, st.r_all))) {
+      ++i;
+      continue;
+    }
+    FoundEffect<S> dropped = fe;
+    dropped.rejected_because = "made redundant by " + rep.effects.back().name + ": it keeps " +
+                               std::to_string(int(std::lround(100 * std::max(0.0, loss) / std::max(gained, 1e-300)))) +
+                               " % of the error it removed when added";
+    rep.rejected.push_back(dropped);
+    rep.effects.erase(rep.effects.begin() + std::ptrdiff_t(i));
+    st.model = nm;
+    st.zeta = nf.zeta;
+    st.fixed = fx;
+    st.se = nf.std_error;
+    st.r_all = r_without;
+    st.sim = cx.simulation_error(st.model, st.zeta);
+  }
+}
+
 template <class S>
 void record_identifiability(const NamingResult<S>& nr, std::vector<NotIdentifiable>& ni, std::vector<WeaklyIdentifiable>& wi) {
   for (const auto& sc : nr.scores) {
@@ -691,6 +771,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
     excluded.push_back(cand.name);
     const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_in_a_row);
+    if (outcome == detail::AddOutcome::added) detail::drop_redundant(cx, st, rep, model0.effects.size());
     if (outcome == detail::AddOutcome::stop) {
       rep.stop = rep.rejected.empty() || !cand.addable() ? "a report-only candidate" : rep.rejected.back().rejected_because;
       break;

@@ -120,7 +120,7 @@ Absorption<Base> absorb(const PgnnFeedforward<Base>& ff, const Explanation<typen
     z = z1;
     a.added.push_back(e.name);
   }
-  const Motion<S> mtr{detail::rows_of(m.q, split.train), detail::rows_of(m.qd, split.train), detail::rows_of(m.qdd, split.train)};
+  const Motion<S> mtr = detail::motion_rows(m, split.train);
   PhysicalFitOptions<S> fo = fopt;
   fo.fixed = fixed;
   nf.zeta = fit_physical(nf.model, mtr, detail::rows_of(u, split.train), z, fo).zeta;

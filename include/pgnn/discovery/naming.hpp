@@ -91,6 +91,16 @@ VectorX<S> rows_of(const VectorX<S>& a, const std::vector<Index>& idx) {
   for (std::size_t k = 0; k < idx.size(); ++k) b(Index(k)) = a(idx[k]);
   return b;
 }
+// The rows of a time-ordered record as a motion of their own, with a seam wherever the rows skip
+// samples (and at the record's own seams), so that stateful terms (hysteresis, the time shift's
+// jerk) restart there instead of running across the samples left out in between.
+template <class S>
+Motion<S> motion_rows(const Motion<S>& m, const std::vector<Index>& idx) {
+  Motion<S> out{rows_of(m.q, idx), rows_of(m.qd, idx), rows_of(m.qdd, idx)};
+  for (std::size_t k = 1; k < idx.size(); ++k)
+    if (idx[k] != idx[k - 1] + 1 || m.starts_record(idx[k])) out.starts.push_back(Index(k));
+  return out;
+}
 
 // Orthonormal basis of the part of C outside span(U); columns kept where the projected,
 // normalised column's singular value exceeds tol. Also reports per-column absorption.

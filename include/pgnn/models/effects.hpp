@@ -598,6 +598,13 @@ inline std::vector<std::string> effect_parameter_names(EffectKind k) {
   return std::vector<std::string>(d.parameter_names.begin(), d.parameter_names.begin() + d.num_parameters);
 }
 
+// Whether every column of `inner` lies in the span of `outer`'s columns (with the model's offset)
+// at every parameter value: a cubic stiffness contains a linear spring. Discovery drops an effect
+// named earlier when a later one that contains it takes its part.
+inline bool effect_contains(EffectKind outer, EffectKind inner) noexcept {
+  return outer == EffectKind::cubic_stiffness && inner == EffectKind::linear_spring;
+}
+
 inline int effect_columns(EffectKind k) noexcept {
   return k == EffectKind::user ? 0 : kBuiltinEffects<double>[static_cast<std::size_t>(k)].num_columns;
 }
