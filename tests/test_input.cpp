@@ -97,7 +97,10 @@ TEMPLATE_TEST_CASE("select_rows picks rows of vectors, matrices, expressions and
     const Index i = idx[std::size_t(k)];
     CHECK((sm.q(k) == m.q(i) && sm.qd(k) == m.qd(i) && sm.qdd(k) == m.qdd(i)));
   }
-  CHECK(sm.starts.empty());  // selected rows are samples, not a record
+  CHECK(sm.starts == std::vector<Index>{1, 2, 3});  // a seam wherever the rows skip or repeat samples
+  const Motion<S> run = select_rows(m, {1, 2, 3, 4});
+  CHECK(run.starts == std::vector<Index>{2});  // and at the record's own seam (sample 3)
+  CHECK(select_rows(m, {0, 1, 2}).starts.empty());
 }
 
 TEST_CASE("Standardizer maps training statistics to zero mean and unit scale", "[input]") {

@@ -359,7 +359,8 @@ inline DataSet decimate(const DataSet& ds, std::size_t factor) {
     o.ref.dtheta.push_back(ds.ref.dtheta[std::size_t(k)]);
     o.ref.ddtheta.push_back(ds.ref.ddtheta[std::size_t(k)]);
   }
-  o.motion = select_rows(ds.motion, idx);
+  // A record at the lower rate, not rows of the original: no seams where the rows skip samples.
+  o.motion = Motion<double>{select_rows(ds.motion.q, idx), select_rows(ds.motion.qd, idx), select_rows(ds.motion.qdd, idx)};
   o.u = select_rows(ds.u, idx);
   o.trial_rms_deg = ds.trial_rms_deg;
   return o;
