@@ -341,7 +341,7 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const std::string csv = slurp(dir / "ff.csv");
-  CHECK(csv.rfind("t,f,f_M,f_C\n", 0) == 0);
+  CHECK(csv.rfind("t,f,f_M,f_C,w\n", 0) == 0);
   CHECK(std::count(csv.begin(), csv.end(), '\n') == 3000 - 2 * edge + 1);
   const pgnn::json::Value ev = pgnn::json::parse_file(dir / "ff.report.json");
   CHECK(ev.at("residual").at("relative").as_number() < 0.2);
@@ -571,8 +571,8 @@ TEST_CASE("pgnn CLI: eval --fade fades the network outside the training envelope
     if (rows > 250) faded += std::stod(line.substr(c2 + 1, c3 - c2 - 1)) == 0.0 && std::stod(line.substr(c3 + 1)) == 0.0;
   }
   CHECK(faded == rows - 250);
-  // Without --fade (the default, as in the real-time evaluator) the network stays in.
-  r = run(dir, {"eval", "--model", dir / "m.json", "--data", dir / "far.csv", "--out", dir / "f2.csv", "--quiet"});
+  // With --no-fade the network stays in.
+  r = run(dir, {"eval", "--model", dir / "m.json", "--data", dir / "far.csv", "--out", dir / "f2.csv", "--no-fade", "--quiet"});
   REQUIRE(r.exit_code == 0);
   CHECK(pgnn::json::parse_file(dir / "f2.report.json").at("fade").at("min_network_share").as_number() == 1.0);
 }

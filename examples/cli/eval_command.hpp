@@ -1,9 +1,10 @@
 #pragma once
 // `pgnn eval`: applies a saved model to a log (norms against its input) or to a reference
-// trajectory (no input column), writing the feedforward as CSV (t, f, f_M, f_C; with --fade also w) and a JSON report.
+// trajectory (no input column), writing the feedforward as CSV (t, f, f_M, f_C; when fading also w) and a JSON report.
 // The data options default to the preprocessing stored in the model file at fit time (options
-// given on the command line override, and the report says which); --fade applies the real-time
-// path's fade of the network outside the training envelope.
+// given on the command line override, and the report says which). By default the network is faded
+// outside the training envelope (network_share, as the real-time path's fade_outside_envelope);
+// --no-fade keeps it in everywhere.
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
 #include <pgnn/io/model_file.hpp>
 #include <pgnn/version.hpp>
@@ -23,29 +24,22 @@ struct EvalOptions {
   DataOptions data;
   std::string model_file, out, report, plot_dir;
   bool quiet = false;
-  // As RealtimeOptions: off by default, so eval shows what the real-time path does by default.
-  bool fade = false;
-  double fade_time = 0.2;        // [s]
-  double envelope_margin = 0.05; // fraction of each range's width
+  // On by default: outside the training envelope the network extrapolates, and on held-out records
+  // with another position range that made the PGNN worse than its physical model (docs/training.md).
+  bool fade = true;
+  double fade_time = FadeOptions<double>{}.fade_time;              // [s]
+  double envelope_margin = FadeOptions<double>{}.envelope_margin;  // fraction of each range's width
   PreprocessingSource preprocessing;
 };
 
-// The network's share per sample as the real-time path computes it with fade_outside_envelope:
-// it ramps by Ts / fade_time towards 0 outside the envelope (widened by margin) and back towards
-// 1 inside; it restarts at 1 at every record. Without fading it is 1 everywhere.
+// The network's share per sample (envelope.hpp's network_share); without fading 1 everywhere.
 template <class S>
 VectorX<double> network_share(const Envelope<S>& env, const Motion<double>& m, double Ts, const EvalOptions& o) {
-  VectorX<double> w = VectorX<double>::Ones(m.size());
-  if (!o.fade) return w;
-  const double dw = o.fade_time > 0 ? Ts / o.fade_time : 1.0;
-  double x = 1.0;
-  for (Index k = 0; k < m.size(); ++k) {
-    if (m.starts_record(k)) x = 1.0;
-    const bool outside = !env.contains(S(m.q(k)), S(m.qd(k)), S(m.qdd(k)), S(o.envelope_margin));
-    x = outside ? std::max(0.0, x - dw) : std::min(1.0, x + dw);
-    w(k) = x;
-  }
-  return w;
+  if (!o.fade) return VectorX<double>::Ones(m.size());
+  FadeOptions<S> f;
+  f.fade_time = S(o.fade_time);
+  f.envelope_margin = S(o.envelope_margin);
+  return pgnn::network_share(env, m, Ts, f);
 }
 
 inline void add_eval_options(ArgParser& p, EvalOptions& o) {
@@ -53,15 +47,17 @@ inline void add_eval_options(ArgParser& p, EvalOptions& o) {
   add_data_options(p, o.data);
   p.section("Model and output");
   p.add_string("--model", "FILE", &o.model_file, "the model file written by pgnn fit (required)");
-  p.add_string("--out", "FILE", &o.out, "the feedforward as CSV with columns t, f, f_M, f_C (and w, the network's share, with --fade) (required)");
+  p.add_string("--out", "FILE", &o.out, "the feedforward as CSV with columns t, f, f_M, f_C (and w, the network's share, unless --no-fade) (required)");
   p.add_string("--report", "FILE", &o.report, "the JSON report (default: the --out name with .report.json)");
   p.add_string("--plot", "DIR", &o.plot_dir, "write figures to DIR: feedforward (and residual when the log has an input)");
   p.add_flag("--quiet", &o.quiet, "no summary on stderr");
   p.section("Outside the training envelope");
   p.add_flag("--fade", &o.fade,
              "fade the network out outside the training envelope, as the real-time evaluator's "
-             "fade_outside_envelope (default: off, as there): f = f_M + w f_C");
-  p.add_double("--fade-time", "SECONDS", &o.fade_time, "with --fade: the network share ramps 1 -> 0 over this time", 0.0,
+             "fade_outside_envelope: f = f_M + w f_C (the default)");
+  p.add("--no-fade", "", "keep the network in everywhere, also where it extrapolates (w = 1)",
+        [&o](const std::string&) { o.fade = false; });
+  p.add_double("--fade-time", "SECONDS", &o.fade_time, "when fading: the network share ramps 1 -> 0 over this time", 0.0,
                1e9);
   p.add_double("--envelope-margin", "F", &o.envelope_margin,
                "the envelope is widened by this fraction of each range's width (samples outside are counted)", 0.0, 1e6);
@@ -169,7 +165,8 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
     s += ", rms f_C " + format_number(r.at("rms_fc").as_number());
     if (outside > 0)
       s += "\n  note: " + std::to_string(outside) + " samples lie outside the training envelope" +
-           (o.fade ? " (network faded there; mean share " + format_number(w.mean()) + ")" : " (--fade fades the network there)");
+           (o.fade ? " (network faded there; mean share " + format_number(w.mean()) + ")"
+                   : " (the network extrapolates there, faded by default; the real-time path fades with fade_outside_envelope)");
     const PreprocessingSource& ps = o.preprocessing;
     if (!ps.stored) {
       s += "\n  note: the model file stores no preprocessing (written by an older pgnn): the data options given here "

@@ -446,6 +446,7 @@ struct FitResult {
   PgnnFeedforward<Base> ff, phys;         // the model written, and the physical model alone
   PhysicalFit<double> fit;
   typename PgnnFeedforward<Base>::Output out, out_phys;  // over all samples
+  VectorX<double> share;  // the network's share in out (faded outside the training envelope)
   bool trained = false;
   TrainOutcome training;
 };
@@ -481,6 +482,12 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   r["norms_on"] = on_test ? "test" : "train";
   r["residual"] = residual_json(ue, gather(R.out.f, eval_idx));
   r["rms_fc"] = rms(gather(R.out.f_C, eval_idx));
+  json::Value fade = json::Value::object();
+  fade["enabled"] = true;
+  fade["fade_time"] = FadeOptions<double>{}.fade_time;
+  fade["envelope_margin"] = FadeOptions<double>{}.envelope_margin;
+  fade["mean_network_share"] = eval_idx.empty() ? 1.0 : gather(R.share, eval_idx).mean();
+  r["fade"] = fade;
 
   // Per held-out record: the model's norms next to the physical model's.
   json::Value tests = json::Value::array();
@@ -681,7 +688,12 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   R.phys = ff;
   R.trained = o.method != "physical";
   if (R.trained) R.training = train_network(ff, o, fd, split, o.fix_mass ? Entry::structurally_free() : std::vector<int>{});
+  // Held-out samples are judged as `pgnn eval` and the real-time path with fading compute f: the
+  // network faded outside the training envelope (envelope.hpp, FadeOptions' defaults).
   R.out = ff.evaluate(fd.motion);
+  R.share = network_share(ff.envelope, fd.motion, fd.first().kept_sample_time, FadeOptions<double>{});
+  R.out.f_C = R.out.f_C.cwiseProduct(R.share);
+  R.out.f = R.out.f_M + R.out.f_C;
   R.out_phys = R.phys.evaluate(fd.motion);
   json::Value r = fit_report(o, fd, split, R);
   write_fit_outputs(o, fd, split, R, r);

@@ -40,4 +40,32 @@ struct Envelope {
   }
 };
 
+// Fading the network outside the envelope, as the real-time evaluator's fade_outside_envelope.
+// Margin 0: on a held-out record with another position range (docs/training.md) a margin of 0.05
+// left the network in where it was already extrapolating, and the PGNN was worse than its
+// physical model; fading at the envelope's edge kept it no worse.
+template <class S>
+struct FadeOptions {
+  S envelope_margin = S(0);     // fraction of each range's width
+  S fade_time = S(0.2);         // [s] the network's share ramps 1 -> 0 (and back) over this time
+};
+
+// The network's share per sample of a time-ordered record (sample time Ts): it ramps by
+// Ts / fade_time towards 0 outside the envelope widened by the margin and back towards 1 inside.
+// At the first sample of every record it is 1 inside and 0 outside: a record that starts beyond
+// the envelope does not get the full network for the first fade_time. f = f_M + w f_C.
+template <class S, class T>
+VectorX<double> network_share(const Envelope<S>& env, const Motion<T>& m, double Ts, const FadeOptions<S>& o) {
+  VectorX<double> w(m.size());
+  const double dw = o.fade_time > S(0) ? Ts / static_cast<double>(o.fade_time) : 1.0;
+  double x = 1.0;
+  for (Index k = 0; k < m.size(); ++k) {
+    const bool outside = !env.contains(S(m.q(k)), S(m.qd(k)), S(m.qdd(k)), o.envelope_margin);
+    if (m.starts_record(k)) x = outside ? 0.0 : 1.0;
+    else x = outside ? std::max(0.0, x - dw) : std::min(1.0, x + dw);
+    w(k) = x;
+  }
+  return w;
+}
+
 }  // namespace pgnn
