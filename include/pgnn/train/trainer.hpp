@@ -441,6 +441,10 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
     res.message += buf;
   } else if (val_loss.empty()) {
     res.message += "; no validation samples: the last parameters were kept unchecked";
+  } else if (res.best_iteration == 0) {
+    // keep_physical off and nothing beat the start: the network written has a zero output layer.
+    res.message += "; no iteration improved on the physical model on validation: the network kept is the untrained "
+                   "start (zero output), the PGNN equals the physical model";
   }
   res.elapsed_s = std::chrono::duration<double>(Clock::now() - t0).count();
   return res;
