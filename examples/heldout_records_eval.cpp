@@ -23,6 +23,7 @@
 // (network_share with FadeOptions: the library's default; --no-fade: w = 1, --fade-time,
 // --envelope-margin change it).
 // Options: --seeds A B, --lambda L, --margin M (keep_physical's), --no-keep-physical, --hidden H,
+// --weight-decay W, --eval-interval N, --min-iterations N (TrainOptions),
 // --verbose (one line per run).
 #include <algorithm>
 #include <cmath>
@@ -91,7 +92,8 @@ struct Args {
   std::string what = "kuka", data, direction = "both", validation = "default";
   int axis = 1;
   std::uint64_t seed_from = 1, seed_to = 3;
-  double lambda = 0.1, margin = TrainOptions<double>{}.physical_margin;
+  double lambda = 0.1, margin = TrainOptions<double>{}.physical_margin, weight_decay = 0;
+  long eval_interval = 0, min_iterations = 0;
   bool keep_physical = true, fade = true, verbose = false;
   int hidden = 30;
   FadeOptions<double> fade_options{};
@@ -162,6 +164,9 @@ Outcome run(const Args& a, const Scenario& sc, const AugmentedModel<Base>& model
     o.seed = seed;
     o.keep_physical = a.keep_physical;
     o.physical_margin = a.margin;
+    o.weight_decay = a.weight_decay;
+    o.eval_interval = a.eval_interval;
+    o.min_iterations = a.min_iterations;
     o.hidden = {a.hidden, a.hidden};
     const TrainResult r = train_pgnn(ff, sc.train.m, sc.train.u, split, o);
     const double e = test_error(ff);
@@ -235,7 +240,7 @@ void print_row(const std::string& name, const std::vector<Outcome>& v) {
 int usage(const std::string& bad) {
   std::fprintf(stderr,
                "usage: heldout_records_eval (kuka AXIS | emps | synthetic) [--direction AB|BA|both] [--validation default|interleaved|block]\n"
-               "       [--seeds A B] [--lambda L] [--margin M] [--no-keep-physical] [--no-fade] [--fade-time S] [--envelope-margin F] [--hidden H] [--data DIR] [--verbose]; unknown '%s'\n",
+               "       [--seeds A B] [--lambda L] [--margin M] [--no-keep-physical] [--weight-decay W] [--eval-interval N] [--min-iterations N] [--no-fade] [--fade-time S] [--envelope-margin F] [--hidden H] [--data DIR] [--verbose]; unknown '%s'\n",
                bad.c_str());
   return 2;
 }
@@ -266,6 +271,9 @@ int main(int argc, char** argv) {
     } else if (s == "--lambda") a.lambda = std::atof(next().c_str());
     else if (s == "--margin") a.margin = std::atof(next().c_str());
     else if (s == "--no-keep-physical") a.keep_physical = false;
+    else if (s == "--weight-decay") a.weight_decay = std::atof(next().c_str());
+    else if (s == "--eval-interval") a.eval_interval = std::atol(next().c_str());
+    else if (s == "--min-iterations") a.min_iterations = std::atol(next().c_str());
     else if (s == "--no-fade") a.fade = false;
     else if (s == "--fade-time") a.fade_options.fade_time = std::atof(next().c_str());
     else if (s == "--envelope-margin") a.fade_options.envelope_margin = std::atof(next().c_str());

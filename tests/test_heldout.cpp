@@ -143,3 +143,19 @@ TEST_CASE("Synthetic held-out records (CI subset): no worse without an effect, b
     CHECK(h.faded < 0.95 * h.physical);
   }
 }
+
+TEST_CASE("A network that never improved on the physical model is not written silently", "[heldout][guard]") {
+  // keep_physical off and no iteration: the network kept is the untrained start (zero output).
+  const Motion<double> m = excitation(4, 0.8, 0.0, 600);
+  const Record r = record(m, {}, 0.05, 31);
+  const Split split = make_split(m.size(), SplitOptions{});
+  PgnnFeedforward<LinearAxisModeld> ff;
+  ff.zeta = VectorX<double>::Zero(4);
+  TrainOptions<double> o;
+  o.keep_physical = false;
+  o.max_iterations = 0;
+  const TrainResult res = train_pgnn(ff, r.m, r.u, split, o);
+  CHECK(res.best_iteration == 0);
+  CHECK_FALSE(res.network_dropped);
+  CHECK(res.message.find("untrained start") != std::string::npos);
+}
