@@ -103,6 +103,9 @@ TEMPLATE_TEST_CASE("network_share: 1 inside the envelope, ramps to 0 outside, re
   CHECK(w(30) == 0.0);  // a record that starts outside starts without the network
   CHECK(w(35) == Approx(0.25));  // back inside: ramps up again
   CHECK(w(n - 1) == 1.0);
+  // The default envelope (no training data recorded) holds every sample, also with margin 0.
+  f.envelope_margin = S(0);
+  CHECK(network_share(Envelope<S>{}, m, 0.01, f).minCoeff() == 1.0);
   // A margin widens the envelope: q = 2 is inside [-1 - 0.6 * 2, 1 + 0.6 * 2].
   f.envelope_margin = S(0.6);
   CHECK(network_share(e, m, 0.01, f).minCoeff() == 1.0);

@@ -33,7 +33,8 @@ struct Envelope {
   bool contains(S q, S qd, S qdd, S margin = S(0)) const noexcept {
     const S v[3] = {q, qd, qdd};
     for (int i = 0; i < 3; ++i) {
-      const S w = (hi[i] - lo[i]) * margin;
+      // No widening without a margin: the unbounded default range times 0 would be NaN.
+      const S w = margin > S(0) ? (hi[i] - lo[i]) * margin : S(0);
       if (!(v[i] >= lo[i] - w && v[i] <= hi[i] + w)) return false;
     }
     return true;
