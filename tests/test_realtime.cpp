@@ -135,8 +135,10 @@ TEMPLATE_TEST_CASE("Streaming real-time output equals the batch feedforward", "[
   const VectorX<S> q = reference<S>(1500, Ts);
   const Motion<S> m = central_differences(q, Ts);
   const auto batch = ff.evaluate(m);
-  RealtimeFeedforward<RollAxisModel<S>> rt(ff);
-  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
+  RealtimeOptions<S> unfaded;  // the whole network everywhere, as ff.evaluate
+  unfaded.fade_outside_envelope = false;
+  RealtimeFeedforward<RollAxisModel<S>> rt(ff, unfaded);
+  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff, unfaded);
   const double tol = std::is_same<S, double>::value ? 1e-11 : 2e-4;
   double worst = 0, worst_fixed = 0, fmax = 0;
   rt.step_position(q(0));
@@ -199,6 +201,29 @@ TEST_CASE("Envelope flag, network fade-out and output saturation", "[realtime][e
   RealtimeFeedforward<RollAxisModeld> sat(ff, s);
   CHECK(sat.step(0, 0.4, 1.9) == 1.0);
   CHECK(sat.status().saturated);
+}
+
+TEMPLATE_TEST_CASE("By default the network fades outside the envelope, and a start outside it starts without the network",
+                   "[realtime][envelope]", double, float) {
+  using S = TestType;
+  const auto ff = make_ff<S>(false);
+  const RealtimeOptions<S> o;
+  CHECK(o.fade_outside_envelope);
+  CHECK(o.envelope_margin == FadeOptions<S>{}.envelope_margin);
+  RealtimeFeedforward<RollAxisModel<S>> rt(ff);
+  rt.step(S(1.5), S(0.1), S(0.1));  // q beyond the envelope from the first sample on
+  CHECK(rt.status().outside_envelope);
+  CHECK(rt.status().nn_weight == S(0));
+  CHECK(rt.status().f == Approx(rt.status().f_M));
+  const int ramp = int(std::ceil(double(o.fade_time / rt.sample_time()))) + 1;
+  for (int i = 0; i < ramp; ++i) rt.step(S(0.2), S(0.1), S(0.1));
+  CHECK(rt.status().nn_weight == S(1));
+  rt.reset();
+  rt.step(S(0.2), S(0.1), S(0.1));  // inside after reset: the whole network at once
+  CHECK(rt.status().nn_weight == S(1));
+  for (int i = 0; i < 3; ++i) rt.step(S(1.5), S(0.1), S(0.1));  // leaving it ramps down
+  CHECK(rt.status().nn_weight > S(0));
+  CHECK(rt.status().nn_weight < S(1));
 }
 
 TEST_CASE("Parameters swap in from another thread without locks", "[realtime][publish]") {
@@ -301,8 +326,10 @@ TEMPLATE_TEST_CASE("step_position: one call per sample reproduces the batch outp
   const S Ts = ff.sample_time;
   const VectorX<S> q = offset_reference<S>(800);
   const auto batch = ff.evaluate(central_differences(q, Ts));
-  RealtimeFeedforward<RollAxisModel<S>> rt(ff);
-  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
+  RealtimeOptions<S> unfaded;  // the whole network everywhere, as ff.evaluate
+  unfaded.fade_outside_envelope = false;
+  RealtimeFeedforward<RollAxisModel<S>> rt(ff, unfaded);
+  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff, unfaded);
   // The first call: the physical model at rest at q(0), no network, on untouched effect states.
   auto st = ff.model.make_state();
   const S rest = ff.model.eval(q(0), S(0), S(0), ff.zeta.data(), st);

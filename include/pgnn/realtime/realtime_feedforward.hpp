@@ -11,8 +11,11 @@
 //    later call evaluates exactly one sample, so a record fed once per sample, its last sample fed
 //    twice (held after the end), reproduces the batch feedforward sample for sample.
 //  - Outside the training envelope (widened by `envelope_margin`) status().outside_envelope is
-//    set; with fade_outside_envelope the network's share ramps linearly to 0 over fade_time
-//    (and back when the reference returns), leaving the physical model only.
+//    set; with fade_outside_envelope (the default, as `pgnn eval` and network_share in
+//    feedforward/envelope.hpp) the network's share ramps linearly to 0 over fade_time (and back
+//    when the reference returns), leaving the physical model only. The first sample with the
+//    network after construction or reset() starts at share 0 when it lies outside: a move that
+//    starts beyond the envelope does not get the extrapolating network for the first fade_time.
 //  - A non-finite reference, a derivative beyond the limits, or a non-finite result is a fault:
 //    the output is the last valid output, status().fault is set and no state advances (neither
 //    the relay, the effects nor the differentiator of step_position). A reference that jumps
@@ -40,9 +43,11 @@ namespace pgnn {
 
 template <class S>
 struct RealtimeOptions {
-  bool fade_outside_envelope = false;
-  S envelope_margin = S(0.05);  // fraction of each range's width
-  S fade_time = S(0.2);         // [s] network share ramps 1 -> 0 (and back) over this time
+  // Defaults of FadeOptions (feedforward/envelope.hpp): on held-out records in another position
+  // range the unfaded network made the PGNN worse than its physical model (docs/training.md).
+  bool fade_outside_envelope = true;
+  S envelope_margin = FadeOptions<S>{}.envelope_margin;  // fraction of each range's width
+  S fade_time = FadeOptions<S>{}.fade_time;              // [s] network share ramps 1 -> 0 (and back)
   bool saturate = false;
   S u_min = S(-5), u_max = S(5);
   // Faults beyond these |qd| and |qdd|; <= 0: 100 times the envelope's largest magnitude.
@@ -114,6 +119,7 @@ public:
     diff_.reset();
     model_.reset(state_);
     st_ = RealtimeStatus<S>{};
+    network_started_ = false;
   }
 
   const RealtimeStatus<S>& status() const noexcept { return st_; }
@@ -168,7 +174,7 @@ private:
 
   struct Output {
     S f, fM, fC, w;
-    bool outside, saturated;
+    bool outside, saturated, with_network;
   };
   // The feedforward at (q, qd, qdd) with the network inputs t (ignored without the network) on
   // scratch_ (the effect states copied); false for a non-finite result. Changes no state.
@@ -184,9 +190,11 @@ private:
     }
     o.outside = !P.envelope.contains(q, qd, qdd, opt_.envelope_margin);
     o.w = st_.nn_weight;
+    o.with_network = with_network;
     if (opt_.fade_outside_envelope && with_network) {
       const S dw = opt_.fade_time > S(0) ? Ts_ / opt_.fade_time : S(1);
-      o.w = o.outside ? std::max(S(0), o.w - dw) : std::min(S(1), o.w + dw);
+      if (!network_started_) o.w = o.outside ? S(0) : S(1);
+      else o.w = o.outside ? std::max(S(0), o.w - dw) : std::min(S(1), o.w + dw);
     }
     o.f = o.fM + o.w * o.fC;
     if (!std::isfinite(o.f)) return false;
@@ -198,6 +206,7 @@ private:
     return true;
   }
   S accept(const Output& o) noexcept {
+    network_started_ = network_started_ || o.with_network;
     st_.outside_envelope = o.outside;
     st_.nn_weight = o.w;
     st_.f_M = o.fM;
@@ -222,6 +231,7 @@ private:
   bool has_net_;
   S vmax_ = S(0), amax_ = S(0);
   RealtimeStatus<S> st_;
+  bool network_started_ = false;  // a sample with the network was accepted since reset()
 };
 
 // The common compile-time-sized form: the paper's 2 x 30 network.
