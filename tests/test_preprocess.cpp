@@ -11,6 +11,7 @@
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/preprocess/cutoff_search.hpp>
 #include <pgnn/preprocess/record.hpp>
+#include <pgnn/preprocess/robustness.hpp>
 
 #include <cmath>
 #include <functional>
@@ -315,4 +316,49 @@ TEST_CASE("a short, coarse record keeps most of its samples: the cut-off's settl
   }
   const PreparedRecord r = prepare_record(raw, RecordOptions{});
   CHECK(r.size() >= 3000);
+}
+
+namespace {
+
+// Held-out residual of the default (model-chosen) cut-off over the best fixed cut-off in hindsight,
+// on one synthetic scenario of preprocess/robustness.hpp (training and independent test record).
+double default_over_best(const robustness::Scenario& s, double* fc_default = nullptr) {
+  const robustness::Result r = robustness::evaluate_scenario(s);
+  INFO(s.name() << ": default " << r.dflt << " at " << r.fc_default << " Hz (fallback " << r.fallback << "), best "
+                << r.best << " at " << r.fc_best << " Hz");
+  REQUIRE(std::isfinite(r.best));
+  if (fc_default) *fc_default = r.fc_default;
+  return r.dflt / r.best;
+}
+
+robustness::Scenario linear_scenario(const char* traj, double fs, double duration, double resolution, double noise) {
+  robustness::Scenario s;
+  s.axis = "linear", s.traj = traj, s.fs = fs, s.duration = duration, s.resolution = resolution, s.pos_noise = noise;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("model-chosen cut-off: a flat residual does not pull it down onto the training record's motion",
+          "[preprocess][cutoff][model]") {
+  // Slow sines on a coarse encoder: every cut-off above the motion gives the input noise, the
+  // lowest of them sits just above the training record's sines and smooths the faster sines of
+  // the test record (12.9x the best, the choice of the smallest residual alone).
+  const double ratio = default_over_best(linear_scenario("sines", 200, 60, 1e-5, 0));
+  CHECK(ratio < 1.2);
+}
+
+TEST_CASE("model-chosen cut-off: a short, coarse record may be filtered below a twentieth-of-the-record settling",
+          "[preprocess][cutoff][model]") {
+  // 4,000 samples at 1 kHz of a multisine on a coarse encoder: the best cut-off's settling time is
+  // about a tenth of the record, below the former grid's lowest cut-off (50 fs / n = 12.5 Hz).
+  double fc = 0;
+  const double ratio = default_over_best(linear_scenario("multisine", 1000, 4, 1e-5, 1e-6), &fc);
+  CHECK(ratio < 1.2);
+  CHECK(fc < 12.5);
+}
+
+TEST_CASE("robustness scenarios (CI subset): the default cut-off is within 1.2x of the best in hindsight",
+          "[preprocess][cutoff][robustness]") {
+  for (const robustness::Scenario& s : robustness::scenarios(true, 1)) CHECK(default_over_best(s) < 1.2);
 }

@@ -3,9 +3,10 @@
 // whose physical-model validation residual is smallest. Needs a model (pgnn fit and discover know
 // it); the model-free default is choose_cutoff() in derivative_filter.hpp.
 //
-//   auto score = physical_validation_score(model, zeta0);      // fit on blocks, RMS on others
+//   auto score = physical_validation_score(model, zeta0);      // cross-validated over blocks
 //   auto choice = choose_cutoff_by_model(raw, options, score);  // choice.cutoff_hz, choice.table
 // The score is any callable double(const PreparedRecord&); smaller is better.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -29,13 +30,21 @@ struct ModelCutoffChoice {
   std::string warning;  // set when derivative noise, not the model, dominates the residual
 };
 
+// How the model-based search spans and samples the cut-offs.
+struct ModelCutoffOptions {
+  int per_octave = 4;              // grid resolution
+  double settling_fraction = 0.125;  // lowest cut-off: settling time at most this part of the record
+  bool refine = true;              // also try the geometric midpoints next to the best grid point
+  double tolerance = 0.02;         // relative: the highest cut-off within it of the best is chosen
+};
+
 // Log-spaced cut-offs up to 0.45 fs, `per_octave` per octave. The lowest keeps the filter's settling
-// time (about 2.5 / fc for order 4) at most a twentieth of the record at each end, as the model-free
-// rule does with an eighth: the validation residual does not see the samples the edges cost, and a
-// record evaluated later (pgnn eval reuses the cut-off) must not be eaten by them.
-inline std::vector<double> cutoff_grid(double fs, std::size_t n, int per_octave = 2) {
+// time (about 2.5 / fc for order 4 at 1e-3) at most `settling_fraction` of the record at each end,
+// as the model-free rule does (an eighth): short records with a coarse encoder are best filtered
+// close to that bound, and the validation residual does not see the samples the edges cost.
+inline std::vector<double> cutoff_grid(double fs, std::size_t n, int per_octave = 4, double settling_fraction = 0.125) {
   std::vector<double> g;
-  const double lo = std::max(50.0 * fs / double(n), 2e-4 * fs), hi = 0.45 * fs;
+  const double lo = std::max(2.5 * fs / (settling_fraction * double(n)), 1e-4 * fs), hi = 0.45 * fs;
   for (double f = hi; f >= lo; f /= std::pow(2.0, 1.0 / per_octave)) g.insert(g.begin(), f);
   if (g.empty()) g.push_back(hi);
   return g;
@@ -43,16 +52,12 @@ inline std::vector<double> cutoff_grid(double fs, std::size_t n, int per_octave 
 
 template <class Score>
 ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptions& o, Score&& score,
-                                         std::vector<double> grid = {}) {
+                                         std::vector<double> grid = {}, const ModelCutoffOptions& mo = {}) {
   if (o.filter_order <= 0) throw Error(raw.source + ": choose_cutoff_by_model: needs a filter (filter order > 0)");
-  if (grid.empty()) {
-    const double Ts = o.dt > 0 ? o.dt : make_time_grid(raw.time, raw.source, raw.time_column, o.time).report.sample_time;
-    grid = cutoff_grid(1 / Ts, raw.position.size());
-  }
+  const double Ts = o.dt > 0 ? o.dt : make_time_grid(raw.time, raw.source, raw.time_column, o.time).report.sample_time;
+  if (grid.empty()) grid = cutoff_grid(1 / Ts, raw.position.size(), mo.per_octave, mo.settling_fraction);
   ModelCutoffChoice c;
-  c.cutoff_hz = 0;
-  double best = std::numeric_limits<double>::infinity();
-  for (double fc : grid) {
+  const auto evaluate = [&](double fc) {
     RecordOptions oo = o;
     oo.cutoff_hz = fc;
     CutoffScore s{fc, std::numeric_limits<double>::infinity()};
@@ -63,33 +68,67 @@ ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptio
     }
     if (!std::isfinite(s.score)) s.score = std::numeric_limits<double>::infinity();
     c.table.push_back(s);
-    if (s.score < best) best = s.score, c.cutoff_hz = fc;
-  }
+    return s.score;
+  };
+  std::vector<double> sc;
+  for (double fc : grid) sc.push_back(evaluate(fc));
+  std::size_t j = 0;
+  for (std::size_t i = 1; i < sc.size(); ++i)
+    if (sc[i] < sc[j]) j = i;
+  double best = sc[j];
+  c.cutoff_hz = grid[j];
   if (!std::isfinite(best))
     throw Error(raw.source + ": no cut-off of the grid gave a finite validation residual (record too short?)");
+  // Between grid points: the residual can change by tens of percent over a grid step where the
+  // derivative noise dominates (coarse encoders); the midpoints halve the step near the optimum.
+  if (mo.refine) {
+    const double fj = grid[j];
+    for (std::size_t i : {j - 1, j + 1}) {
+      if (i >= grid.size() || !std::isfinite(sc[i])) continue;  // j - 1 wraps around at j = 0
+      const double fm = std::sqrt(fj * grid[i]);
+      const double s = evaluate(fm);
+      if (s < best) best = s, c.cutoff_hz = fm;
+    }
+  }
+  // Above the best, the highest cut-off whose residual stays within the tolerance: where the
+  // residual is flat (the input noise dominates), the lowest cut-off sits just above the training
+  // record's motion and smooths a record with faster motion (pgnn eval reuses the cut-off); a
+  // higher one costs no more than the tolerance here.
+  std::vector<CutoffScore> by_f = c.table;
+  std::sort(by_f.begin(), by_f.end(), [](const CutoffScore& a, const CutoffScore& b) { return a.cutoff_hz < b.cutoff_hz; });
+  const double chosen_best = c.cutoff_hz;
+  for (const CutoffScore& s : by_f) {
+    if (s.cutoff_hz <= chosen_best) continue;
+    if (!(s.score <= (1 + mo.tolerance) * best)) break;
+    c.cutoff_hz = s.cutoff_hz;
+  }
   char b[200];
-  std::snprintf(b, sizeof b, "model: smallest validation residual %.4g at %.4g Hz over %zu cut-offs from %.4g to %.4g Hz",
-                best, c.cutoff_hz, grid.size(), grid.front(), grid.back());
+  std::snprintf(b, sizeof b,
+                "model: the highest cut-off, %.4g Hz, whose cross-validated residual is within %.3g %% of the smallest, "
+                "%.4g at %.4g Hz, over %zu cut-offs from %.4g to %.4g Hz",
+                c.cutoff_hz, 100 * mo.tolerance, best, chosen_best, c.table.size(), grid.front(), grid.back());
   c.reason = b;
   return c;
 }
 
-// Validation RMS of the physical fit: the record's kept samples in `blocks` contiguous blocks, every
-// `every`-th block held out (contiguous blocks keep the filter's smoothing from leaking across).
-// At most max_fit_samples are used for the fit (evenly thinned), so a long record stays cheap.
+// Cross-validated RMS of the physical fit: the record's kept samples in `blocks` contiguous blocks;
+// fold j holds out every block b with b % folds == j and fits on the others, so every sample is
+// held out once and the pooled RMS averages over the whole record (one held-out fold alone is
+// dominated by the few events it happens to contain, e.g. the starts and stops of point-to-point
+// moves). Contiguous blocks keep the filter's smoothing from leaking across. At most
+// max_fit_samples are used per fit and per fold's validation (evenly thinned), so a long record
+// stays cheap.
 template <class Base>
 struct PhysicalValidationScore {
   AugmentedModel<Base> model;
   VectorX<typename Base::Scalar> zeta0;
   PhysicalFitOptions<typename Base::Scalar> fit_options{};
-  int blocks = 10, every = 5;
+  int blocks = 10, folds = 5;
   Index max_fit_samples = 20000;
 
   double operator()(const PreparedRecord& r) const {
     const Index n = r.size();
-    if (!r.has_input() || n < 4 * blocks) return std::numeric_limits<double>::infinity();
-    std::vector<Index> tr, va;
-    for (Index k = 0; k < n; ++k) ((k * blocks / n) % every == every - 1 ? va : tr).push_back(k);
+    if (!r.has_input() || n < 4 * blocks || folds < 2 || blocks < folds) return std::numeric_limits<double>::infinity();
     const auto thin = [&](const std::vector<Index>& idx) {
       const std::size_t step = std::max<std::size_t>(1, idx.size() / std::size_t(max_fit_samples));
       std::vector<Index> o;
@@ -104,13 +143,20 @@ struct PhysicalValidationScore {
         u(Index(i)) = r.input(idx[i]);
       }
     };
-    Motion<double> mt, mv;
-    VectorX<double> ut, uv;
-    gather(thin(tr), mt, ut);
-    gather(thin(va), mv, uv);
-    const PhysicalFit<double> f = starting_fit(model, mt, ut, zeta0, fit_options);  // robust start (roll axis)
-    const VectorX<double> e = model.evaluate(mv, f.zeta) - uv;
-    return std::sqrt(e.squaredNorm() / double(e.size()));
+    double sse = 0;
+    Index count = 0;
+    for (int j = 0; j < folds; ++j) {
+      std::vector<Index> tr, va;
+      for (Index k = 0; k < n; ++k) ((k * blocks / n) % folds == j ? va : tr).push_back(k);
+      Motion<double> mt, mv;
+      VectorX<double> ut, uv;
+      gather(thin(tr), mt, ut);
+      gather(thin(va), mv, uv);
+      const PhysicalFit<double> f = starting_fit(model, mt, ut, zeta0, fit_options);  // robust start (roll axis)
+      const VectorX<double> e = model.evaluate(mv, f.zeta) - uv;
+      sse += e.squaredNorm(), count += e.size();
+    }
+    return std::sqrt(sse / double(count));
   }
 };
 
