@@ -1,8 +1,10 @@
 #pragma once
 // The automatic derivative cut-off of `pgnn fit` and `pgnn discover`: chosen by the model, i.e. the
-// physical fit's validation residual (contiguous blocks held out) over a grid of cut-offs on the
-// first training record (preprocess/cutoff_search.hpp); every record then uses that cut-off. A given
-// --cutoff, --filter-order 0 or a preset leave the options alone. See docs/preprocessing.md.
+// physical fit's cross-validated residual (contiguous blocks, each held out once) over a grid of
+// cut-offs on the first training record, the highest within a tolerance of the best
+// (preprocess/cutoff_search.hpp); every record then uses that cut-off. Where no cut-off gives a
+// finite residual, the model-free noise-floor rule chooses. A given --cutoff, --filter-order 0 or a
+// preset leave the options alone. See docs/preprocessing.md.
 #include <pgnn/preprocess/cutoff_search.hpp>
 
 #include <string>
