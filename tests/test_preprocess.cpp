@@ -8,11 +8,13 @@
 #include <pgnn/discovery/scenarios.hpp>
 #include <pgnn/fit/physical_fit.hpp>
 #include <pgnn/models/augmented_model.hpp>
+#include <pgnn/models/linear_axis_model.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 #include <pgnn/preprocess/cutoff_search.hpp>
 #include <pgnn/preprocess/record.hpp>
 #include <pgnn/preprocess/robustness.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <random>
@@ -361,4 +363,46 @@ TEST_CASE("model-chosen cut-off: a short, coarse record may be filtered below a 
 TEST_CASE("robustness scenarios (CI subset): the default cut-off is within 1.2x of the best in hindsight",
           "[preprocess][cutoff][robustness]") {
   for (const robustness::Scenario& s : robustness::scenarios(true, 1)) CHECK(default_over_best(s) < 1.2);
+}
+
+TEST_CASE("physical validation score: every block is held out once and the RMS pools them", "[preprocess][cutoff][model]") {
+  // An exact linear-axis record with an alternating disturbance (orthogonal to the regressors, so
+  // the fit ignores it) in the first tenth only: a score that holds out every block sees it as
+  // RMS a / sqrt(10); one held-out fold that misses that block would see nothing.
+  const Index n = 2000;
+  const double a = 0.1, fs = 1000;
+  PreparedRecord r;
+  r.motion.q.resize(n), r.motion.qd.resize(n), r.motion.qdd.resize(n), r.input.resize(n);
+  AugmentedModel<LinearAxisModel<double>> model;
+  model.base.v_eps = 1e-3;
+  VectorX<double> zeta(4);
+  zeta << 2, 20, 1.5, 0.3;
+  for (Index k = 0; k < n; ++k) {
+    const double t = double(k) / fs, w = 2 * kPi * 0.7;
+    r.motion.q(k) = 0.05 * std::sin(w * t), r.motion.qd(k) = 0.05 * w * std::cos(w * t);
+    r.motion.qdd(k) = -0.05 * w * w * std::sin(w * t);
+  }
+  r.input = model.evaluate(r.motion, zeta);
+  for (Index k = 0; k < n / 10; ++k) r.input(k) += k % 2 ? a : -a;
+  const double s = physical_validation_score(model, VectorX<double>::Zero(4))(r);
+  CHECK(s == Approx(a / std::sqrt(10.0)).epsilon(0.05));
+}
+
+TEST_CASE("model-chosen cut-off: the highest cut-off within the tolerance of the smallest residual",
+          "[preprocess][cutoff][model]") {
+  // A score that is steep below 3 Hz and flat above (0.5 % per octave): the smallest residual is
+  // at 3 Hz, the highest within 2 % four octaves above, at 48 Hz.
+  RawRecord raw;
+  for (int k = 0; k < 20000; ++k) raw.time.push_back(k / 1000.0), raw.position.push_back(std::sin(k / 1000.0));
+  const auto score = [](const PreparedRecord& r) {
+    const double f = r.cutoff_hz;
+    return f < 3 ? std::pow(3 / f, 4) : 1 + 0.005 * std::log2(f / 3);
+  };
+  const ModelCutoffChoice c = choose_cutoff_by_model(raw, RecordOptions{}, score);
+  INFO(c.reason);
+  double smallest = INFINITY;
+  for (const CutoffScore& s : c.table) smallest = std::min(smallest, s.score);
+  CHECK(c.cutoff_hz > 30);
+  CHECK(c.cutoff_hz <= 48);
+  CHECK(score(prepare_record(raw, [&] { RecordOptions o; o.cutoff_hz = c.cutoff_hz; return o; }())) <= 1.02 * smallest);
 }
