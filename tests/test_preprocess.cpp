@@ -362,7 +362,10 @@ TEST_CASE("model-chosen cut-off: a short, coarse record may be filtered below a 
 
 TEST_CASE("robustness scenarios (CI subset): the default cut-off is within 1.2x of the best in hindsight",
           "[preprocess][cutoff][robustness]") {
-  for (const robustness::Scenario& s : robustness::scenarios(true, 1)) CHECK(default_over_best(s) < 1.2);
+  for (const robustness::Scenario& s : robustness::scenarios(true, 1)) {
+    INFO(s.name());
+    CHECK(default_over_best(s) < 1.2);
+  }
 }
 
 TEST_CASE("physical validation score: every block is held out once and the RMS pools them", "[preprocess][cutoff][model]") {
