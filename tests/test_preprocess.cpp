@@ -350,16 +350,6 @@ TEST_CASE("model-chosen cut-off: a flat residual does not pull it down onto the 
   CHECK(ratio < 1.2);
 }
 
-TEST_CASE("model-chosen cut-off: a short, coarse record may be filtered below a twentieth-of-the-record settling",
-          "[preprocess][cutoff][model]") {
-  // 4,000 samples at 1 kHz of a multisine on a coarse encoder: the best cut-off's settling time is
-  // about a tenth of the record, below the former grid's lowest cut-off (50 fs / n = 12.5 Hz).
-  double fc = 0;
-  const double ratio = default_over_best(linear_scenario("multisine", 1000, 4, 1e-5, 1e-6), &fc);
-  CHECK(ratio < 1.2);
-  CHECK(fc < 12.5);
-}
-
 TEST_CASE("robustness scenarios (CI subset): the default cut-off is within 1.2x of the best in hindsight",
           "[preprocess][cutoff][robustness]") {
   for (const robustness::Scenario& s : robustness::scenarios(true, 1)) {

@@ -33,16 +33,19 @@ struct ModelCutoffChoice {
 // How the model-based search spans and samples the cut-offs.
 struct ModelCutoffOptions {
   int per_octave = 4;              // grid resolution
-  double settling_fraction = 0.125;  // lowest cut-off: settling time at most this part of the record
+  double settling_fraction = 0.05;  // lowest cut-off: settling time at most this part of the record
   bool refine = true;              // also try the geometric midpoints next to the best grid point
   double tolerance = 0.02;         // relative: the highest cut-off within it of the best is chosen
 };
 
 // Log-spaced cut-offs up to 0.45 fs, `per_octave` per octave. The lowest keeps the filter's settling
-// time (about 2.5 / fc for order 4 at 1e-3) at most `settling_fraction` of the record at each end,
-// as the model-free rule does (an eighth): short records with a coarse encoder are best filtered
-// close to that bound, and the validation residual does not see the samples the edges cost.
-inline std::vector<double> cutoff_grid(double fs, std::size_t n, int per_octave = 4, double settling_fraction = 0.125) {
+// time (about 2.5 / fc for order 4 at 1e-3) at most `settling_fraction` of the record at each end
+// (a twentieth): the validation residual does not see the samples the edges cost, and a shorter
+// record evaluated later (pgnn eval reuses the cut-off) must not be eaten by them. Short records
+// with a coarse encoder would be better filtered lower (an eighth of the record: see
+// docs/preprocessing.md), but then a 500-sample trajectory is refused by pgnn eval after a fit on
+// 3,000 samples.
+inline std::vector<double> cutoff_grid(double fs, std::size_t n, int per_octave = 4, double settling_fraction = 0.05) {
   std::vector<double> g;
   const double lo = std::max(2.5 * fs / (settling_fraction * double(n)), 1e-4 * fs), hi = 0.45 * fs;
   for (double f = hi; f >= lo; f /= std::pow(2.0, 1.0 / per_octave)) g.insert(g.begin(), f);
