@@ -78,6 +78,21 @@ inline std::string stored_options(const std::string& path) {
   return op != nullptr && op->is_string() ? op->as_string() : std::string();
 }
 
+// A log given with --dt at another rate than the model's is refused before its data are prepared
+// with the model's stored preprocessing (whose cut-off may not exist at the other rate), with the
+// message load_model gives.
+inline void check_given_sample_time(const std::string& model_file, double dt, double rel_tol) {
+  if (!(dt > 0)) return;
+  const json::Value j = json::parse_file(model_file);
+  const json::Value* ts = j.is_object() ? j.find("sample_time") : nullptr;
+  if (ts == nullptr || !ts->is_number()) return;  // load_model reports the malformed file
+  const double model_ts = ts->as_number();
+  if (!(std::abs(model_ts - dt) <= rel_tol * dt))
+    throw Error(model_file + ": the model was trained at Ts = " + json::detail::format_number(model_ts) +
+                " s, but the log has --dt " + json::detail::format_number(dt) + " s (relative tolerance " +
+                json::detail::format_number(rel_tol) + ", --sample-time-tolerance)");
+}
+
 template <class Base>
 int eval_with(const EvalOptions& o, const LoadedData& d) {
   const PgnnFeedforward<Base> ff = load_model<Base>(o.model_file, d.sample_time);
@@ -207,6 +222,7 @@ inline int run_eval(int argc, char** argv) {
   if (o.out == o.model_file || o.report == o.model_file) p.bad("--out", "must not overwrite the model file");
   prepare_output(p, "--out", o.out);
   prepare_output(p, "--report", o.report);
+  check_given_sample_time(o.model_file, o.data.dt, o.data.sample_time_tolerance);
   const LoadedData d = load_data(o.data);
   return with_model(kind, [&](auto entry) { return eval_with<typename decltype(entry)::Base>(o, d); });
 }
