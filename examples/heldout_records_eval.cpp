@@ -15,12 +15,11 @@
 // Validation (--validation): default: the library's default (make_split on the training record,
 // SplitOptions{} with the test fraction given to training, i.e. what `pgnn fit --test-data` does);
 // interleaved / block force that method; edges: the samples beyond the 5 % and 95 % quantiles of
-// the training record's position validate (a candidate that scores extrapolation in q). The physical model is fitted on the training samples.
-// Reported: the relative error ||u - f|| / ||u|| on the held-out record for the physical model,
-// PGNN-OP (lambda --lambda) and the default PGNN (lambda 0); "no worse" counts the runs within 1 %
-// (relative) of the physical model's error, "better" those at least 1 % below it.
-// Evaluation: f = f_M + w f_C with the network's share w faded outside the training envelope
-// (network_share with FadeOptions: the library's default; --no-fade: w = 1, --fade-time,
+// the training record's position validate (a candidate that scores extrapolation in q). The physical model is fitted on the
+// training samples. Reported: the relative error ||u - f|| / ||u|| on the held-out record for the physical model, PGNN-OP (lambda
+// --lambda) and the default PGNN (lambda 0); "no worse" counts the runs within 1 % (relative) of the physical model's error,
+// "better" those at least 1 % below it. Evaluation: f = f_M + w f_C with the network's share w faded outside the training
+// envelope (network_share with FadeOptions: the library's default; --no-fade: w = 1, --fade-time,
 // --envelope-margin change it).
 // Options: --seeds A B, --lambda L, --margin M (keep_physical's), --no-keep-physical, --hidden H,
 // --weight-decay W, --eval-interval N, --min-iterations N (TrainOptions),
@@ -179,7 +178,8 @@ Outcome run(const Args& a, const Scenario& sc, const AugmentedModel<Base>& model
     t.dropped += r.network_dropped;
     if (a.verbose)
       std::printf("  %s seed %llu %s: test %.4f (f_M alone %.4f, physical %.4f) best_iter %ld val %.5g/%.5g%s\n", sc.name.c_str(),
-                  (unsigned long long)seed, lambda > 0 ? "pgnn-op" : "pgnn-ls", e, relative_error(sc.test.u, ff.evaluate(sc.test.m).f_M), oc.physical, r.best_iteration, r.best_val,
+                  (unsigned long long)seed, lambda > 0 ? "pgnn-op" : "pgnn-ls", e,
+                  relative_error(sc.test.u, ff.evaluate(sc.test.m).f_M), oc.physical, r.best_iteration, r.best_val,
                   r.physical_val, r.network_dropped ? " dropped" : "");
   }
   return oc;
@@ -216,7 +216,8 @@ Record synth(const AugmentedModel<Base>& truth, const VectorX<double>& zeta, con
 }
 
 void print_header() {
-  std::printf("%-22s %9s %9s %9s %12s %12s %8s\n", "scenario", "physical", "pgnn-op", "pgnn", "op no worse", "op better", "dropped");
+  std::printf("%-22s %9s %9s %9s %12s %12s %8s\n", "scenario", "physical", "pgnn-op", "pgnn", "op no worse", "op better",
+              "dropped");
 }
 
 void print_row(const std::string& name, const std::vector<Outcome>& v) {
@@ -240,8 +241,11 @@ void print_row(const std::string& name, const std::vector<Outcome>& v) {
 
 int usage(const std::string& bad) {
   std::fprintf(stderr,
-               "usage: heldout_records_eval (kuka AXIS | emps | synthetic) [--direction AB|BA|both] [--validation default|interleaved|block]\n"
-               "       [--seeds A B] [--lambda L] [--margin M] [--no-keep-physical] [--weight-decay W] [--eval-interval N] [--min-iterations N] [--no-fade] [--fade-time S] [--envelope-margin F] [--hidden H] [--data DIR] [--verbose]; unknown '%s'\n",
+               "usage: heldout_records_eval (kuka AXIS | emps | synthetic) [--direction AB|BA|both] [--validation "
+               "default|interleaved|block]\n"
+               "       [--seeds A B] [--lambda L] [--margin M] [--no-keep-physical] [--weight-decay W] [--eval-interval N] "
+               "[--min-iterations N] [--no-fade] [--fade-time S] [--envelope-margin F] [--hidden H] [--data DIR] [--verbose]; "
+               "unknown '%s'\n",
                bad.c_str());
   return 2;
 }
@@ -283,11 +287,13 @@ int main(int argc, char** argv) {
     else return usage(s);
   }
   if (a.direction != "AB" && a.direction != "BA" && a.direction != "both") return usage("--direction " + a.direction);
-  if (a.validation != "default" && a.validation != "interleaved" && a.validation != "block" && a.validation != "edges") return usage("--validation " + a.validation);
+  if (a.validation != "default" && a.validation != "interleaved" && a.validation != "block" && a.validation != "edges")
+    return usage("--validation " + a.validation);
   try {
-    std::printf("# %s, validation %s, seeds %llu-%llu, lambda %g, margin %g, keep_physical %d, fade %d (time %g s, envelope margin %g)\n",
-                a.what.c_str(), a.validation.c_str(), (unsigned long long)a.seed_from, (unsigned long long)a.seed_to, a.lambda, a.margin,
-                int(a.keep_physical), int(a.fade), a.fade_options.fade_time, a.fade_options.envelope_margin);
+    std::printf(
+        "# %s, validation %s, seeds %llu-%llu, lambda %g, margin %g, keep_physical %d, fade %d (time %g s, envelope margin %g)\n",
+        a.what.c_str(), a.validation.c_str(), (unsigned long long)a.seed_from, (unsigned long long)a.seed_to, a.lambda, a.margin,
+        int(a.keep_physical), int(a.fade), a.fade_options.fade_time, a.fade_options.envelope_margin);
     print_header();
     if (a.what == "kuka" || a.what == "emps") {
       AugmentedModel<LinearAxisModeld> model;
@@ -329,13 +335,13 @@ int main(int argc, char** argv) {
     struct Spec {
       std::string name;
       bool roll;
-      int effect;         // 0 none, 1 cable force (a hardening spring k1 q + k3 q^3), 2 configuration-dependent friction
+      int effect;  // 0 none, 1 cable force (a hardening spring k1 q + k3 q^3), 2 configuration-dependent friction
       double train_centre, test_centre, test_speed;
     };
     const std::vector<Spec> specs = {
-        {"lin none shift", false, 0, -0.4, 0.5, 1.0},   {"lin cable shift", false, 1, -0.4, 0.5, 1.0},
-        {"lin cfric shift", false, 2, -0.4, 0.5, 1.0},  {"lin cable faster", false, 1, 0.0, 0.0, 1.6},
-        {"roll none shift", true, 0, -0.3, 0.4, 1.0},   {"roll cfric shift", true, 2, -0.3, 0.4, 1.0},
+        {"lin none shift", false, 0, -0.4, 0.5, 1.0},  {"lin cable shift", false, 1, -0.4, 0.5, 1.0},
+        {"lin cfric shift", false, 2, -0.4, 0.5, 1.0}, {"lin cable faster", false, 1, 0.0, 0.0, 1.6},
+        {"roll none shift", true, 0, -0.3, 0.4, 1.0},  {"roll cfric shift", true, 2, -0.3, 0.4, 1.0},
     };
     for (const Spec& sp : specs) {
       std::vector<Outcome> v;
@@ -344,10 +350,11 @@ int main(int argc, char** argv) {
         const Motion<double> mte = excitation(seed + 1000, 0.8, sp.test_centre, n, Ts, sp.test_speed);
         std::vector<discovery::HiddenEffect> hidden;
         if (sp.effect == 1) {
-          hidden.push_back(discovery::scaled_effect(make_effect<double>(EffectKind::cubic_stiffness, {0.0, 0.0, 0.0}), {1.0, 2.0}, 0.3, mtr));
+          hidden.push_back(
+              discovery::scaled_effect(make_effect<double>(EffectKind::cubic_stiffness, {0.0, 0.0, 0.0}), {1.0, 2.0}, 0.3, mtr));
         } else if (sp.effect == 2) {
-          hidden.push_back(discovery::scaled_effect(make_effect<double>(EffectKind::configuration_dependent_friction, {0.0, 1.0, 0.0}),
-                                                    {1.0}, 0.3, mtr));
+          hidden.push_back(discovery::scaled_effect(
+              make_effect<double>(EffectKind::configuration_dependent_friction, {0.0, 1.0, 0.0}), {1.0}, 0.3, mtr));
         }
         Scenario sc;
         sc.name = sp.name;

@@ -48,13 +48,15 @@ const Command kCommands[] = {
 };
 
 void print_help(std::FILE* f) {
-  std::fprintf(f, "usage: pgnn <command> [options]\n\n"
-                  "Physics-guided neural-network feedforward control (Kon et al., IFAC 2023), pgnn %s.\n\n"
-                  "Commands:\n",
+  std::fprintf(f,
+               "usage: pgnn <command> [options]\n\n"
+               "Physics-guided neural-network feedforward control (Kon et al., IFAC 2023), pgnn %s.\n\n"
+               "Commands:\n",
                pgnn::kVersion);
   for (const Command& c : kCommands) std::fprintf(f, "  %-10s %s\n", c.name, c.summary);
-  std::fprintf(f, "\n  pgnn <command> --help   all options of a command\n"
-                  "  pgnn --version          the version\n");
+  std::fprintf(f,
+               "\n  pgnn <command> --help   all options of a command\n"
+               "  pgnn --version          the version\n");
 }
 
 }  // namespace

@@ -11,14 +11,14 @@ using namespace pgnn;
 // m: time-ordered reference motion {q, qd, qdd}; u: the applied input [V]; Ts: sample time [s];
 // phi: the known tilt of the roll axis [rad].
 double pgnn_part(const Motion<double>& m, const VectorX<double>& u, double Ts, double phi) {
-  PgnnFeedforward<RollAxisModeld> ff;                        // f = f_M(zeta) + g_phi(T)
+  PgnnFeedforward<RollAxisModeld> ff;  // f = f_M(zeta) + g_phi(T)
   ff.model.base.set_phi(phi);
   ff.sample_time = Ts;
-  const Split split = make_split(m.size(), SplitOptions{});  // 80/10/10, interleaved with guards
+  const Split split = make_split(m.size(), SplitOptions{});       // 80/10/10, interleaved with guards
   const VectorX<double> zeta0 = RollAxisModeld::initial_guess();  // [m, J_xx, d, y, z]
   const Motion<double> mt = select_rows(m, split.train);
   ff.zeta = fit_physical(ff.model, mt, select_rows(u, split.train), zeta0).zeta;  // best physical fit
-  TrainOptions<double> opt;                                  // 2x30 tanh, Adam, lambda = 0.1 (OP)
+  TrainOptions<double> opt;                                                       // 2x30 tanh, Adam, lambda = 0.1 (OP)
   const TrainResult res = train_pgnn(ff, m, u, split, opt);
   std::printf("%s after %ld iterations; test RMS of u - f: %.4f V\n", to_string(res.stop), res.iterations,
               rms(select_rows(u - ff.evaluate(m).f, split.test)));
@@ -26,7 +26,7 @@ double pgnn_part(const Motion<double>& m, const VectorX<double>& u, double Ts, d
 
   // In the controller: after construction nothing allocates, throws or locks.
   RealtimeFeedforward<RollAxisModeld> rt(load_model<RollAxisModeld>("pgnn_op.model.json", Ts));
-  return rt.step(0.1, 0.2, 0.0);                             // once per sample: (q_d, qd_d, qdd_d)
+  return rt.step(0.1, 0.2, 0.0);  // once per sample: (q_d, qd_d, qdd_d)
 }
 
 int main() {

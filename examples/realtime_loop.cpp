@@ -32,7 +32,8 @@ double now_s() {
 void print_stats(const char* what, std::vector<double> v, double unit, const char* uname) {
   std::sort(v.begin(), v.end());
   auto q = [&](double p) { return v[std::min(v.size() - 1, std::size_t(p * double(v.size())))] * unit; };
-  std::printf("  %-22s median %9.3f  p99 %9.3f  p99.9 %9.3f  max %9.3f %s\n", what, q(0.5), q(0.99), q(0.999), v.back() * unit, uname);
+  std::printf("  %-22s median %9.3f  p99 %9.3f  p99.9 %9.3f  max %9.3f %s\n", what, q(0.5), q(0.99), q(0.999), v.back() * unit,
+              uname);
 }
 
 template <class Base, class Net>
@@ -102,8 +103,9 @@ int main(int argc, char** argv) {
     else if (a == "--rate") rate = value("--rate");
     else if (a == "--fixed") fixed = true;
     else if (a == "--help" || a == "-h") {
-      std::printf("usage: realtime_loop MODEL.json [--seconds S] [--rate HZ] [--fixed]\n"
-                  "  --fixed  use the compile-time-sized 4-30-30-1 network (the model must match)\n");
+      std::printf(
+          "usage: realtime_loop MODEL.json [--seconds S] [--rate HZ] [--fixed]\n"
+          "  --fixed  use the compile-time-sized 4-30-30-1 network (the model must match)\n");
       return 0;
     } else if (!a.empty() && a[0] == '-') {
       std::fprintf(stderr, "realtime_loop: unknown option '%s' (see --help)\n", a.c_str());

@@ -46,7 +46,8 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--tolerance") && i + 1 < argc) ss.search.tolerance = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--blocks") && i + 1 < argc) ss.blocks = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--folds") && i + 1 < argc) ss.folds = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--seeds") && i + 2 < argc) seed_a = std::strtoull(argv[i + 1], nullptr, 10), seed_b = std::strtoull(argv[i + 2], nullptr, 10), i += 2;
+    else if (!std::strcmp(argv[i], "--seeds") && i + 2 < argc)
+      seed_a = std::strtoull(argv[i + 1], nullptr, 10), seed_b = std::strtoull(argv[i + 2], nullptr, 10), i += 2;
     else {
       std::fprintf(stderr,
                    "usage: robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X] "
@@ -59,14 +60,16 @@ int main(int argc, char** argv) {
     seeds.clear();
     for (std::uint64_t k = seed_a; k <= seed_b; ++k) seeds.push_back(k);
   }
-  std::printf("# seeds %llu..%llu%s (tuning seed 1, report seeds 101..102); model-free criterion margin %g, scale %g; "
-              "model-based search %d per octave, settling <= %g of the record, refine %s, tolerance %g, %d blocks in %d folds\n",
-              (unsigned long long)seeds.front(), (unsigned long long)seeds.back(), quick ? ", first only (--quick)" : "",
-              base.criterion.margin, base.criterion.scale, ss.search.per_octave, ss.search.settling_fraction,
-              ss.search.refine ? "on" : "off", ss.search.tolerance, ss.blocks, ss.folds);
-  std::printf("# held-out RMS / input noise: default (what pgnn fit and discover do without --cutoff: the model-based "
-              "choice, the model-free rule where it fails, marked F) | model-free rule alone | best fixed cut-off in "
-              "hindsight; then the cut-offs [Hz] and default / best\n");
+  std::printf(
+      "# seeds %llu..%llu%s (tuning seed 1, report seeds 101..102); model-free criterion margin %g, scale %g; "
+      "model-based search %d per octave, settling <= %g of the record, refine %s, tolerance %g, %d blocks in %d folds\n",
+      (unsigned long long)seeds.front(), (unsigned long long)seeds.back(), quick ? ", first only (--quick)" : "",
+      base.criterion.margin, base.criterion.scale, ss.search.per_octave, ss.search.settling_fraction,
+      ss.search.refine ? "on" : "off", ss.search.tolerance, ss.blocks, ss.folds);
+  std::printf(
+      "# held-out RMS / input noise: default (what pgnn fit and discover do without --cutoff: the model-based "
+      "choice, the model-free rule where it fails, marked F) | model-free rule alone | best fixed cut-off in "
+      "hindsight; then the cut-offs [Hz] and default / best\n");
   int total = 0, within = 0, within2 = 0, within_free = 0;
   double worst = 0, worst_free = 0;
   std::vector<std::string> misses;
@@ -81,8 +84,8 @@ int main(int argc, char** argv) {
       worst = std::max(worst, q), worst_free = std::max(worst_free, qf);
       char line[400];
       std::snprintf(line, sizeof line, "%s seed %-3llu | %7.3f%s %7.3f %7.3f | %8.4g %8.4g %8.4g | %5.2fx%s", s.name().c_str(),
-                    (unsigned long long)seed, R.dflt, R.fallback ? "F" : " ", R.free, R.best, R.fc_default, R.fc_free,
-                    R.fc_best, q, q > 1.2 ? "  <- default > 1.2x best" : "");
+                    (unsigned long long)seed, R.dflt, R.fallback ? "F" : " ", R.free, R.best, R.fc_default, R.fc_free, R.fc_best,
+                    q, q > 1.2 ? "  <- default > 1.2x best" : "");
       std::printf("%s\n", line);
       if (q > 1.2) misses.push_back(line);
       std::fflush(stdout);
@@ -90,10 +93,11 @@ int main(int argc, char** argv) {
     if (quick) break;
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("# %d scenarios; default: within 1.2x of the best in hindsight %d (%.1f %%), within 2x %d (%.1f %%), "
-              "worst %.2fx; model-free rule alone: within 1.2x %d (%.1f %%), worst %.2fx; %.0f s\n",
-              total, within, 100.0 * within / total, within2, 100.0 * within2 / total, worst, within_free,
-              100.0 * within_free / total, worst_free, secs);
+  std::printf(
+      "# %d scenarios; default: within 1.2x of the best in hindsight %d (%.1f %%), within 2x %d (%.1f %%), "
+      "worst %.2fx; model-free rule alone: within 1.2x %d (%.1f %%), worst %.2fx; %.0f s\n",
+      total, within, 100.0 * within / total, within2, 100.0 * within2 / total, worst, within_free, 100.0 * within_free / total,
+      worst_free, secs);
   for (const std::string& m : misses) std::printf("# miss: %s\n", m.c_str());
   return 0;
 }

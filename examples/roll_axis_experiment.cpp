@@ -96,9 +96,11 @@ Args parse_args(int argc, char** argv) {
       usage_error("unknown argument '" + s + "'");
     }
   }
-  if (a.select && (a.quick || seeds_given)) usage_error("--select runs on the fixed selection seeds; it takes neither --seeds nor --quick");
+  if (a.select && (a.quick || seeds_given))
+    usage_error("--select runs on the fixed selection seeds; it takes neither --seeds nor --quick");
   if (a.quick) {
-    if (seeds_given && a.seeds != 1) usage_error("--quick runs one seed; it cannot be combined with --seeds " + std::to_string(a.seeds));
+    if (seeds_given && a.seeds != 1)
+      usage_error("--quick runs one seed; it cannot be combined with --seeds " + std::to_string(a.seeds));
     a.seeds = 1;
   }
   return a;
@@ -256,7 +258,8 @@ void make_figures(const std::string& dir, const FirstSeed& F, std::vector<std::s
   {
     plot::Figure fig;
     fig.title = "Training and validation loss (seed 1)";
-    plot::Panel& p = fig.add_panel("Mean squared residual (train: J = J_{LS} + λR; validation: J_{LS})", "iteration", "loss [V^2]");
+    plot::Panel& p =
+        fig.add_panel("Mean squared residual (train: J = J_{LS} + λR; validation: J_{LS})", "iteration", "loss [V^2]");
     p.logy = true;
     auto curve = [](const TrainResult& r, bool val) {
       std::vector<double> x, y;
@@ -307,7 +310,6 @@ json::Value norms_json(const Metrics& M, const std::string& prefix, bool with_fc
   return o;
 }
 
-
 // ---- the experiment's fixed inputs ---------------------------------------------------------------
 // Which data serves what: training trajectory -> data set (train / validation / test split);
 // evaluation trajectory -> tracking table and the collision run; monitor trajectory -> false alarms;
@@ -343,13 +345,16 @@ void print_header(const Setup& S, int seeds) {
               cfg.gains.derivative_of_error ? "the error" : "the measurement", cfg.gains.derivative_cutoff_hz, S.train_ref.Ts);
   std::printf("  training trajectory %.1f s (%zu samples), evaluation trajectory %.1f s; ILC: %d trials, Q %g Hz\n",
               S.train_ref.duration(), S.train_ref.size(), S.eval_ref.duration(), cfg.ilc_iterations, cfg.ilc_cutoff_hz);
-  std::printf("  networks 2x30 tanh, Adam lr %g, batch %ld, patience %d after %ld warm-up iterations; collision %.2f V for %.2f s at t=%.2f s\n",
-              cfg.train.adam.learning_rate, long(cfg.train.batch_size), cfg.train.patience, cfg.train.min_iterations,
-              S.pulse.amplitude, S.pulse.duration, S.pulse.t_start);
-  std::printf("  warm-up, ILC trials and learning rate were chosen by --select (selection seeds %s, validation split,\n"
-              "  selection trajectory %llu); reported here: seeds 1..%d, test split, evaluation trajectory %llu\n\n",
-              seed_list(cfg.selection_seeds).c_str(), (unsigned long long)cfg.selection_trajectory_seed, seeds,
-              (unsigned long long)cfg.evaluation_trajectory_seed);
+  std::printf(
+      "  networks 2x30 tanh, Adam lr %g, batch %ld, patience %d after %ld warm-up iterations; collision %.2f V for %.2f s at "
+      "t=%.2f s\n",
+      cfg.train.adam.learning_rate, long(cfg.train.batch_size), cfg.train.patience, cfg.train.min_iterations, S.pulse.amplitude,
+      S.pulse.duration, S.pulse.t_start);
+  std::printf(
+      "  warm-up, ILC trials and learning rate were chosen by --select (selection seeds %s, validation split,\n"
+      "  selection trajectory %llu); reported here: seeds 1..%d, test split, evaluation trajectory %llu\n\n",
+      seed_list(cfg.selection_seeds).c_str(), (unsigned long long)cfg.selection_trajectory_seed, seeds,
+      (unsigned long long)cfg.evaluation_trajectory_seed);
 }
 
 // ---- step 1: data generation ---------------------------------------------------------------------
@@ -360,14 +365,15 @@ DataSet generate_data(const Setup& S, int s, const std::string& tag, Metrics& M)
   std::printf("    tracking RMS per trial [deg]:");
   for (double r : ds.trial_rms_deg) std::printf(" %.4f", r);
   std::printf("\n");
-  for (std::size_t i = 0; i < ds.trial_rms_deg.size(); ++i) M.add("dataset.trial" + std::to_string(i) + "_rms_deg", ds.trial_rms_deg[i]);
+  for (std::size_t i = 0; i < ds.trial_rms_deg.size(); ++i)
+    M.add("dataset.trial" + std::to_string(i) + "_rms_deg", ds.trial_rms_deg[i]);
   return ds;
 }
 
 // ---- step 2: training of the three feedforwards ----------------------------------------------------
 struct Feedforwards {
-  Fitted fit;        // the physical model (and the split, OP bases)
-  Trained ls, op;    // default PGNN (lambda = 0), PGNN-OP (lambda = 0.1)
+  Fitted fit;                        // the physical model (and the split, OP bases)
+  Trained ls, op;                    // default PGNN (lambda = 0), PGNN-OP (lambda = 0.1)
   std::vector<Trained> op_variants;  // seed 1 only: PGNN-OP with the tangent subspace
   std::vector<std::string> op_variant_names;
 };
@@ -375,7 +381,8 @@ struct Feedforwards {
 Feedforwards train_feedforwards(const Setup& S, const DataSet& ds, int s) {
   Feedforwards f;
   f.fit = fit_physical_model(ds, S.cfg);
-  std::printf("    physical fit: test RMS residual %.4f V (%d LM iterations)\n", f.fit.physical.residual.eps.rms, f.fit.fit.iterations);
+  std::printf("    physical fit: test RMS residual %.4f V (%d LM iterations)\n", f.fit.physical.residual.eps.rms,
+              f.fit.fit.iterations);
   auto train = [&](const Variant& v) {
     const std::string vt = pad(v.name, 16);
     Trained t = train_variant(ds, f.fit, S.cfg, v, std::uint64_t(s), progress(vt, S.tty));
@@ -574,8 +581,10 @@ std::vector<Target> compute_targets(const Metrics& M) {
   const double inside = M("complementarity.pgnn_op.inside_regressor").median;
   return {
       {"tracking RMS(e): PGNN-OP / physical model", fmt(tr_rms, 3) + " (1/" + fmt(1 / tr_rms, 2) + ")", "<= 1/4", tr_rms <= 0.25},
-      {"tracking MA(e): PGNN-OP / physical model", fmt(tr_ma, 3) + " (1/" + fmt(1 / tr_ma, 2) + ")", "<= 1/4.5", tr_ma <= 1 / 4.5},
-      {"residual RMS(eps): PGNN-OP / physical model", fmt(re_rms, 3) + " (1/" + fmt(1 / re_rms, 2) + ")", "<= 1/6", re_rms <= 1.0 / 6},
+      {"tracking MA(e): PGNN-OP / physical model", fmt(tr_ma, 3) + " (1/" + fmt(1 / tr_ma, 2) + ")", "<= 1/4.5",
+       tr_ma <= 1 / 4.5},
+      {"residual RMS(eps): PGNN-OP / physical model", fmt(re_rms, 3) + " (1/" + fmt(1 / re_rms, 2) + ")", "<= 1/6",
+       re_rms <= 1.0 / 6},
       {"RMS(f_C): PGNN-OP / default PGNN", fmt(fc_ratio, 3), "<= 0.4", fc_ratio <= 0.4},
       {"RMS(eps): PGNN-OP / default PGNN", fmt(eps_ratio, 3), "<= 1.3", eps_ratio <= 1.3},
       {"||P_U1 f_C|| / ||f_C|| of PGNN-OP", fmt(inside, 3), "<= 0.1", inside <= 0.1},
@@ -601,10 +610,13 @@ std::string make_tables(const Setup& S, const Metrics& M, int seeds, const std::
   const std::string spread = seeds > 1 ? "median [min-max] over " + std::to_string(seeds) + " seeds" : "1 seed";
   std::ostringstream T;
   T << "Table \"residual\" (paper's Table 2): eps = u_hat - f on the test split [V], " << spread << "\n";
-  T << pad("", 16) << pad("MA", 24) << pad("RMS", 24) << pad("inf", 24) << pad("RMS(f_C)", 24) << "| paper MA / RMS / inf / RMS(f_C)\n";
+  T << pad("", 16) << pad("MA", 24) << pad("RMS", 24) << pad("inf", 24) << pad("RMS(f_C)", 24)
+    << "| paper MA / RMS / inf / RMS(f_C)\n";
   const auto& paper_res = paper_residual();
-  const std::map<std::string, std::string> label = {{"physical_model", "physical model"}, {"pgnn_op", "PGNN-OP"},
-                                                    {"pgnn_ls", "default PGNN"}, {"feedback", "feedback only"},
+  const std::map<std::string, std::string> label = {{"physical_model", "physical model"},
+                                                    {"pgnn_op", "PGNN-OP"},
+                                                    {"pgnn_ls", "default PGNN"},
+                                                    {"feedback", "feedback only"},
                                                     {"oracle", "oracle"}};
   for (const char* nm : {"physical_model", "pgnn_op", "pgnn_ls"}) {
     const std::string p = std::string("residual.") + nm;
@@ -617,38 +629,46 @@ std::string make_tables(const Setup& S, const Metrics& M, int seeds, const std::
   for (const char* nm : {"feedback", "physical_model", "pgnn_op", "pgnn_ls", "oracle"}) {
     const std::string p = std::string("tracking.") + nm;
     const bool extra = std::string(nm) == "pgnn_ls" || std::string(nm) == "oracle";
-    T << pad(label.at(nm) + (extra ? "*" : ""), 16) << pad(cell(M, p + ".ma", 4), 24)
-      << pad(cell(M, p + ".rms", 4), 24) << pad(cell(M, p + ".inf", 4), 24) << "| " << paper_tr.at(nm) << "\n";
+    T << pad(label.at(nm) + (extra ? "*" : ""), 16) << pad(cell(M, p + ".ma", 4), 24) << pad(cell(M, p + ".rms", 4), 24)
+      << pad(cell(M, p + ".inf", 4), 24) << "| " << paper_tr.at(nm) << "\n";
   }
   T << "  * extra rows, not in the paper's table;";
   T << " oracle = the plant's exact inverse dynamics (true rigid body, cable and friction) of the reference as feedforward\n";
 
-  T << "\nMoving vs standstill (reference at rest: theta_d' = theta_d'' = 0; " << fmt(100 * M("floor.standstill_fraction").median, 1)
-    << " % of the test split), " << spread << "\n";
+  T << "\nMoving vs standstill (reference at rest: theta_d' = theta_d'' = 0; "
+    << fmt(100 * M("floor.standstill_fraction").median, 1) << " % of the test split), " << spread << "\n";
   T << pad("RMS", 34) << pad("all", 24) << pad("moving", 24) << "standstill\n";
-  for (const auto& [nm, lab] : std::vector<std::pair<std::string, std::string>>{
-           {"physical_model", "residual [V]: physical model"}, {"pgnn_op", "residual [V]: PGNN-OP"},
-           {"pgnn_ls", "residual [V]: default PGNN"}}) {
+  for (const auto& [nm, lab] :
+       std::vector<std::pair<std::string, std::string>>{{"physical_model", "residual [V]: physical model"},
+                                                        {"pgnn_op", "residual [V]: PGNN-OP"},
+                                                        {"pgnn_ls", "residual [V]: default PGNN"}}) {
     const std::string p = "residual." + nm;
-    T << pad(lab, 34) << pad(cell(M, p + ".rms"), 24) << pad(cell(M, p + ".moving.rms"), 24) << cell(M, p + ".standstill.rms") << "\n";
+    T << pad(lab, 34) << pad(cell(M, p + ".rms"), 24) << pad(cell(M, p + ".moving.rms"), 24) << cell(M, p + ".standstill.rms")
+      << "\n";
   }
-  T << pad("residual [V]: oracle", 34) << pad(cell(M, "oracle.residual.rms"), 24) << pad(cell(M, "oracle.residual.moving.rms"), 24)
-    << cell(M, "oracle.residual.standstill.rms") << "\n";
-  for (const auto& [nm, lab] : std::vector<std::pair<std::string, std::string>>{
-           {"feedback", "tracking [deg]: feedback only"}, {"physical_model", "tracking [deg]: physical model"},
-           {"pgnn_op", "tracking [deg]: PGNN-OP"}, {"pgnn_ls", "tracking [deg]: default PGNN"}, {"oracle", "tracking [deg]: oracle"}}) {
+  T << pad("residual [V]: oracle", 34) << pad(cell(M, "oracle.residual.rms"), 24)
+    << pad(cell(M, "oracle.residual.moving.rms"), 24) << cell(M, "oracle.residual.standstill.rms") << "\n";
+  for (const auto& [nm, lab] :
+       std::vector<std::pair<std::string, std::string>>{{"feedback", "tracking [deg]: feedback only"},
+                                                        {"physical_model", "tracking [deg]: physical model"},
+                                                        {"pgnn_op", "tracking [deg]: PGNN-OP"},
+                                                        {"pgnn_ls", "tracking [deg]: default PGNN"},
+                                                        {"oracle", "tracking [deg]: oracle"}}) {
     const std::string p = "tracking." + nm;
-    T << pad(lab, 34) << pad(cell(M, p + ".rms", 4), 24) << pad(cell(M, p + ".moving.rms", 4), 24) << cell(M, p + ".standstill.rms", 4) << "\n";
+    T << pad(lab, 34) << pad(cell(M, p + ".rms", 4), 24) << pad(cell(M, p + ".moving.rms", 4), 24)
+      << cell(M, p + ".standstill.rms", 4) << "\n";
   }
   T << "Floor at standstill (test split): within a dwell T = [theta_d, 0, 0, relay] is constant, so the spread of u_hat\n"
     << "  within each dwell stays in eps for any feedforward of the reference: " << cell(M, "floor.standstill_within_dwell_rms")
     << " V RMS over the at-rest samples,\n"
-    << "  i.e. RMS(eps) >= " << cell(M, "floor.residual_lower_bound_rms") << " V over the whole test split. On top, the holding force"
-    << " in the stiction band\n  (dwell mean of u_hat - oracle, set by the history of the ILC trials) is " << cell(M, "floor.standstill_holding_force_rms")
-    << " V RMS and differs from dwell to dwell.\n"
-    << "  Feedback share of u_hat at rest: u_fb " << cell(M, "floor.u_fb_at_rest.rms") << " V RMS = kp e " << cell(M, "floor.u_fb_at_rest.p_rms")
-    << " (of it quantisation + noise " << cell(M, "floor.u_fb_at_rest.p_quantisation_noise_rms") << ") + derivative path "
-    << cell(M, "floor.u_fb_at_rest.d_rms") << "\n";
+    << "  i.e. RMS(eps) >= " << cell(M, "floor.residual_lower_bound_rms")
+    << " V over the whole test split. On top, the holding force"
+    << " in the stiction band\n  (dwell mean of u_hat - oracle, set by the history of the ILC trials) is "
+    << cell(M, "floor.standstill_holding_force_rms") << " V RMS and differs from dwell to dwell.\n"
+    << "  Feedback share of u_hat at rest: u_fb " << cell(M, "floor.u_fb_at_rest.rms") << " V RMS = kp e "
+    << cell(M, "floor.u_fb_at_rest.p_rms") << " (of it quantisation + noise "
+    << cell(M, "floor.u_fb_at_rest.p_quantisation_noise_rms") << ") + derivative path " << cell(M, "floor.u_fb_at_rest.d_rms")
+    << "\n";
 
   T << "\nComplementarity: identified combinations of zeta (" << spread << ")\n";
   T << pad("", 16) << pad("simulator", 12);
@@ -656,7 +676,8 @@ std::string make_tables(const Setup& S, const Metrics& M, int seeds, const std::
   T << "\n";
   for (const auto& c : S.true_comb) {
     T << pad(c.first, 16) << pad(fmt(c.second, 4), 12);
-    for (const char* nm : {"physical_model", "pgnn_op", "pgnn_ls"}) T << pad(cell(M, std::string("zeta.") + nm + "." + c.first, 4), 28);
+    for (const char* nm : {"physical_model", "pgnn_op", "pgnn_ls"})
+      T << pad(cell(M, std::string("zeta.") + nm + "." + c.first, 4), 28);
     T << "\n";
   }
   T << "  (the physical fit absorbs part of the unmodelled friction into d and of the cable into M)\n";
@@ -677,16 +698,16 @@ std::string make_tables(const Setup& S, const Metrics& M, int seeds, const std::
       << pad(std::to_string(long(M.values.at(p + it)[0])), 12) << fmt(M.values.at(p + sec)[0], 2) << "\n";
   };
   variant_row("regressor span, cached (default)", "", "residual.pgnn_op.rms", "residual.pgnn_op.rms_fc",
-              "complementarity.pgnn_op.inside_regressor", "complementarity.pgnn_op.inside_tangent",
-              "training.pgnn_op.iterations", "training.pgnn_op.seconds");
+              "complementarity.pgnn_op.inside_regressor", "complementarity.pgnn_op.inside_tangent", "training.pgnn_op.iterations",
+              "training.pgnn_op.seconds");
   variant_row("tangent span, cached", "op_variants.pgnn_op_tangent.", "rms", "rms_fc", "inside_regressor", "inside_tangent",
               "iterations", "seconds");
   T << "Cached vs exact OP gradient (seed 1, every 16th sample of the data set; physical model there: RMS(eps) "
     << fmt(M.values.at("op_gradient.decimated_cached.physical_rms")[0], 4) << " V)\n";
-  variant_row("regressor span, cached", "op_gradient.decimated_cached.", "rms", "rms_fc", "inside_regressor",
-              "inside_tangent", "iterations", "seconds");
-  variant_row("regressor span, exact", "op_gradient.decimated_exact.", "rms", "rms_fc", "inside_regressor",
-              "inside_tangent", "iterations", "seconds");
+  variant_row("regressor span, cached", "op_gradient.decimated_cached.", "rms", "rms_fc", "inside_regressor", "inside_tangent",
+              "iterations", "seconds");
+  variant_row("regressor span, exact", "op_gradient.decimated_exact.", "rms", "rms_fc", "inside_regressor", "inside_tangent",
+              "iterations", "seconds");
 
   T << "\nAnomaly monitor: |u_fb| > threshold, threshold = " << S.cfg.monitor_margin
     << " x max |u_fb| on a collision-free run; collision " << fmt(std::abs(S.pulse.amplitude), 2) << " V half-sine for "
@@ -694,7 +715,8 @@ std::string make_tables(const Setup& S, const Metrics& M, int seeds, const std::
     << " window and on a second collision-free trajectory (" << spread << ")\n";
   T << pad("", 38) << pad("threshold [V]", 26) << pad("detected", 12) << pad("delay [s]", 26) << "false alarms\n";
   for (const auto& [nm, lab] : std::vector<std::pair<std::string, std::string>>{
-           {"physical_model", "physical-model feedforward"}, {"pgnn_op", "PGNN-OP feedforward"},
+           {"physical_model", "physical-model feedforward"},
+           {"pgnn_op", "PGNN-OP feedforward"},
            {"physical_model_at_pgnn_op_threshold", "physical model at PGNN-OP threshold"}}) {
     const std::string p = "monitor." + nm;
     const auto& det = M.values.at(p + ".detected");
@@ -717,8 +739,9 @@ std::string make_tables(const Setup& S, const Metrics& M, int seeds, const std::
     T << "  " << pad(t.name, 46) << pad(t.value, 20) << pad(t.goal, 10) << (t.met ? "met" : "MISSED") << "\n";
   T << "\nHyper-parameters (warm-up " << S.cfg.train.min_iterations << ", ILC trials " << S.cfg.ilc_iterations << ", Adam lr "
     << S.cfg.train.adam.learning_rate << ", batch " << S.cfg.train.batch_size << ") chosen by --select on seeds "
-    << seed_list(S.cfg.selection_seeds) << ", the validation split and the selection trajectory; the figures above are on seeds 1.."
-    << seeds << ", the test split and the evaluation trajectory, none used for a choice.\n";
+    << seed_list(S.cfg.selection_seeds)
+    << ", the validation split and the selection trajectory; the figures above are on seeds 1.." << seeds
+    << ", the test split and the evaluation trajectory, none used for a choice.\n";
   return T.str();
 }
 
@@ -732,7 +755,8 @@ void write_seeds_csv(const std::string& path, const Metrics& M, int seeds) {
   for (const auto& k : M.keys) {
     const auto& v = M.values.at(k);
     os << k;
-    for (int s = 0; s < seeds; ++s) os << "," << (std::size_t(s) < v.size() && std::isfinite(v[std::size_t(s)]) ? fmt(v[std::size_t(s)], 6) : "");
+    for (int s = 0; s < seeds; ++s)
+      os << "," << (std::size_t(s) < v.size() && std::isfinite(v[std::size_t(s)]) ? fmt(v[std::size_t(s)], 6) : "");
     std::vector<double> fin;
     for (double x : v)
       if (std::isfinite(x)) fin.push_back(x);
@@ -773,9 +797,9 @@ json::Value results_json(const Setup& S, const Metrics& M, int seeds, const std:
   root["oracle"]["tracking"] = norms_json(M, "tracking.oracle", false);
   root["oracle"]["tracking"]["moving"] = norms_json(M, "tracking.oracle.moving", false);
   root["oracle"]["tracking"]["standstill"] = norms_json(M, "tracking.oracle.standstill", false);
-  for (const char* k : {"standstill_fraction", "standstill_within_dwell_rms", "standstill_holding_force_rms",
-                        "residual_lower_bound_rms", "u_fb_at_rest.rms", "u_fb_at_rest.p_rms", "u_fb_at_rest.d_rms",
-                        "u_fb_at_rest.p_quantisation_noise_rms"})
+  for (const char* k :
+       {"standstill_fraction", "standstill_within_dwell_rms", "standstill_holding_force_rms", "residual_lower_bound_rms",
+        "u_fb_at_rest.rms", "u_fb_at_rest.p_rms", "u_fb_at_rest.d_rms", "u_fb_at_rest.p_quantisation_noise_rms"})
     root["floor"][k] = M(std::string("floor.") + k).median;
   json::Value& sp = root["spread"];
   for (const auto& k : M.keys) {
@@ -830,7 +854,8 @@ json::Value results_json(const Setup& S, const Metrics& M, int seeds, const std:
   dp["selection_data"] = "validation split of the training data set; selection trajectory";
   dp["selection_trajectory"] = "sim::make_selection_trajectory(" + std::to_string(cfg.selection_trajectory_seed) + ")";
   dp["report_seeds"] = "1.." + std::to_string(seeds);
-  dp["report_data"] = "test split of the training data set; evaluation trajectory (tracking, collision); monitor trajectory (false alarms)";
+  dp["report_data"] =
+      "test split of the training data set; evaluation trajectory (tracking, collision); monitor trajectory (false alarms)";
   dp["training_trajectory"] = "sim::make_training_trajectory(" + std::to_string(cfg.training_trajectory_seed) + ")";
   dp["evaluation_trajectory"] = "sim::make_evaluation_trajectory(" + std::to_string(cfg.evaluation_trajectory_seed) + ")";
   dp["monitor_trajectory"] = "sim::make_evaluation_trajectory(" + std::to_string(cfg.monitor_trajectory_seed) + ")";
@@ -882,12 +907,13 @@ int run_selection(const Args& args) {
   const std::vector<int> ilc_trials = {4, 8};
   const std::vector<double> rates = {1e-3, 3e-3};
   const auto t0 = Clock::now();
-  std::printf("pgnn %s: roll-axis hyper-parameter selection: warm-up {0, 2000, 8000} x ILC trials {4, 8} x Adam lr {1e-3, 3e-3},\n"
-              "batch %ld; PGNN-OP (lambda 0.1) on selection seeds %s; validation split of the training data set and selection\n"
-              "trajectory %llu (%.1f s). Rule: lowest mean tracking RMS on the selection trajectory; among the rows within 5 %% of\n"
-              "it, the lowest mean validation RMS.\n\n",
-              PGNN_VERSION_STRING, long(base.train.batch_size), seed_list(base.selection_seeds).c_str(),
-              (unsigned long long)base.selection_trajectory_seed, sel_ref.duration());
+  std::printf(
+      "pgnn %s: roll-axis hyper-parameter selection: warm-up {0, 2000, 8000} x ILC trials {4, 8} x Adam lr {1e-3, 3e-3},\n"
+      "batch %ld; PGNN-OP (lambda 0.1) on selection seeds %s; validation split of the training data set and selection\n"
+      "trajectory %llu (%.1f s). Rule: lowest mean tracking RMS on the selection trajectory; among the rows within 5 %% of\n"
+      "it, the lowest mean validation RMS.\n\n",
+      PGNN_VERSION_STRING, long(base.train.batch_size), seed_list(base.selection_seeds).c_str(),
+      (unsigned long long)base.selection_trajectory_seed, sel_ref.duration());
   std::vector<SelectionRow> rows;
   for (int ilc : ilc_trials)
     for (long w : warmups)
@@ -915,9 +941,11 @@ int run_selection(const Args& args) {
         r.val_rms.push_back(validation_rms(t.ff, ds, fit));
         r.track_rms_deg.push_back(tracking_norms_deg(run_closed_loop(plant, sel_ref, &t.ff, c, ns)).rms);
         r.best_iteration.push_back(t.train.best_iteration);
-        std::printf("  seed %llu  ILC %d  warm-up %5ld  lr %.0e: validation RMS %.4f V, selection tracking RMS %.4f deg, best iteration %ld (%.1f s)\n",
-                    (unsigned long long)seed, ilc, r.warmup, r.learning_rate, r.val_rms.back(), r.track_rms_deg.back(),
-                    t.train.best_iteration, seconds_since(t0));
+        std::printf(
+            "  seed %llu  ILC %d  warm-up %5ld  lr %.0e: validation RMS %.4f V, selection tracking RMS %.4f deg, best iteration "
+            "%ld (%.1f s)\n",
+            (unsigned long long)seed, ilc, r.warmup, r.learning_rate, r.val_rms.back(), r.track_rms_deg.back(),
+            t.train.best_iteration, seconds_since(t0));
         std::fflush(stdout);
       }
     }
@@ -925,8 +953,8 @@ int run_selection(const Args& args) {
   const std::size_t pick = choose_row(rows);
   std::ostringstream T;
   T << "Selection grid (PGNN-OP; seeds " << seed_list(base.selection_seeds) << "; per seed, then mean)\n";
-  T << pad("warm-up", 9) << pad("ILC", 5) << pad("lr", 8) << pad("validation RMS [V]", 28) << pad("selection tracking RMS [deg]", 34)
-    << "best iteration\n";
+  T << pad("warm-up", 9) << pad("ILC", 5) << pad("lr", 8) << pad("validation RMS [V]", 28)
+    << pad("selection tracking RMS [deg]", 34) << "best iteration\n";
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const SelectionRow& r = rows[i];
     auto per_seed = [](const std::vector<double>& v, int prec) {
@@ -941,13 +969,13 @@ int run_selection(const Args& args) {
     const bool current = r.warmup == base.train.min_iterations && r.ilc_trials == base.ilc_iterations &&
                          r.learning_rate == base.train.adam.learning_rate;
     T << pad(std::to_string(r.warmup), 9) << pad(std::to_string(r.ilc_trials), 5) << pad(lr, 8) << pad(per_seed(r.val_rms, 4), 28)
-      << pad(per_seed(r.track_rms_deg, 5), 34) << pad(its, 16) << (i == pick ? "<- chosen " : "") << (current ? "(current default)" : "")
-      << "\n";
+      << pad(per_seed(r.track_rms_deg, 5), 34) << pad(its, 16) << (i == pick ? "<- chosen " : "")
+      << (current ? "(current default)" : "") << "\n";
   }
   T << "Physical model on the selection trajectory, tracking RMS [deg]:";
   for (const auto& [k, v] : phys_track) T << "  ILC " << k.first << " seed " << k.second << ": " << fmt(v, 4);
-  T << "\nChosen: warm-up " << rows[pick].warmup << ", ILC trials " << rows[pick].ilc_trials << ", Adam lr " << rows[pick].learning_rate
-    << ", batch " << base.train.batch_size << "\n";
+  T << "\nChosen: warm-up " << rows[pick].warmup << ", ILC trials " << rows[pick].ilc_trials << ", Adam lr "
+    << rows[pick].learning_rate << ", batch " << base.train.batch_size << "\n";
   std::printf("\n%s", T.str().c_str());
   write_file_atomic(args.out + "/selection.txt", T.str());
   std::printf("wrote %s/selection.txt; total wall time %.1f s\n", args.out.c_str(), seconds_since(t0));

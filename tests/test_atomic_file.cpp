@@ -20,8 +20,6 @@ using pgnn_test::error_of;
 
 namespace {
 
-
-
 std::string slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   std::ostringstream s;
@@ -125,7 +123,8 @@ TEST_CASE("read_text_file", "[atomic_file]") {
   pgnn::write_file_atomic(p.string(), std::string("a\0b", 3));
   CHECK(pgnn::read_text_file(p.string(), 100) == std::string("a\0b", 3));
   CHECK(pgnn::read_text_file(p.string(), 3).size() == 3);
-  CHECK_THAT(error_of([&] { pgnn::read_text_file(p.string(), 2); }), Contains(p.string() + ": file is too large (3 bytes, limit 2 bytes)"));
+  CHECK_THAT(error_of([&] { pgnn::read_text_file(p.string(), 2); }),
+             Contains(p.string() + ": file is too large (3 bytes, limit 2 bytes)"));
   CHECK_THAT(error_of([&] { pgnn::read_text_file((dir.path / "none").string(), 2); }),
              Contains((dir.path / "none").string() + ": cannot open file: No such file or directory"));
 }

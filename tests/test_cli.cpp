@@ -113,8 +113,7 @@ void write(const std::string& path, const std::string& text) {
 }
 
 // A linear axis moving both ways: u = M qdd + Fv qd + Fc sgn(qd) + offset + a small unmodelled term.
-std::string synthetic_log(int n, double dt = 1e-3, const char* eol = "\n", double q0 = 0.0,
-                          const char* header = "t,q,u") {
+std::string synthetic_log(int n, double dt = 1e-3, const char* eol = "\n", double q0 = 0.0, const char* header = "t,q,u") {
   std::string s = std::string(header) + eol;
   char buf[128];
   for (int k = 0; k < n; ++k) {
@@ -178,9 +177,7 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
     expect_fit_error(good, {"--input", "force"}, {"no input column 'force'"});
     expect_fit_error(good, {"--time", "time"}, {"no time column 'time'", "--dt"});
   }
-  SECTION("duplicated column name") {
-    expect_fit_error("t,q,q\n0,1,2\n", {}, {"log.csv:1:3: duplicated column name 'q'"});
-  }
+  SECTION("duplicated column name") { expect_fit_error("t,q,q\n0,1,2\n", {}, {"log.csv:1:3: duplicated column name 'q'"}); }
   SECTION("value not a number") {
     std::string bad = good;
     bad.replace(bad.find("\n", 10) + 1, 1, "x");  // first field of data row 2 (line 3)
@@ -193,9 +190,7 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
   SECTION("wrong number of fields") {
     expect_fit_error("t,q,u\n0,1,2\n0.001,1\n", {}, {"log.csv:3: expected 3 fields (t, q, u), got 2"});
   }
-  SECTION("absurd values") {
-    expect_fit_error("t,q,u\n0,1e300,2\n", {}, {"log.csv:2:2: column 'q': expected a number within"});
-  }
+  SECTION("absurd values") { expect_fit_error("t,q,u\n0,1e300,2\n", {}, {"log.csv:2:2: column 'q': expected a number within"}); }
   SECTION("time going backwards or a long gap (jitter, dropped and doubled samples are repaired)") {
     expect_fit_error("t,q,u\n0,0,0\n0.002,0,0\n0.001,0,0\n", {}, {"column 't': time goes backwards at data row 3 (line 4)"});
     expect_fit_error("t,q,u\n0,0,0\n0.001,0,0\n0.002,0,0\n0.0035,0,0\n0.0045,0,0\n0.0125,0,0\n", {},
@@ -250,7 +245,13 @@ TEST_CASE("pgnn CLI: command-line errors print a usage message", "[cli][reliabil
     std::vector<std::string> args = with_base ? base : std::vector<std::string>{};
     args.insert(args.end(), extra.begin(), extra.end());
     const Run r = run(dir, args);
-    INFO("args:" << [&] { std::string s; for (auto& a : args) s += " " + a; return s; }() << "\nstderr: " << r.err);
+    INFO("args:" <<
+         [&] {
+           std::string s;
+           for (auto& a : args) s += " " + a;
+           return s;
+         }()
+                 << "\nstderr: " << r.err);
     CHECK(r.signal == 0);
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("usage: pgnn") != std::string::npos);
@@ -295,11 +296,38 @@ TEST_CASE("pgnn CLI: command-line errors print a usage message", "[cli][reliabil
     CHECK(r.out.find("pgnn 0.") == 0);
     r = run(dir, {"fit", "--help"});
     CHECK(r.exit_code == 0);
-    for (const char* opt : {"--data", "--time", "--dt", "--position", "--input", "--reference", "--position-unit",
-                            "--input-scale", "--filter-order", "--cutoff", "--edge-samples", "--decimate", "--features",
-                            "--method", "--model", "--phi", "--lambda", "--hidden", "--learning-rate", "--batch-size",
-                            "--patience", "--eval-interval", "--max-iterations", "--seed", "--train", "--validation",
-                            "--test", "--split", "--out", "--report", "--plot", "--quiet"})
+    for (const char* opt : {"--data",
+                            "--time",
+                            "--dt",
+                            "--position",
+                            "--input",
+                            "--reference",
+                            "--position-unit",
+                            "--input-scale",
+                            "--filter-order",
+                            "--cutoff",
+                            "--edge-samples",
+                            "--decimate",
+                            "--features",
+                            "--method",
+                            "--model",
+                            "--phi",
+                            "--lambda",
+                            "--hidden",
+                            "--learning-rate",
+                            "--batch-size",
+                            "--patience",
+                            "--eval-interval",
+                            "--max-iterations",
+                            "--seed",
+                            "--train",
+                            "--validation",
+                            "--test",
+                            "--split",
+                            "--out",
+                            "--report",
+                            "--plot",
+                            "--quiet"})
       CHECK(r.out.find(opt) != std::string::npos);
     r = run(dir, {"eval", "--help"});
     CHECK(r.exit_code == 0);
@@ -311,8 +339,8 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   if (!binary_present()) return;
   TempDir dir;
   write(dir / "log.csv", synthetic_log(3000));
-  Run r = run(dir, {"fit", "--data", dir / "log.csv", "--out", dir / "model.json", "--max-iterations", "300",
-                    "--hidden", "8,8", "--learning-rate", "3e-3", "--plot", dir / "plots", "--progress-every", "0"});
+  Run r = run(dir, {"fit", "--data", dir / "log.csv", "--out", dir / "model.json", "--max-iterations", "300", "--hidden", "8,8",
+                    "--learning-rate", "3e-3", "--plot", dir / "plots", "--progress-every", "0"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   CHECK(r.err.find("iter ") != std::string::npos);  // progress lines on a non-terminal stderr
@@ -363,8 +391,8 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   CHECK(r.signal == 0);
   CHECK(r.err.find("garbage.json:1:1: expected") != std::string::npos);
   CHECK(!fs::exists(dir / "g.csv"));
-  r = run(dir, {"eval", "--model", dir / "model.json", "--data", dir / "log.csv", "--dt", "0.002", "--time", "t",
-                "--out", dir / "g.csv"});
+  r = run(dir, {"eval", "--model", dir / "model.json", "--data", dir / "log.csv", "--dt", "0.002", "--time", "t", "--out",
+                dir / "g.csv"});
   CHECK(r.exit_code == 2);  // --time and --dt together
   r = run(dir, {"eval", "--model", dir / "model.json", "--data", dir / "log.csv", "--dt", "0.002", "--out", dir / "g.csv"});
   CHECK(r.exit_code == 1);
@@ -376,8 +404,8 @@ TEST_CASE("pgnn CLI: training divergence is reported with the setting to change"
   if (!binary_present()) return;
   TempDir dir;
   write(dir / "log.csv", synthetic_log(3000));
-  const Run r = run(dir, {"fit", "--data", dir / "log.csv", "--out", dir / "m.json", "--method", "pgnn-ls",
-                          "--learning-rate", "1e200", "--quiet"});
+  const Run r = run(dir, {"fit", "--data", dir / "log.csv", "--out", dir / "m.json", "--method", "pgnn-ls", "--learning-rate",
+                          "1e200", "--quiet"});
   INFO(r.err);
   CHECK(r.signal == 0);
   CHECK(r.exit_code == 3);
@@ -393,8 +421,8 @@ TEST_CASE("pgnn CLI: SIGINT during a fit saves the best model so far and says so
   TempDir dir;
   write(dir / "log.csv", synthetic_log(3000));
   const std::string o = dir / "stdout", e = dir / "stderr";
-  const pid_t pid = spawn({"fit", "--data", dir / "log.csv", "--out", dir / "model.json", "--max-iterations",
-                           "1000000000", "--patience", "1000000000", "--eval-interval", "20", "--progress-every", "0"},
+  const pid_t pid = spawn({"fit", "--data", dir / "log.csv", "--out", dir / "model.json", "--max-iterations", "1000000000",
+                           "--patience", "1000000000", "--eval-interval", "20", "--progress-every", "0"},
                           o, e);
   REQUIRE(pid > 0);
   // Wait until training has started (the first progress line), then interrupt.
@@ -455,8 +483,8 @@ TEST_CASE("pgnn CLI: several records are preprocessed each on its own and joined
   write(dir / "a.csv", synthetic_log(3000));
   write(dir / "b.csv", synthetic_log(3000, 1e-3, "\n", 1.0));
   // 50 edge samples per record end (fixed, so the counts below are exact).
-  const Run r = run(dir, {"fit", "--data", dir / "a.csv", "--data", dir / "b.csv", "--method", "physical",
-                          "--validation", "0", "--test", "0", "--edge-samples", "50", "--out", dir / "m.json", "--quiet"});
+  const Run r = run(dir, {"fit", "--data", dir / "a.csv", "--data", dir / "b.csv", "--method", "physical", "--validation", "0",
+                          "--test", "0", "--edge-samples", "50", "--out", dir / "m.json", "--quiet"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
@@ -470,8 +498,8 @@ TEST_CASE("pgnn CLI: several records are preprocessed each on its own and joined
   CHECK(rep.at("residual").at("inf").as_number() < 15.0);
 
   // A comma list is the same as the repeated option.
-  const Run r2 = run(dir, {"fit", "--data", dir / "a.csv," + dir / "b.csv", "--method", "physical", "--validation", "0",
-                           "--test", "0", "--edge-samples", "50", "--out", dir / "m2.json", "--quiet"});
+  const Run r2 = run(dir, {"fit", "--data", dir / "a.csv," + dir / "b.csv", "--method", "physical", "--validation", "0", "--test",
+                           "0", "--edge-samples", "50", "--out", dir / "m2.json", "--quiet"});
   REQUIRE(r2.exit_code == 0);
   CHECK(pgnn::json::parse_file(dir / "m2.report.json").at("samples").as_number() == 2 * 2900);
 }
@@ -483,9 +511,26 @@ TEST_CASE("pgnn CLI: --test-data and --validation-data hold whole records out", 
   write(dir / "v.csv", synthetic_log(2000, 1e-3, "\n", 0.02));
   write(dir / "b.csv", synthetic_log(2500, 1e-3, "\n", 0.05));
   write(dir / "c.csv", synthetic_log(3000, 1e-3, "\n", -0.05));
-  const Run r = run(dir, {"fit", "--data", dir / "a.csv", "--validation-data", dir / "v.csv", "--test-data", dir / "b.csv",
-                          "--test-data", dir / "c.csv", "--method", "pgnn-ls", "--hidden", "4", "--max-iterations", "200",
-                          "--edge-samples", "50", "--out", dir / "m.json", "--quiet"});
+  const Run r = run(dir, {"fit",
+                          "--data",
+                          dir / "a.csv",
+                          "--validation-data",
+                          dir / "v.csv",
+                          "--test-data",
+                          dir / "b.csv",
+                          "--test-data",
+                          dir / "c.csv",
+                          "--method",
+                          "pgnn-ls",
+                          "--hidden",
+                          "4",
+                          "--max-iterations",
+                          "200",
+                          "--edge-samples",
+                          "50",
+                          "--out",
+                          dir / "m.json",
+                          "--quiet"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
@@ -505,8 +550,8 @@ TEST_CASE("pgnn CLI: --test-data and --validation-data hold whole records out", 
   }
 
   // --test and --test-data together are a usage error.
-  const Run bad = run(dir, {"fit", "--data", dir / "a.csv", "--test-data", dir / "b.csv", "--test", "0.1", "--out",
-                            dir / "x.json"});
+  const Run bad =
+      run(dir, {"fit", "--data", dir / "a.csv", "--test-data", dir / "b.csv", "--test", "0.1", "--out", dir / "x.json"});
   CHECK(bad.exit_code == 2);
   CHECK(bad.err.find("--test or --test-data") != std::string::npos);
 }
@@ -515,8 +560,8 @@ TEST_CASE("pgnn CLI: eval reuses the model's preprocessing; options given overri
   if (!binary_present()) return;
   TempDir dir;
   write(dir / "log.csv", synthetic_log(3000, 1e-3, "\n", 0.0, "time_s,pos,tau"));
-  Run r = run(dir, {"fit", "--data", dir / "log.csv", "--time", "time_s", "--position", "pos", "--input", "tau",
-                    "--cutoff", "30", "--edge-samples", "20", "--method", "physical", "--out", dir / "m.json", "--quiet"});
+  Run r = run(dir, {"fit", "--data", dir / "log.csv", "--time", "time_s", "--position", "pos", "--input", "tau", "--cutoff", "30",
+                    "--edge-samples", "20", "--method", "physical", "--out", dir / "m.json", "--quiet"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   // Nothing but the model and the log: the column names, cut-off and edges come from the model.
@@ -528,7 +573,8 @@ TEST_CASE("pgnn CLI: eval reuses the model's preprocessing; options given overri
   CHECK(ev.at("data").at("preprocessing").at("cutoff_hz").as_number() == 30);
   const auto& src = ev.at("preprocessing_source");
   CHECK(src.at("stored_in_model").as_bool());
-  for (const char* o : {"--time", "--position", "--input", "--cutoff", "--edge-samples"}) CHECK(contains(src.at("from_model"), o));
+  for (const char* o : {"--time", "--position", "--input", "--cutoff", "--edge-samples"})
+    CHECK(contains(src.at("from_model"), o));
   CHECK(src.at("overridden").size() == 0);
   CHECK(ev.at("residual").at("relative").as_number() < 0.2);
   CHECK(r.err.find("preprocessing from the model file") != std::string::npos);
@@ -548,8 +594,8 @@ TEST_CASE("pgnn CLI: eval --fade fades the network outside the training envelope
   TempDir dir;
   write(dir / "a.csv", synthetic_log(3000));
   write(dir / "far.csv", synthetic_log(3000, 1e-3, "\n", 2.0));  // q far outside the training range
-  Run r = run(dir, {"fit", "--data", dir / "a.csv", "--method", "pgnn-ls", "--hidden", "4", "--max-iterations", "200",
-                    "--out", dir / "m.json", "--quiet"});
+  Run r = run(dir, {"fit", "--data", dir / "a.csv", "--method", "pgnn-ls", "--hidden", "4", "--max-iterations", "200", "--out",
+                    dir / "m.json", "--quiet"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   r = run(dir, {"eval", "--model", dir / "m.json", "--data", dir / "far.csv", "--out", dir / "ff.csv", "--fade", "--quiet"});
@@ -582,15 +628,15 @@ TEST_CASE("pgnn CLI: one model registry; both spellings of a model work", "[cli]
   TempDir dir;
   write(dir / "p.csv", pendulum_log());
   for (const char* name : {"roll-axis", "roll_axis"}) {
-    const Run r = run(dir, {"fit", "--data", dir / "p.csv", "--model", name, "--method", "physical", "--out",
-                            dir / "m.json", "--quiet"});
+    const Run r =
+        run(dir, {"fit", "--data", dir / "p.csv", "--model", name, "--method", "physical", "--out", dir / "m.json", "--quiet"});
     INFO(name << ": " << r.err);
     CHECK(r.exit_code == 0);
     CHECK(pgnn::json::parse_file(dir / "m.report.json").at("model").as_string() == "roll_axis");
   }
   write(dir / "a.csv", synthetic_log(3000));
-  Run r = run(dir, {"fit", "--data", dir / "a.csv", "--model", "linear_axis", "--method", "physical", "--out",
-                    dir / "l.json", "--quiet"});
+  Run r = run(dir, {"fit", "--data", dir / "a.csv", "--model", "linear_axis", "--method", "physical", "--out", dir / "l.json",
+                    "--quiet"});
   CHECK(r.exit_code == 0);
   r = run(dir, {"fit", "--data", dir / "a.csv", "--model", "linear-axis", "--phi", "10", "--out", dir / "x.json"});
   CHECK(r.exit_code == 2);
@@ -606,8 +652,8 @@ TEST_CASE("pgnn CLI: fit and discover share the robust starting fit (pendulum-li
   if (!binary_present()) return;
   TempDir dir;
   write(dir / "p.csv", pendulum_log());
-  Run r = run(dir, {"fit", "--data", dir / "p.csv", "--model", "roll-axis", "--method", "physical", "--out",
-                    dir / "m.json", "--quiet"});
+  Run r = run(
+      dir, {"fit", "--data", dir / "p.csv", "--model", "roll-axis", "--method", "physical", "--out", dir / "m.json", "--quiet"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");

@@ -20,11 +20,9 @@ using pgnn_test::error_of;
 
 namespace {
 
-
 std::string read_error(const std::string& text, const csv::Options& options = {}) {
   return error_of([&] { csv::read(text, "log.csv", options); });
 }
-
 
 }  // namespace
 
@@ -43,9 +41,9 @@ TEST_CASE("csv reads a numeric log", "[csv]") {
 
 TEST_CASE("csv tolerates CRLF, BOM, missing or extra trailing newlines, whitespace, quoted names", "[csv]") {
   const std::vector<double> expected{1.0, 3.0};
-  for (const std::string text : {"t,u\n1,2\n3,4", "t,u\r\n1,2\r\n3,4\r\n", "\xEF\xBB\xBFt,u\n1,2\n3,4\n",
-                                 "t,u\n1,2\n3,4\n\n\r\n  \n", " t , u \n 1 ,\t2\n3 , 4 \n", "\"t\",\"u\"\n1,2\n3,4\n",
-                                 " \"t\" ,u\n1,2\n3,4\n"}) {
+  for (const std::string text :
+       {"t,u\n1,2\n3,4", "t,u\r\n1,2\r\n3,4\r\n", "\xEF\xBB\xBFt,u\n1,2\n3,4\n", "t,u\n1,2\n3,4\n\n\r\n  \n",
+        " t , u \n 1 ,\t2\n3 , 4 \n", "\"t\",\"u\"\n1,2\n3,4\n", " \"t\" ,u\n1,2\n3,4\n"}) {
     INFO(text);
     const auto t = csv::read(text, "log.csv");
     CHECK(t.names == std::vector<std::string>{"t", "u"});
@@ -81,8 +79,7 @@ TEST_CASE("csv structural errors name file and line", "[csv]") {
   CHECK_THAT(read_error("t,\"\"\n1,2\n"), Contains("log.csv:1:2: empty column name"));
   CHECK_THAT(read_error("t,\"u\n1,2\n"), Contains("log.csv:1:2: expected a closing '\"' in column name '\"u'"));
   CHECK_THAT(read_error("t,\"a\"b\"\n1,2\n"), Contains("log.csv:1:2: expected a column name without '\"' inside"));
-  CHECK_THAT(read_error("t,q_ref,q,u\n0,1,2,3\n0,1,2\n"),
-             Contains("log.csv:3: expected 4 fields (t, q_ref, q, u), got 3"));
+  CHECK_THAT(read_error("t,q_ref,q,u\n0,1,2,3\n0,1,2\n"), Contains("log.csv:3: expected 4 fields (t, q_ref, q, u), got 3"));
   CHECK_THAT(read_error("t,u\n0,1\n0,1,2\n"), Contains("log.csv:3: expected 2 fields (t, u), got 3"));
   CHECK_THAT(read_error("t,u\r\n0,1\r\n0\r\n"), Contains("log.csv:3: expected 2 fields (t, u), got 1"));
   csv::Options bad;
@@ -111,9 +108,10 @@ TEST_CASE("csv value errors name file, line, field index and column name", "[csv
     CHECK_THAT(read_error("t,u\n0,1\n1," + v + "\n"),
                Contains("log.csv:3:2: column 'u': expected a finite number, got '" + v + "'"));
   }
-  CHECK_THAT(read_error("t,u\n0,1e400\n"),
-             Contains("log.csv:2:2: column 'u': expected a number of magnitude at most 1e+100 (csv::Options::max_abs), got '1e400', "
-                      "beyond the range of a double"));
+  CHECK_THAT(
+      read_error("t,u\n0,1e400\n"),
+      Contains("log.csv:2:2: column 'u': expected a number of magnitude at most 1e+100 (csv::Options::max_abs), got '1e400', "
+               "beyond the range of a double"));
   // Underflow is the correctly rounded value, a zero of the sign of the text.
   const csv::Table tiny = csv::read("t,u\n0,1e-400\n1,-1e-400\n", "log.csv");
   CHECK(tiny.column("u")[0] == 0.0);
@@ -182,7 +180,9 @@ TEST_CASE("check_uniform_time", "[csv]") {
   CHECK_THAT(error_of([&] { csv::check_uniform_time({1.0}, "log.csv", "t"); }),
              Contains("log.csv: column 't': expected at least 2 samples to determine the sample time, got 1"));
   CHECK_THAT(error_of([&] { csv::check_uniform_time({}, "log.csv", "t"); }), Contains("got 0"));
-  CHECK_THAT(error_of([&] { csv::check_uniform_time({0.0, std::nan(""), 2.0}, "log.csv", "t"); }),
+  CHECK_THAT(error_of([&] {
+               csv::check_uniform_time({0.0, std::nan(""), 2.0}, "log.csv", "t");
+             }),
              Contains("expected a finite time at data row 2 (line 3), got nan"));
   CHECK_THAT(error_of([&] { csv::check_uniform_time({0.0, 1.0}, "log.csv", "t", -1.0); }), Contains("rel_tol must be >= 0"));
   // Even number of steps: median is the mean of the middle two.

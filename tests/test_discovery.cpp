@@ -27,7 +27,8 @@ Run run_hidden(std::vector<HiddenEffect> hidden, std::vector<int> fixed = {}, st
   r.rec = make_synthetic(so, hidden);
   DiscoveryOptions<double> opt;
   opt.fit.fixed = fixed;
-  r.rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), r.rec.m, r.rec.u, interleaved_split(r.rec.m.size()), opt);
+  r.rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), r.rec.m, r.rec.u,
+                   interleaved_split(r.rec.m.size()), opt);
   return r;
 }
 
@@ -65,14 +66,14 @@ TEST_CASE("discovery: every candidate is named with its parameter recovered (eff
   };
   const std::vector<Case> cases = {
       {EffectKind::coulomb_friction, {0, 0, 0}, {1.0}, {2}, "", 0},
-      {EffectKind::stribeck_friction, {0.05, 0, 0}, {1.0}, {}, "v_s", 0.005},         // 10 %
+      {EffectKind::stribeck_friction, {0.05, 0, 0}, {1.0}, {}, "v_s", 0.005},  // 10 %
       {EffectKind::asymmetric_friction, {0, 0, 0}, {0.5, 0.2}, {}, "", 0},
       {EffectKind::configuration_dependent_friction, {0, 0, 0.0}, {1.0}, {}, "psi", 0.1},  // rad
-      {EffectKind::one_sided_spring, {-0.6, -1, 0}, {1.0}, {}, "q0", 0.02},            // rad
-      {EffectKind::position_ripple, {0.3, 0, 0}, {1.0, 0.5}, {}, "period", 0.006},     // 2 %
+      {EffectKind::one_sided_spring, {-0.6, -1, 0}, {1.0}, {}, "q0", 0.02},                // rad
+      {EffectKind::position_ripple, {0.3, 0, 0}, {1.0, 0.5}, {}, "period", 0.006},         // 2 %
       {EffectKind::offset, {0, 0, 0}, {1.0}, {3}, "", 0},
       {EffectKind::configuration_dependent_inertia, {0, 0, 0}, {0.3, 1.0}, {}, "", 0},
-      {EffectKind::hysteresis, {0.05, 0, 0}, {1.0}, {}, "q_c", 0.0075},                // 15 %
+      {EffectKind::hysteresis, {0.05, 0, 0}, {1.0}, {}, "q_c", 0.0075},  // 15 %
   };
   for (const auto& c : cases) {
     const std::string expect = effect_name(c.k);
@@ -103,8 +104,8 @@ TEST_CASE("discovery: a Stribeck effect is named Stribeck, not Coulomb") {
 }
 
 TEST_CASE("discovery: two effects at once are both found") {
-  const Run r = run_hidden({hidden(EffectKind::one_sided_spring, {-0.6, -1, 0}, {1.0}),
-                            hidden(EffectKind::position_ripple, {0.3, 0, 0}, {1.0, 0.5})});
+  const Run r = run_hidden(
+      {hidden(EffectKind::one_sided_spring, {-0.6, -1, 0}, {1.0}), hidden(EffectKind::position_ripple, {0.3, 0, 0}, {1.0, 0.5})});
   const auto n = names(r.rep);
   CHECK(n.size() == 2);
   CHECK(std::find(n.begin(), n.end(), "one_sided_spring") != n.end());
@@ -190,7 +191,8 @@ TEST_CASE("discovery: a user candidate is searched through the same interface") 
   for (Index k = 0; k < rec.m.size(); ++k) rec.u(k) += 0.3 * (rec.m.q(k) - 0.3) * (rec.m.q(k) - 0.3);
   DiscoveryOptions<double> opt;
   opt.extra_candidates.push_back(quad);
-  const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, interleaved_split(rec.m.size()), opt);
+  const auto rep =
+      discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, interleaved_split(rec.m.size()), opt);
   REQUIRE(!rep.effects.empty());
   CHECK(rep.effects[0].name == "quadratic_position");
   CHECK(rep.effects[0].parameters[0].value == Approx(0.3));
@@ -198,8 +200,9 @@ TEST_CASE("discovery: a user candidate is searched through the same interface") 
 
 TEST_CASE("discovery: closed-loop roll axis names the hidden cable and friction, both gap views shrink") {
   const RollAxisScenario s = roll_axis_scenario(3);
-  const auto rep = discover(roll_axis_base(s.plant), roll_axis_initial_zeta(), s.data.m, s.data.u, interleaved_split(s.data.m.size()),
-                            DiscoveryOptions<double>{}, roll_axis_simulation_error<RollAxisModeld>(s));
+  const auto rep =
+      discover(roll_axis_base(s.plant), roll_axis_initial_zeta(), s.data.m, s.data.u, interleaved_split(s.data.m.size()),
+               DiscoveryOptions<double>{}, roll_axis_simulation_error<RollAxisModeld>(s));
   std::vector<std::string> n;
   for (const auto& e : rep.effects) n.push_back(e.name);
   auto has = [&](const char* x) { return std::find(n.begin(), n.end(), x) != n.end(); };
@@ -235,9 +238,10 @@ TEST_CASE("discovery: EMPS from mass and viscous friction names coulomb_friction
   opt.max_effects = 3;
   opt.candidates.v_eps = 0;  // exact sign, as IDIM-LS
   opt.observation = rec.observation;
-  const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, interleaved_split(rec.m.size()),
-                            opt, emps_simulation_error<LinearAxisModeld>(log));
-  for (const auto& e : rep.effects) INFO(e.name << ": relative error " << 100 * e.relative_error_after << " %, sim " << e.sim_error_after);
+  const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u,
+                            interleaved_split(rec.m.size()), opt, emps_simulation_error<LinearAxisModeld>(log));
+  for (const auto& e : rep.effects)
+    INFO(e.name << ": relative error " << 100 * e.relative_error_after << " %, sim " << e.sim_error_after);
   REQUIRE(rep.effects.size() == 3);
   CHECK(rep.effects[0].name == "coulomb_friction");
   CHECK(rep.effects[1].name == "offset");
@@ -256,12 +260,13 @@ TEST_CASE("discovery: EMPS parallel decimation reproduces the published IDIM-LS 
   }
   const EmpsLog log = load_emps(path);
   const PreprocessedRecord rec = emps_record(log, {}, true);
-  REQUIRE(rec.u.size() == 2480);  // decimate(., 10) of samples 50..24841
+  REQUIRE(rec.u.size() == 2480);                 // decimate(., 10) of samples 50..24841
   const AugmentedModel<LinearAxisModeld> model;  // v_eps = 0: exact sign
   const MatrixX<double> X = rec.observation.columns(model.jacobian(rec.observation.full, VectorX<double>::Zero(4)));
   const auto fit = discovery::detail::linear_fit<double>(X, rec.u, VectorX<double>::Zero(4), {});
   const double rel = (rec.u - X * fit.zeta).norm() / rec.u.norm();
-  INFO("M = " << fit.zeta(0) << ", Fv = " << fit.zeta(1) << ", Fc = " << fit.zeta(2) << ", offset = " << fit.zeta(3) << ", rel = " << rel);
+  INFO("M = " << fit.zeta(0) << ", Fv = " << fit.zeta(1) << ", Fc = " << fit.zeta(2) << ", offset = " << fit.zeta(3)
+              << ", rel = " << rel);
   // Published (Janot, Gautier, Brunot 2019): M = 95.1089, Fv = 203.5034, Fc = 20.3935, 4.08 %.
   CHECK(fit.zeta(0) == Approx(95.1089).epsilon(2e-5));
   CHECK(fit.zeta(1) == Approx(203.5034).epsilon(2e-5));
@@ -281,7 +286,8 @@ TEST_CASE("discovery: learn-explain-absorb shrinks RMS(f_C)") {
   const Split split = make_split(rec.m.size(), spo);
   PgnnFeedforward<LinearAxisModeld> ff;
   PhysicalFitOptions<double> fo;
-  ff.zeta = fit_physical(ff.model, select_rows(rec.m, split.train), select_rows(rec.u, split.train), VectorX<double>::Zero(4), fo).zeta;
+  ff.zeta =
+      fit_physical(ff.model, select_rows(rec.m, split.train), select_rows(rec.u, split.train), VectorX<double>::Zero(4), fo).zeta;
   TrainOptions<double> to;
   to.hidden = {16};
   to.max_iterations = 20000;

@@ -17,14 +17,17 @@ namespace {
 using Rep = DiscoveryReport<LinearAxisModeld>;
 
 Rep run(const SyntheticRecord& rec, DiscoveryOptions<double> opt = {}) {
-  return discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, interleaved_split(rec.m.size()), opt);
+  return discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, interleaved_split(rec.m.size()),
+                  opt);
 }
 
 std::string names(const Rep& rep) {
   std::string s;
   for (const auto& e : rep.effects) s += e.name + " ";
   for (const auto& e : rep.rejected) s += "[rejected " + e.name + ": " + e.rejected_because + "] ";
-  for (const auto& r : rep.refinements) s += "[refined " + r.parameter + " " + std::to_string(r.before) + " -> " + std::to_string(r.after) + (r.accepted ? "" : " not kept") + "] ";
+  for (const auto& r : rep.refinements)
+    s += "[refined " + r.parameter + " " + std::to_string(r.before) + " -> " + std::to_string(r.after) +
+         (r.accepted ? "" : " not kept") + "] ";
   if (rep.gap.found) s += "[" + rep.gap.message() + "] ";
   return s + "(stop: " + rep.stop + ")";
 }
@@ -38,8 +41,8 @@ HiddenEffect scaled(EffectKind k, std::array<double, 3> p, std::vector<double> s
 
 }  // namespace
 
-TEMPLATE_TEST_CASE("identifiability: a column mostly in the span is testable when the data can estimate its outside part", "[discovery]",
-                   float, double) {
+TEMPLATE_TEST_CASE("identifiability: a column mostly in the span is testable when the data can estimate its outside part",
+                   "[discovery]", float, double) {
   using S = TestType;
   // Model tangent: cos q (a gravity-like term) over +-0.8 rad, where a constant offset keeps only a
   // few per cent of its norm outside the span; the data: a 0.2 offset, the model fitted, white noise.
@@ -156,7 +159,8 @@ TEST_CASE("plausibility: static friction below Coulomb is not named Stribeck") {
   INFO(names(rep));
   for (const auto& e : rep.effects) CHECK(e.name != "stribeck_friction");
   bool said = false;
-  for (const auto& e : rep.rejected) said |= e.name == "stribeck_friction" && e.rejected_because.find("static friction below Coulomb") != std::string::npos;
+  for (const auto& e : rep.rejected)
+    said |= e.name == "stribeck_friction" && e.rejected_because.find("static friction below Coulomb") != std::string::npos;
   CHECK(said);
   // Without the rules an implausible pick is named (a negative, i.e. energy-producing, hysteresis).
   DiscoveryOptions<double> lax;
@@ -204,7 +208,8 @@ TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a linear s
   REQUIRE(rep.effects.size() == 1);
   CHECK(rep.effects[0].name == "cubic_stiffness");
   bool said = false;
-  for (const auto& e : rep.rejected) said |= e.name == "linear_spring" && e.rejected_because.find("made redundant by cubic_stiffness") != std::string::npos;
+  for (const auto& e : rep.rejected)
+    said |= e.name == "linear_spring" && e.rejected_because.find("made redundant by cubic_stiffness") != std::string::npos;
   CHECK(said);
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
 }

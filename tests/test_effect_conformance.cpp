@@ -254,8 +254,8 @@ TEMPLATE_TEST_CASE("Every effect kind: shape-parameter derivatives match finite 
   CHECK(checked_kinds >= 8);  // every smooth shape parameter of the built-ins
 }
 
-TEMPLATE_TEST_CASE("Every effect kind: saved and loaded bit-identically, real time equals batch", "[conformance][effects]", double,
-                   float) {
+TEMPLATE_TEST_CASE("Every effect kind: saved and loaded bit-identically, real time equals batch", "[conformance][effects]",
+                   double, float) {
   using S = TestType;
   EffectRegistry<S> reg;
   const auto def = reg.add(*user_kind<S>());
@@ -339,7 +339,7 @@ TEST_CASE("Plausibility rules that need the rest of the model") {
   PhysicalContext range;
   range.q_lo = -1;
   range.q_hi = 1;
-  CHECK(cubic.plausible(soft, range).empty());         // 3 - 2.7 >= 0
+  CHECK(cubic.plausible(soft, range).empty());            // 3 - 2.7 >= 0
   CHECK_FALSE(cubic.plausible(unstable, range).empty());  // 3 - 3.6 < 0
   // The linear axis model's context: M, Fc and Fv from its parameters, Coulomb terms added.
   AugmentedModel<LinearAxisModeld> model;
@@ -355,8 +355,8 @@ TEST_CASE("Plausibility rules that need the rest of the model") {
   CHECK_THAT(model.implausible_effects(z)[0], Catch::StartsWith("asymmetric_friction: "));
 }
 
-TEMPLATE_TEST_CASE("time_shift: a known shift between input and motion is recovered as M_tau / M", "[conformance][effects]", double,
-                   float) {
+TEMPLATE_TEST_CASE("time_shift: a known shift between input and motion is recovered as M_tau / M", "[conformance][effects]",
+                   double, float) {
   using S = TestType;
   // u(t) = f(t + tau) for a linear axis (M = 2, Fv = 0.5, Fc = 0.1 smoothed, offset 0.05), tau =
   // 3 samples; least squares on [qdd, qd, sgn, 1, jerk column].
@@ -380,7 +380,8 @@ TEMPLATE_TEST_CASE("time_shift: a known shift between input and motion is recove
   AugmentedModel<LinearAxisModel<S>> model = plain;
   model.add_effect(make_effect<S>(EffectKind::time_shift, {S(Ts), S(0), S(0)}));
   const Motion<S> m = motion(0);
-  const Eigen::MatrixXd X = model.regressor(m, VectorX<S>()).template cast<double>().bottomRows(n - 1);  // jerk defined from k = 1
+  const Eigen::MatrixXd X =
+      model.regressor(m, VectorX<S>()).template cast<double>().bottomRows(n - 1);  // jerk defined from k = 1
   const Eigen::VectorXd zf = X.colPivHouseholderQr().solve(u.template cast<double>().tail(n - 1));
   CHECK(zf(4) / zf(0) == Approx(tau).epsilon(0.05));
   CHECK(zf(0) == Approx(2.0).epsilon(0.02));
@@ -470,7 +471,8 @@ TEMPLATE_TEST_CASE("Every base model: names, constants, row_jacobian, save/load 
     VectorX<S> zp = ff.zeta, zm = ff.zeta;
     zp(i) += S(h);
     zm(i) -= S(h);
-    const Eigen::VectorXd d = (model.evaluate(m, zp) - model.evaluate(m, zm)).template cast<double>() / (double(zp(i)) - double(zm(i)));
+    const Eigen::VectorXd d =
+        (model.evaluate(m, zp) - model.evaluate(m, zm)).template cast<double>() / (double(zp(i)) - double(zm(i)));
     const Eigen::VectorXd an = Jz.col(i).template cast<double>();
     INFO("parameter " << model.parameter_name(i));
     CHECK((d - an).cwiseAbs().maxCoeff() <= tol * (1 + an.cwiseAbs().maxCoeff()));

@@ -49,7 +49,7 @@ TEST_CASE("ILC refines the feedback data set", "[experiment]") {
   const Pipeline& p = pipeline();
   REQUIRE(p.ds.trial_rms_deg.size() == 4);
   INFO("tracking RMS per trial: " << p.ds.trial_rms_deg[0] << " ... " << p.ds.trial_rms_deg.back());
-  CHECK(p.ds.trial_rms_deg[0] > 0.2);                           // feedback only: tenths of a degree
+  CHECK(p.ds.trial_rms_deg[0] > 0.2);                             // feedback only: tenths of a degree
   CHECK(p.ds.trial_rms_deg.back() < p.ds.trial_rms_deg[0] / 10);  // ILC: at least 10x better
   CHECK(p.ds.u.size() == Index(p.ds.ref.size()));
   CHECK(p.ds.u.cwiseAbs().maxCoeff() <= p.cfg.plant.u_max);
@@ -58,8 +58,8 @@ TEST_CASE("ILC refines the feedback data set", "[experiment]") {
 TEST_CASE("physical-model residual is of the paper's order and PGNN-OP cuts it", "[experiment]") {
   const Pipeline& p = pipeline();
   const double phys = p.fit.physical.residual.eps.rms, op = p.op.residual.eps.rms;
-  INFO("test RMS residual: physical " << phys << " V, PGNN-OP " << op << " V; RMS(f_C) " << p.op.residual.rms_fc
-                                      << ", inside " << p.op.residual.inside);
+  INFO("test RMS residual: physical " << phys << " V, PGNN-OP " << op << " V; RMS(f_C) " << p.op.residual.rms_fc << ", inside "
+                                      << p.op.residual.inside);
   CHECK(phys > 0.12);  // 0.15 V on this 40 s excerpt, 0.26 V on the whole trajectory
   CHECK(phys < 0.6);
   CHECK(op < 0.85 * phys);  // the excerpt's test split is standstill-heavy, where no f(T) helps much
@@ -90,8 +90,8 @@ TEST_CASE("PGNN-OP feedforward tracks better and the anomaly monitor flags a col
   const Record hit = run_closed_loop(plant, ref, &p.op.ff, c, 12, {pulse});
   const Record calm = run_closed_loop(plant, ref, &p.op.ff, c, 13);
   const MonitorResult m = evaluate_monitor(op, hit, calm, pulse, c, ref.Ts);
-  INFO("threshold " << m.threshold << " V, peak during collision " << m.peak_during << " V, false alarms "
-                    << m.false_alarms << ", delay " << m.delay_s << " s");
+  INFO("threshold " << m.threshold << " V, peak during collision " << m.peak_during << " V, false alarms " << m.false_alarms
+                    << ", delay " << m.delay_s << " s");
   CHECK(m.detected);
   CHECK(m.delay_s >= 0);
   CHECK(m.delay_s < 0.3);  // within the collision window
@@ -126,7 +126,8 @@ TEST_CASE("plot writes a CSV and a gnuplot script per figure", "[experiment][plo
   std::stringstream ss;
   ss << csv.rdbuf();
   CHECK(ss.str() ==
-        "\"Panel, one: long x\",\"Panel, one: long y\",\"Panel, one: short's x\",\"Panel, one: short's y\",Panel two: one x,Panel two: one y\n"
+        "\"Panel, one: long x\",\"Panel, one: long y\",\"Panel, one: short's x\",\"Panel, one: short's y\",Panel two: one "
+        "x,Panel two: one y\n"
         "0,1,0,5,0,0\n1,2,1,6,NaN,NaN\n2,3,NaN,NaN,NaN,NaN\n");
   const std::string gp = plot::to_gnuplot(fig, "fig.csv", "fig.png");
   CHECK(gp.find("using 3:4 with lines lw 1 title 'short''s'") != std::string::npos);
@@ -151,14 +152,16 @@ TEST_CASE("moving vs standstill residuals, the oracle and the standstill floor",
   const FeedbackAtRest fr = feedback_at_rest(p.ds.record, p.ds.motion, p.fit.split.test, p.cfg.gains);
   const Residual& op = p.op.residual;
   INFO("physical moving " << p.fit.physical.residual.moving.rms << " standstill " << p.fit.physical.residual.standstill.rms
-       << "; PGNN-OP moving " << op.moving.rms << " standstill " << op.standstill.rms << "; oracle moving " << orc.moving.rms
-                         << " standstill " << orc.standstill.rms << "; floor within dwell " << fl.within_dwell_rms
-                         << " holding force " << fl.between_dwell_rms << "; u_fb at rest " << fr.u_fb_rms);
+                          << "; PGNN-OP moving " << op.moving.rms << " standstill " << op.standstill.rms << "; oracle moving "
+                          << orc.moving.rms << " standstill " << orc.standstill.rms << "; floor within dwell "
+                          << fl.within_dwell_rms << " holding force " << fl.between_dwell_rms << "; u_fb at rest "
+                          << fr.u_fb_rms);
   CHECK(orc.standstill_fraction > 0.1);
   CHECK(orc.standstill_fraction < 0.5);
   // The split is a partition of the test samples: the squared norms add up.
   const double f = orc.standstill_fraction;
-  CHECK(orc.all.rms * orc.all.rms == Approx((1 - f) * orc.moving.rms * orc.moving.rms + f * orc.standstill.rms * orc.standstill.rms));
+  CHECK(orc.all.rms * orc.all.rms ==
+        Approx((1 - f) * orc.moving.rms * orc.moving.rms + f * orc.standstill.rms * orc.standstill.rms));
   // At standstill the stiction holding force (history, not a function of the reference) dominates
   // the residual of every feedforward, the oracle included.
   CHECK(op.standstill.rms > 1.5 * op.moving.rms);
@@ -181,7 +184,7 @@ TEST_CASE("standstill floor on a hand-made record", "[experiment][floor]") {
   std::vector<Index> idx(10);
   for (Index k = 0; k < 10; ++k) idx[std::size_t(k)] = k;
   const StandstillFloor fl = standstill_floor(u, o, m, idx);
-  CHECK(fl.within_dwell_rms == Approx(std::sqrt(4 * 0.01 / 8)));         // dwell 1 spreads +-0.1, dwell 2 not at all
+  CHECK(fl.within_dwell_rms == Approx(std::sqrt(4 * 0.01 / 8)));                // dwell 1 spreads +-0.1, dwell 2 not at all
   CHECK(fl.between_dwell_rms == Approx(std::sqrt((4 * 0.04 + 4 * 0.25) / 8)));  // means 1.2 and 0.5 against 1
   CHECK(fl.overall == Approx(std::sqrt(4 * 0.01 / 10)));
   const SplitNorms sn = split_norms(u - o, m, idx);

@@ -83,7 +83,8 @@ HeldOut train_and_test(const Record& train, const Record& test, std::uint64_t se
 
 }  // namespace
 
-TEMPLATE_TEST_CASE("network_share: 1 inside the envelope, ramps to 0 outside, restarts at every record", "[heldout][fade]", double, float) {
+TEMPLATE_TEST_CASE("network_share: 1 inside the envelope, ramps to 0 outside, restarts at every record", "[heldout][fade]",
+                   double, float) {
   using S = TestType;
   const Index n = 40;
   Motion<S> m{VectorX<S>::Zero(n), VectorX<S>::Zero(n), VectorX<S>::Zero(n)};
@@ -101,7 +102,7 @@ TEMPLATE_TEST_CASE("network_share: 1 inside the envelope, ramps to 0 outside, re
   CHECK(w(10) == Approx(0.75));
   CHECK(w(12) == Approx(0.25));
   for (Index k = 14; k < 30; ++k) CHECK(w(k) == 0.0);
-  CHECK(w(30) == 0.0);  // a record that starts outside starts without the network
+  CHECK(w(30) == 0.0);           // a record that starts outside starts without the network
   CHECK(w(35) == Approx(0.25));  // back inside: ramps up again
   CHECK(w(n - 1) == 1.0);
   // The default envelope (no training data recorded) holds every sample, also with margin 0.
@@ -120,7 +121,8 @@ TEST_CASE("A network that validation keeps but that extrapolates badly is harmle
   // it sees the network learn the ripple and keeps it.
   const Motion<double> mtr = excitation(1, 0.8, -0.5, 2000);
   const Motion<double> mte = excitation(2, 0.8, 1.0, 2000);
-  const auto ripple = discovery::scaled_effect(make_effect<double>(EffectKind::position_ripple, {0.8, 0.0, 0.0}), {1.0, 0.5}, 0.3, mtr);
+  const auto ripple =
+      discovery::scaled_effect(make_effect<double>(EffectKind::position_ripple, {0.8, 0.0, 0.0}), {1.0, 0.5}, 0.3, mtr);
   const HeldOut h = train_and_test(record(mtr, {ripple}, 0.02, 11), record(mte, {ripple}, 0.02, 12), 1);
   INFO("physical " << h.physical << ", PGNN-OP unfaded " << h.unfaded << ", faded " << h.faded);
   REQUIRE_FALSE(h.dropped);
@@ -140,7 +142,8 @@ TEST_CASE("Synthetic held-out records (CI subset): no worse without an effect, b
     CHECK(h.faded <= 1.01 * h.physical);
   }
   SECTION("a cable force k1 q + k3 q^3 the model lacks: better than the physical model") {
-    const auto cable = discovery::scaled_effect(make_effect<double>(EffectKind::cubic_stiffness, {0.0, 0.0, 0.0}), {1.0, 2.0}, 0.3, mtr);
+    const auto cable =
+        discovery::scaled_effect(make_effect<double>(EffectKind::cubic_stiffness, {0.0, 0.0, 0.0}), {1.0, 2.0}, 0.3, mtr);
     const HeldOut h = train_and_test(record(mtr, {cable}, 0.05, 21), record(mte, {cable}, 0.05, 22), 3);
     INFO("physical " << h.physical << ", PGNN-OP faded " << h.faded << ", dropped " << h.dropped);
     CHECK_FALSE(h.dropped);

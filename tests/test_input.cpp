@@ -46,7 +46,8 @@ TEMPLATE_TEST_CASE("Central differences are exact for quadratics in the interior
   CHECK_THROWS_WITH(central_differences(q, S(0)), Catch::Contains("sample time"));
 }
 
-TEMPLATE_TEST_CASE("Streaming derivatives and T equal the batch ones on the same reference", "[input][streaming]", double, float) {
+TEMPLATE_TEST_CASE("Streaming derivatives and T equal the batch ones on the same reference", "[input][streaming]", double,
+                   float) {
   using S = TestType;
   const S Ts = S(0.002);
   const Index n = 400;
@@ -123,8 +124,8 @@ TEMPLATE_TEST_CASE("Records joined back to back restart the relay and effect sta
   using S = TestType;
   const S Ts = S(0.01);
   VectorX<S> qa(30), qb(20);
-  for (Index k = 0; k < qa.size(); ++k) qa(k) = S(0.02) * S(k);          // moving up: relay ends at +1
-  for (Index k = 0; k < qb.size(); ++k) qb(k) = S(0.3);                   // at rest: a fresh relay stays 0
+  for (Index k = 0; k < qa.size(); ++k) qa(k) = S(0.02) * S(k);  // moving up: relay ends at +1
+  for (Index k = 0; k < qb.size(); ++k) qb(k) = S(0.3);          // at rest: a fresh relay stays 0
   const Motion<S> a = central_differences(qa, Ts), b = central_differences(qb, Ts);
   const Motion<S> ab = concatenate(std::vector<Motion<S>>{a, b});
   REQUIRE(ab.size() == 50);

@@ -60,11 +60,9 @@ using pgnn_test::error_of;
 
 namespace {
 
-
 std::string parse_error(const std::string& text) {
   return error_of([&] { parse(text, "in.json"); });
 }
-
 
 std::uint64_t bits(double x) {
   std::uint64_t b = 0;
@@ -81,9 +79,10 @@ double round_trip(double x) {
 }  // namespace
 
 TEST_CASE("json parses all value types and remembers locations", "[json]") {
-  const Value v = parse("{\n  \"name\": \"pgnn\",\n  \"net\": {\"layers\": [{\"w\": [1, 2.5]}, {\"w\": []}]},\n"
-                        "  \"on\": true, \"off\": false, \"none\": null, \"n\": -12\n}",
-                        "model.json");
+  const Value v = parse(
+      "{\n  \"name\": \"pgnn\",\n  \"net\": {\"layers\": [{\"w\": [1, 2.5]}, {\"w\": []}]},\n"
+      "  \"on\": true, \"off\": false, \"none\": null, \"n\": -12\n}",
+      "model.json");
   CHECK(v.is_object());
   CHECK(v.size() == 6);
   CHECK(v.at("name").as_string() == "pgnn");
@@ -109,9 +108,10 @@ TEST_CASE("json parses all value types and remembers locations", "[json]") {
 }
 
 TEST_CASE("json accessor errors name source, field path and location", "[json]") {
-  const Value v = parse("{\"network\": {\"layers\": [{\"weights\": [1]}, {\"weights\": [1, 2, 3],\n"
-                        "\"n\": 2.5, \"big\": 3e10, \"s\": \"x\"}]}}",
-                        "model.json");
+  const Value v = parse(
+      "{\"network\": {\"layers\": [{\"weights\": [1]}, {\"weights\": [1, 2, 3],\n"
+      "\"n\": 2.5, \"big\": 3e10, \"s\": \"x\"}]}}",
+      "model.json");
   const Value& layer = v.at("network").at("layers").at(1);
   std::string msg = error_of([&] { layer.at("weights").as_number_array(900); });
   CHECK_THAT(msg, Contains("model.json: field 'network.layers[1].weights': expected an array of 900 numbers, got 3"));
@@ -193,7 +193,8 @@ TEST_CASE("json numbers are strict and range-checked", "[json]") {
   CHECK_FALSE(std::signbit(parse("1e-400", "in.json").as_number()));
   CHECK(std::signbit(parse("-1e-400", "in.json").as_number()));
   CHECK(parse("[4.9e-324]", "in.json").at(0).as_number() > 0.0);  // the smallest subnormal still reads
-  CHECK_THAT(parse_error("-1e400"), Contains("expected a number representable as a double (magnitude at most 1.8e308), got '-1e400'"));
+  CHECK_THAT(parse_error("-1e400"),
+             Contains("expected a number representable as a double (magnitude at most 1.8e308), got '-1e400'"));
   CHECK(parse("-0", "z.json").as_number() == 0.0);
   CHECK(std::signbit(parse("-0", "z.json").as_number()));
   CHECK(parse("1E+2", "e.json").as_number() == 100.0);
@@ -208,12 +209,16 @@ TEST_CASE("json strings: escapes, surrogate pairs, UTF-8 and control characters"
   CHECK(parse(R"("\ud83d\ude00")", "s.json").as_string() == "\xF0\x9F\x98\x80");
   CHECK(parse(R"("\u0000")", "s.json").as_string() == std::string(1, '\0'));
   CHECK(parse("\"\xC3\xA9\"", "s.json").as_string() == "\xC3\xA9");
-  CHECK_THAT(parse_error(R"("\ud83d")"), Contains("in.json:1:8: expected '\\u' with a low surrogate after a high surrogate, got '\"'"));
-  CHECK_THAT(parse_error(R"("\ud83d\u0041")"), Contains("in.json:1:2: expected a low surrogate after a high surrogate, got a lone high surrogate"));
-  CHECK_THAT(parse_error(R"("\ude00")"), Contains("in.json:1:2: expected a high surrogate before a low surrogate, got a lone low surrogate"));
+  CHECK_THAT(parse_error(R"("\ud83d")"),
+             Contains("in.json:1:8: expected '\\u' with a low surrogate after a high surrogate, got '\"'"));
+  CHECK_THAT(parse_error(R"("\ud83d\u0041")"),
+             Contains("in.json:1:2: expected a low surrogate after a high surrogate, got a lone high surrogate"));
+  CHECK_THAT(parse_error(R"("\ude00")"),
+             Contains("in.json:1:2: expected a high surrogate before a low surrogate, got a lone low surrogate"));
   CHECK_THAT(parse_error(R"("\u12G4")"), Contains("in.json:1:6: expected 4 hex digits after \\u, got 'G'"));
   CHECK_THAT(parse_error(R"("\x")"), Contains("in.json:1:3: expected an escape character (one of"));
-  CHECK_THAT(parse_error("\"a\nb\""), Contains("in.json:1:3: expected an escape sequence (raw control characters are not allowed in strings), got control character U+000A"));
+  CHECK_THAT(parse_error("\"a\nb\""), Contains("in.json:1:3: expected an escape sequence (raw control characters are not allowed "
+                                               "in strings), got control character U+000A"));
   CHECK_THAT(parse_error("\"a\tb\""), Contains("got control character U+0009"));
   CHECK_THAT(parse_error("\"abc"), Contains("in.json:1:5: expected '\"' closing the string, got end of input"));
   CHECK_THAT(parse_error("\"\xC3\""), Contains("in.json:1:2: expected valid UTF-8, got byte 0xC3"));
@@ -406,7 +411,8 @@ TEST_CASE("json parsing takes bounded memory per value, and the value count is c
     const Value& w = v.at("network").at("layers").at(0).at("weights");
     REQUIRE(w.size() == n);
     CHECK(w.at(n - 1).path() == "network.layers[0].weights[99999]");
-    CHECK_THAT(error_of([&] { w.at(7).as_string(); }), Contains("big.json: field 'network.layers[0].weights[7]': expected a string"));
+    CHECK_THAT(error_of([&] { w.at(7).as_string(); }),
+               Contains("big.json: field 'network.layers[0].weights[7]': expected a string"));
   }
   const double peak = double(g_peak - base) / double(n), kept = double(retained) / double(n);
   INFO("bytes per value: retained " << kept << ", peak " << peak << " (text: " << double(text.size()) / double(n) << ")");

@@ -80,5 +80,6 @@ TEST_CASE("PGNN-OP recovers the unmodelled effects and stays out of the physical
   CHECK(rms_res[1] <= rms_phys / 5);
   CHECK(inside[1] < 0.1 * inside[0]);
   CHECK(rms_fc[1] < rms_fc[0]);
-  WARN("known-truth: residual ratio physical/PGNN-OP = " << rms_phys / rms_res[1] << ", OP inside ratio = " << inside[1] / inside[0]);
+  WARN("known-truth: residual ratio physical/PGNN-OP = " << rms_phys / rms_res[1]
+                                                         << ", OP inside ratio = " << inside[1] / inside[0]);
 }

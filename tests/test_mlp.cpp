@@ -90,7 +90,7 @@ TEMPLATE_TEST_CASE("Fixed-size, one-sample and batch networks agree to rounding"
   }
   // Run with -s to print the measured differences (docs/realtime_and_loaders.md).
   INFO("max |one-sample - batch|: MlpEvaluator " << abs_ev << ", FixedMlp " << abs_fixed << "; max relative " << rel
-                                                   << " (max |y| = " << bmax << ")");
+                                                 << " (max |y| = " << bmax << ")");
   CHECK(std::max(abs_ev, abs_fixed) <= tol * std::max(1.0, bmax));
   Mlp<S> other(4, {30, 20});
   using Fixed = FixedMlp<S, 4, 30, 30>;

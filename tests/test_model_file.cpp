@@ -42,9 +42,7 @@ PgnnFeedforward<RollAxisModel<S>> trained_like() {
   ff.provenance = Provenance{"log.csv", "0123456789abcdef", "--lambda 0.1", kVersion};
   return ff;
 }
-void write(const fs::path& p, const std::string& s) {
-  std::ofstream(p, std::ios::binary) << s;
-}
+void write(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
 std::string read(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), {});
@@ -102,17 +100,21 @@ TEST_CASE("Model file errors name the file, the field and what was expected", "[
   CHECK_THROWS_WITH(load_text(replace(text, "\"hidden\": [30, 30]", "\"hidden\": [30, 29]")),
                     Contains("network.layers[1].weights") && Contains("expected an array of 870 numbers"));
   CHECK_THROWS_WITH(load_text(replace(text, "\"sample_time\": 0.002", "\"sample_time\": NaN")), Contains("bad.json:"));
-  CHECK_THROWS_WITH(load_text(replace(text, "\"sample_time\": 0.002", "\"sample_time\": -1")), Contains("sample_time") && Contains("positive"));
+  CHECK_THROWS_WITH(load_text(replace(text, "\"sample_time\": 0.002", "\"sample_time\": -1")),
+                    Contains("sample_time") && Contains("positive"));
   CHECK_THROWS_WITH(load_text(replace(text, "\"kind\": \"roll_axis\"", "\"kind\": \"linear_axis\"")),
                     Contains("physical_model.kind") && Contains("expected physical model \"roll_axis\""));
-  CHECK_THROWS_WITH(load_text(replace(text, "\"name\": \"stribeck_friction\"", "\"name\": \"magic\"")), Contains("unknown effect 'magic'"));
+  CHECK_THROWS_WITH(load_text(replace(text, "\"name\": \"stribeck_friction\"", "\"name\": \"magic\"")),
+                    Contains("unknown effect 'magic'"));
   CHECK_THROWS_WITH(load_text(replace(text, "\"v_s\": 0.01", "\"v_s\": -0.01")), Contains("v_s") && Contains("positive"));
   CHECK_THROWS_WITH(load_text(replace(text, "\"output_bias\": false", "\"output_bias\": true")), Contains("output_bias"));
-  CHECK_THROWS_WITH(load_text(replace(text, "\"J_xx\"", "\"Jxx\"")), Contains("zeta.names[1]") && Contains("expected parameter \"J_xx\""));
+  CHECK_THROWS_WITH(load_text(replace(text, "\"J_xx\"", "\"Jxx\"")),
+                    Contains("zeta.names[1]") && Contains("expected parameter \"J_xx\""));
   CHECK_THROWS_WITH(load_text(replace(text, "\"scale\": [0.5", "\"scale\": [0")), Contains("standardization.scale[0]"));
   CHECK_THROWS_WITH(load_text(replace(text, "\"sample_time\": 0.002", "\"sample_time\": 1e999")), Contains("bad.json:"));
   // The controller's sample time must match.
-  CHECK_THROWS_WITH(load_model<RollAxisModeld>(good.string(), 0.001), Contains("sample_time") && Contains("controller runs at Ts = 0.001"));
+  CHECK_THROWS_WITH(load_model<RollAxisModeld>(good.string(), 0.001),
+                    Contains("sample_time") && Contains("controller runs at Ts = 0.001"));
   CHECK(peek_model_kind(good.string()) == "roll_axis");
   // A physical-only model (no network) round-trips too.
   PgnnFeedforward<LinearAxisModeld> lin;
@@ -167,9 +169,9 @@ TEST_CASE("Sample times equal within a relative tolerance are accepted", "[model
   save_model(ff, p);
   CHECK(load_model<RollAxisModeld>(p, 1.00001e-3).sample_time == 0.99998e-3);  // default tolerance 1e-3
   using Catch::Contains;
-  CHECK_THROWS_WITH(load_model<RollAxisModeld>(p, 1.00001e-3, 1e-6),
-                    Contains("trained at Ts = 0.00099998 s") && Contains("controller runs at Ts = 0.00100001 s") &&
-                        Contains("tolerance 1e-06"));
+  CHECK_THROWS_WITH(load_model<RollAxisModeld>(p, 1.00001e-3, 1e-6), Contains("trained at Ts = 0.00099998 s") &&
+                                                                         Contains("controller runs at Ts = 0.00100001 s") &&
+                                                                         Contains("tolerance 1e-06"));
   CHECK_THROWS_WITH(load_model<RollAxisModeld>(p, 1.1e-3), Contains("tolerance 0.001") && Contains("Ts = 0.0011 s"));
 }
 

@@ -41,7 +41,8 @@ struct Fixture {
       u(k) = std::sin(1.7 * t) + 0.3 * std::cos(0.4 * t);
     }
     T = physics_guided_input(m);
-    for (Index k = 0; k < n; k += 1) if (k % 5 != 0) idx.push_back(k);
+    for (Index k = 0; k < n; k += 1)
+      if (k % 5 != 0) idx.push_back(k);
     net.init_glorot(5);
     SplitMix64 r(9);
     for (Index i = 0; i < net.num_params(); ++i) net.params()(i) += 0.1 * (2 * r.uniform() - 1);
@@ -55,7 +56,8 @@ struct Fixture {
   }
 };
 
-double max_fd_error(PgnnObjective<RollAxisModeld>& obj, const VectorX<double>& th, const VectorX<double>& g, Index from, Index to) {
+double max_fd_error(PgnnObjective<RollAxisModeld>& obj, const VectorX<double>& th, const VectorX<double>& g, Index from,
+                    Index to) {
   double worst = 0;
   for (Index i = from; i < to; ++i) {
     const double h = 1e-6 * std::max(1.0, std::abs(th(i)));

@@ -69,7 +69,7 @@ TEMPLATE_TEST_CASE("A minibatch gradient step allocates nothing after the first"
   std::vector<Index> pos;
   for (Index b = 0; b < 32; ++b) pos.push_back((7 * b) % n);
   obj.set_stale_weight(S(2.5));  // the stale correction of the cached OP estimator, as train_pgnn sets it
-  obj.gradient(th, pos, grad);  // sizes the work buffers (and, with OP, the output cache)
+  obj.gradient(th, pos, grad);   // sizes the work buffers (and, with OP, the output cache)
   const long news = g_news.load();
   Eigen::internal::set_is_malloc_allowed(false);
   S J = S(0);

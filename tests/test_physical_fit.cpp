@@ -32,7 +32,8 @@ struct RollTruth {
 };
 }  // namespace
 
-TEMPLATE_TEST_CASE("Physical fit recovers the roll axis's identifiable combinations within 1 %", "[fit][known-truth]", double, float) {
+TEMPLATE_TEST_CASE("Physical fit recovers the roll axis's identifiable combinations within 1 %", "[fit][known-truth]", double,
+                   float) {
   using S = TestType;
   AugmentedModel<RollAxisModel<S>> model;
   model.base.set_phi(S(0.35));
@@ -79,7 +80,8 @@ TEST_CASE("With a known mass the roll-axis fit is full rank and recovers every p
   CHECK(fit.identifiability.full_rank());
   const VectorX<double> zt = tr.zeta();
   for (int i = 1; i < 5; ++i) {
-    INFO("parameter " << model.parameter_name(i) << " fitted " << fit.zeta(i) << " +- " << fit.std_error(i) << ", true " << zt(i));
+    INFO("parameter " << model.parameter_name(i) << " fitted " << fit.zeta(i) << " +- " << fit.std_error(i) << ", true "
+                      << zt(i));
     CHECK(std::abs(fit.zeta(i) - zt(i)) <= 0.01 * std::abs(zt(i)));
     // The truth lies within 5 standard errors (white noise here, so they are honest).
     CHECK(std::abs(fit.zeta(i) - zt(i)) <= 5 * fit.std_error(i));
@@ -121,8 +123,8 @@ TEST_CASE("A record without motion is rejected with a report of what cannot be i
   const VectorX<double> u = VectorX<double>::Constant(100, 1.0);
   VectorX<double> z0(5);
   z0 << 5, 1, 1, 0.05, 0.05;
-  CHECK_THROWS_WITH(fit_physical(model, m, u, z0),
-                    Catch::Contains("cannot identify") && Catch::Contains("J_xx (not excited)") && Catch::Contains("d (not excited)"));
+  CHECK_THROWS_WITH(fit_physical(model, m, u, z0), Catch::Contains("cannot identify") && Catch::Contains("J_xx (not excited)") &&
+                                                       Catch::Contains("d (not excited)"));
   AugmentedModel<LinearAxisModeld> lin;
   Motion<double> onedir{VectorX<double>::LinSpaced(100, 0, 1), VectorX<double>::Constant(100, 1.0), VectorX<double>::Zero(100)};
   // Constant velocity in one direction: Fv, Fc and offset all look like constants.

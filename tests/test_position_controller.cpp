@@ -183,9 +183,10 @@ TEST_CASE("the loop adapter restarts at k = 0 and at record seams, and adds the 
 }
 
 TEST_CASE("controller text form: round trip and errors that name the field", "[controller]") {
-  for (const std::string text : {"pid:kp=200,ki=0,kd=12,tf=0.0265,on=error", "pid:kp=1000000,ki=3.5,kd=0.1,tf=0,on=measurement,umax=10",
-                                 "pid:kp=600,ki=0,kd=30,tf=0.01061032953945969,on=velocity",
-                                 "cascade:kp=160.18,kv=8557.26,ti=0.05,tf=0.001", "cascade:kp=1,kv=2,ti=0,tf=0,umax=0.5"}) {
+  for (const std::string text :
+       {"pid:kp=200,ki=0,kd=12,tf=0.0265,on=error", "pid:kp=1000000,ki=3.5,kd=0.1,tf=0,on=measurement,umax=10",
+        "pid:kp=600,ki=0,kd=30,tf=0.01061032953945969,on=velocity", "cascade:kp=160.18,kv=8557.26,ti=0.05,tf=0.001",
+        "cascade:kp=1,kv=2,ti=0,tf=0,umax=0.5"}) {
     const auto s = sim::parse_position_controller(text);
     CHECK(sim::describe(s) == text);
     CHECK(sim::parse_position_controller(sim::describe(s)) == s);
@@ -209,7 +210,8 @@ TEST_CASE("controller text form: round trip and errors that name the field", "[c
   CHECK_THAT(error_of("pid:kp=nan"), Catch::Contains("expected a finite number"));
   CHECK_THAT(error_of("pid:kp=1,tf=-1"), Catch::Contains("key 'tf'") && Catch::Contains(">= 0"));
   CHECK_THAT(error_of("pid:kp=1,umax=0"), Catch::Contains("key 'umax'") && Catch::Contains("> 0"));
-  CHECK_THAT(error_of("pid:kp=1,on=rate"), Catch::Contains("key 'on'") && Catch::Contains("error, measurement or velocity, got 'rate'"));
+  CHECK_THAT(error_of("pid:kp=1,on=rate"),
+             Catch::Contains("key 'on'") && Catch::Contains("error, measurement or velocity, got 'rate'"));
   CHECK_THAT(error_of("pid:kp=1,kp=2"), Catch::Contains("key 'kp' given twice"));
   CHECK_THAT(error_of("pid:kp"), Catch::Contains("expected KEY=VALUE at character 5, got 'kp'"));
   CHECK_THAT(error_of("pid:kp=1"), Catch::Equals(""));
@@ -240,7 +242,8 @@ TEST_CASE("in the logged loop, the correct effect closes the simulation gap and 
     ref.qdd(k) = -0.1 * w * w * std::sin(w * t);
   }
   const auto spec = sim::parse_position_controller("pid:kp=2000,ki=0,kd=100,tf=0.002,on=error,umax=200");
-  const VectorX<double> ff = discovery::feedforward_on_reference(ref, [](double, double qd, double qdd) { return 2.0 * qdd + 5.0 * qd; });
+  const VectorX<double> ff =
+      discovery::feedforward_on_reference(ref, [](double, double qd, double qdd) { return 2.0 * qdd + 5.0 * qd; });
   const auto loop = discovery::position_controller_loop(spec, ref, Ts, ff);
   auto encoder = [&](Index k, double q) { return loop(k, std::round(q / res) * res); };
 
@@ -281,10 +284,11 @@ TEST_CASE("in the logged loop, the correct effect closes the simulation gap and 
   offset.kind = EffectKind::offset;
   ripple.kind = EffectKind::position_ripple;
   ripple.p[0] = 0.037;
-  const double none = gap_with(nullptr), right = gap_with(&coulomb), wrong_offset = gap_with(&offset), wrong_ripple = gap_with(&ripple);
+  const double none = gap_with(nullptr), right = gap_with(&coulomb), wrong_offset = gap_with(&offset),
+               wrong_ripple = gap_with(&ripple);
   INFO("gap none " << none << " coulomb " << right << " offset " << wrong_offset << " ripple " << wrong_ripple);
-  CHECK(none > 100 * res);            // the hidden friction shows as a clear gap
-  CHECK(right < 0.05 * none);         // the correct effect closes it
-  CHECK(wrong_offset > 0.9 * none);   // wrong effects do not
+  CHECK(none > 100 * res);           // the hidden friction shows as a clear gap
+  CHECK(right < 0.05 * none);        // the correct effect closes it
+  CHECK(wrong_offset > 0.9 * none);  // wrong effects do not
   CHECK(wrong_ripple > 0.9 * none);
 }

@@ -116,7 +116,7 @@ TEST_CASE("time grid: jitter, dropped and doubled samples are repaired and repor
   SECTION("a dropped sample is filled by interpolation, a doubled one removed") {
     std::vector<double> t = steps_of(1e-3, 200), x(200);
     for (std::size_t i = 0; i < 200; ++i) x[i] = 3 + 2 * t[i];
-    t.erase(t.begin() + 50), x.erase(x.begin() + 50);              // dropped
+    t.erase(t.begin() + 50), x.erase(x.begin() + 50);                      // dropped
     t.insert(t.begin() + 120, t[120]), x.insert(x.begin() + 120, x[120]);  // doubled
     const TimeGrid g = make_time_grid(t, "a.csv", "t");
     CHECK(g.report.dropped == 1);
@@ -158,8 +158,7 @@ TEST_CASE("records of one loop agree on the sample time within a tolerance", "[p
   CHECK_NOTHROW(check_same_sample_time({1e-3, 1.01e-3}, {"a.csv", "b.csv"}, 0.02));
 }
 
-TEST_CASE("the default cut-off and edges fit a slow, coarse roll-axis log (fs/10 and 50 edges did not)",
-          "[preprocess][cutoff]") {
+TEST_CASE("the default cut-off and edges fit a slow, coarse roll-axis log (fs/10 and 50 edges did not)", "[preprocess][cutoff]") {
   const RollLog L = slow_roll_log(11);
   RecordOptions o;  // defaults: cut-off from the noise floor, edges by settling time
   const PreparedRecord r = prepare_record(L.raw, o);
@@ -326,8 +325,8 @@ namespace {
 // on one synthetic scenario of preprocess/robustness.hpp (training and independent test record).
 double default_over_best(const robustness::Scenario& s, double* fc_default = nullptr) {
   const robustness::Result r = robustness::evaluate_scenario(s);
-  INFO(s.name() << ": default " << r.dflt << " at " << r.fc_default << " Hz (fallback " << r.fallback << "), best "
-                << r.best << " at " << r.fc_best << " Hz");
+  INFO(s.name() << ": default " << r.dflt << " at " << r.fc_default << " Hz (fallback " << r.fallback << "), best " << r.best
+                << " at " << r.fc_best << " Hz");
   REQUIRE(std::isfinite(r.best));
   if (fc_default) *fc_default = r.fc_default;
   return r.dflt / r.best;
@@ -397,5 +396,9 @@ TEST_CASE("model-chosen cut-off: the highest cut-off within the tolerance of the
   for (const CutoffScore& s : c.table) smallest = std::min(smallest, s.score);
   CHECK(c.cutoff_hz > 30);
   CHECK(c.cutoff_hz <= 48);
-  CHECK(score(prepare_record(raw, [&] { RecordOptions o; o.cutoff_hz = c.cutoff_hz; return o; }())) <= 1.02 * smallest);
+  CHECK(score(prepare_record(raw, [&] {
+          RecordOptions o;
+          o.cutoff_hz = c.cutoff_hz;
+          return o;
+        }())) <= 1.02 * smallest);
 }

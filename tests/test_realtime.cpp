@@ -74,12 +74,15 @@ PgnnFeedforward<RollAxisModel<S>> make_ff(bool with_effects = true) {
     ff.model.add_effect(c);
     // A stateful user effect (first-order lag of the velocity, time constant p[0] samples) runs on
     // the same real-time path.
-    static const auto lag = EffectRegistry<S>{}.add(
-        {"velocity_lag", {"samples"}, {"a"}, [](S, S qd, S, const std::array<S, 3>& p, EffectState<S>& st, S* out) noexcept {
-           st.x[0] += (qd - st.x[0]) / p[0];
-           out[0] = st.x[0];
-         },
-         {}});
+    static const auto lag =
+        EffectRegistry<S>{}.add({"velocity_lag",
+                                 {"samples"},
+                                 {"a"},
+                                 [](S, S qd, S, const std::array<S, 3>& p, EffectState<S>& st, S* out) noexcept {
+                                   st.x[0] += (qd - st.x[0]) / p[0];
+                                   out[0] = st.x[0];
+                                 },
+                                 {}});
     ff.model.add_effect(make_user_effect(lag, {S(20), S(0), S(0)}));
   }
   ff.zeta.resize(ff.model.num_params());
@@ -263,8 +266,8 @@ TEST_CASE("Parameters swap in from another thread without locks", "[realtime][pu
   CHECK(ok);
 }
 
-TEMPLATE_TEST_CASE("publish() refuses a network of another architecture with the same parameter count", "[realtime][publish]", double,
-                   float) {
+TEMPLATE_TEST_CASE("publish() refuses a network of another architecture with the same parameter count", "[realtime][publish]",
+                   double, float) {
   using S = TestType;
   const auto ff = make_ff<S>();
   auto wide = ff;
@@ -301,12 +304,14 @@ namespace {
 template <class S>
 PgnnFeedforward<RollAxisModel<S>> make_lag_ff() {
   auto ff = make_ff<S>(false);
-  static const auto lag = EffectRegistry<S>{}.add(
-      {"position_lag", {"samples"}, {"a"}, [](S q, S, S, const std::array<S, 3>& p, EffectState<S>& st, S* out) noexcept {
-         st.x[0] += (q - st.x[0]) / p[0];
-         out[0] = st.x[0];
-       },
-       {}});
+  static const auto lag = EffectRegistry<S>{}.add({"position_lag",
+                                                   {"samples"},
+                                                   {"a"},
+                                                   [](S q, S, S, const std::array<S, 3>& p, EffectState<S>& st, S* out) noexcept {
+                                                     st.x[0] += (q - st.x[0]) / p[0];
+                                                     out[0] = st.x[0];
+                                                   },
+                                                   {}});
   ff.model.add_effect(make_user_effect(lag, {S(5), S(0), S(0)}));
   ff.zeta.conservativeResize(ff.model.num_params());
   ff.zeta(ff.zeta.size() - 1) = S(3);
@@ -319,8 +324,8 @@ VectorX<S> offset_reference(Index n) {
 }
 }  // namespace
 
-TEMPLATE_TEST_CASE("step_position: one call per sample reproduces the batch output with a stateful effect", "[realtime][streaming]",
-                   double, float) {
+TEMPLATE_TEST_CASE("step_position: one call per sample reproduces the batch output with a stateful effect",
+                   "[realtime][streaming]", double, float) {
   using S = TestType;
   const auto ff = make_lag_ff<S>();
   const S Ts = ff.sample_time;

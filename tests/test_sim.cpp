@@ -30,8 +30,8 @@ double max_abs(const std::vector<double>& v) {
 
 // Least-squares fit of u on the span of the paper's physical model (theta'', theta', cos, sin);
 // returns the residual RMS.
-double physical_residual_rms(const std::vector<double>& th, const std::vector<double>& w,
-                             const std::vector<double>& a, const std::vector<double>& u) {
+double physical_residual_rms(const std::vector<double>& th, const std::vector<double>& w, const std::vector<double>& a,
+                             const std::vector<double>& u) {
   const auto n = static_cast<Eigen::Index>(th.size());
   Eigen::MatrixXd X(n, 4);
   Eigen::VectorXd y(n);
@@ -90,8 +90,7 @@ TEST_CASE("trajectory derivatives are consistent", "[sim][trajectory]") {
     for (std::size_t k = 1; k + 1 < tr->size(); ++k) {
       ev = std::max(ev, std::abs((tr->theta[k + 1] - tr->theta[k - 1]) / (2 * Ts) - tr->dtheta[k]));
       ea = std::max(ea, std::abs((tr->dtheta[k + 1] - tr->dtheta[k - 1]) / (2 * Ts) - tr->ddtheta[k]));
-      ea2 = std::max(ea2, std::abs((tr->theta[k + 1] - 2 * tr->theta[k] + tr->theta[k - 1]) / (Ts * Ts) -
-                                   tr->ddtheta[k]));
+      ea2 = std::max(ea2, std::abs((tr->theta[k + 1] - 2 * tr->theta[k] + tr->theta[k - 1]) / (Ts * Ts) - tr->ddtheta[k]));
     }
     // Central-difference truncation error ~ Ts^2/6 * jerk, jerk <= 150 deg/s^3.
     CHECK(ev < 1e-5);
@@ -115,8 +114,7 @@ TEST_CASE("generated trajectories respect the limits and differ", "[sim][traject
     CHECK(amax <= TrajectoryLimits::a_max_deg + 1e-9);
     CHECK(amax >= 20.0);
     double jmax = 0;
-    for (std::size_t k = 1; k < t->size(); ++k)
-      jmax = std::max(jmax, std::abs(t->ddtheta[k] - t->ddtheta[k - 1]) / t->Ts);
+    for (std::size_t k = 1; k < t->size(); ++k) jmax = std::max(jmax, std::abs(t->ddtheta[k] - t->ddtheta[k - 1]) / t->Ts);
     CHECK(rad2deg(jmax) <= TrajectoryLimits::j_max_deg * 1.01);
     CHECK(*std::min_element(t->dtheta.begin(), t->dtheta.end()) < -deg2rad(10.0));  // both directions
     CHECK(*std::max_element(t->dtheta.begin(), t->dtheta.end()) > deg2rad(10.0));
@@ -247,8 +245,7 @@ TEST_CASE("perfect feedforward beats feedback only by a large factor", "[sim][cl
   const RollAxisPlant<double> plant;
   for (const Trajectory<double>* tr : {&training(), &evaluation()}) {
     const auto fb = simulate_feedback_only(plant, *tr);
-    auto perfect = FunctionFeedforward{
-        [&plant](double th, double w, double a) { return plant.inverse_dynamics(th, w, a); }};
+    auto perfect = FunctionFeedforward{[&plant](double th, double w, double a) { return plant.inverse_dynamics(th, w, a); }};
     const auto ff = simulate(plant, *tr, perfect);
     INFO("feedback only " << fb.error_rms_deg() << " deg, perfect feedforward " << ff.error_rms_deg() << " deg");
     CHECK(fb.error_rms_deg() > 0.1);
@@ -278,8 +275,7 @@ TEST_CASE("simulation is deterministic for a seed", "[sim][closed_loop]") {
 TEST_CASE("an external torque pulse shows up as a tracking error burst", "[sim][closed_loop]") {
   const RollAxisPlant<double> plant;
   const auto ev = slice(evaluation(), 0, 3000);
-  auto perfect = FunctionFeedforward{
-      [&plant](double th, double w, double a) { return plant.inverse_dynamics(th, w, a); }};
+  auto perfect = FunctionFeedforward{[&plant](double th, double w, double a) { return plant.inverse_dynamics(th, w, a); }};
   SimulationOptions<double> opt;
   const auto clean = simulate(plant, ev, perfect, opt);
   opt.disturbances.push_back({4.0, 0.1, -3.0});

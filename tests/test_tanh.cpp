@@ -208,8 +208,7 @@ TEST_CASE("tanh Eigen overload: fixed-size, dynamic, Map, blocks, no allocation"
   const Eigen::Matrix<double, 30, 1> v0 = v;
   Eigen::MatrixXd m = Eigen::MatrixXd::Random(30, 256) * 3.0;
   const Eigen::MatrixXd m0 = m;
-  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rm =
-      Eigen::MatrixXf::Random(7, 9) * 3.0f;
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rm = Eigen::MatrixXf::Random(7, 9) * 3.0f;
   const auto rm0 = rm;
   Eigen::MatrixXd blk = m0;
   Eigen::MatrixXd strided = m0;
@@ -219,8 +218,8 @@ TEST_CASE("tanh Eigen overload: fixed-size, dynamic, Map, blocks, no allocation"
   pgnn::tanh_inplace(v);
   pgnn::tanh_inplace(m);
   pgnn::tanh_inplace(rm);
-  pgnn::tanh_inplace(blk.block(3, 5, 11, 13));                 // outer stride != rows
-  pgnn::tanh_inplace(strided.row(4));                           // inner stride != 1
+  pgnn::tanh_inplace(blk.block(3, 5, 11, 13));                     // outer stride != rows
+  pgnn::tanh_inplace(strided.row(4));                              // inner stride != 1
   pgnn::tanh_inplace(Eigen::Map<Eigen::VectorXd>(blk.data(), 2));  // rvalue Map
   Eigen::internal::set_is_malloc_allowed(true);
   const long after = g_allocations.load();

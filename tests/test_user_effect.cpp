@@ -29,7 +29,9 @@ UserEffect<S> quadratic_position() {
     const S e = q - p[0];
     out[0] = e * e;
   };
-  d.check = [](const std::array<S, 3>& p) { return std::abs(p[0]) < S(10) ? std::string() : std::string("|c| must be below 10 rad"); };
+  d.check = [](const std::array<S, 3>& p) {
+    return std::abs(p[0]) < S(10) ? std::string() : std::string("|c| must be below 10 rad");
+  };
   return d;
 }
 
@@ -75,7 +77,8 @@ TEST_CASE("A user effect definition is validated") {
   CHECK_THROWS_WITH(m.add_effect(orphan), Contains("needs its definition"));
 }
 
-TEMPLATE_TEST_CASE("A user effect in an AugmentedModel: regressor, Jacobian and streaming agree", "[user-effect]", double, float) {
+TEMPLATE_TEST_CASE("A user effect in an AugmentedModel: regressor, Jacobian and streaming agree", "[user-effect]", double,
+                   float) {
   using S = TestType;
   EffectRegistry<S> reg;
   reg.add(quadratic_position<S>());
@@ -164,8 +167,8 @@ TEST_CASE("discovery: a hidden user effect is named, added, refitted, and the lo
   const VectorX<double> f0 = ff.evaluate(rec.m).f, f1 = back.evaluate(rec.m).f;
   CHECK((f0 - f1).cwiseAbs().maxCoeff() == 0.0);
   // Without the definition, the error names the effect and what to do.
-  CHECK_THROWS_WITH(load_model<LinearAxisModeld>(path.string()),
-                    Contains(path.string()) && Contains("quadratic_position") && Contains("not registered") && Contains("EffectRegistry"));
+  CHECK_THROWS_WITH(load_model<LinearAxisModeld>(path.string()), Contains(path.string()) && Contains("quadratic_position") &&
+                                                                     Contains("not registered") && Contains("EffectRegistry"));
   fs::remove_all(d);
 }
 
@@ -226,7 +229,8 @@ TEST_CASE("discovery: learn-explain-absorb with a user candidate shrinks RMS(f_C
   train_pgnn(ff, rec.m, rec.u, split, to);
   std::vector<ParamPoint<double>> grid;
   for (int i = 0; i <= 12; ++i) grid.push_back({-0.9 + 0.15 * i, 0, 0});
-  const auto ex = explain_network(ff, rec.m, split.train, NamingOptions{}, CandidateOptions{}, 4, {user_candidate<double>(def, grid, 0)});
+  const auto ex =
+      explain_network(ff, rec.m, split.train, NamingOptions{}, CandidateOptions{}, 4, {user_candidate<double>(def, grid, 0)});
   REQUIRE(!ex.effects.empty());
   CHECK(ex.effects[0].name == "quadratic_position");
   CHECK(std::abs(ex.effects[0].p[0] - 0.3) < 0.1);

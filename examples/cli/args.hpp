@@ -91,8 +91,7 @@ public:
   }
   // A repeatable option: every value (or comma-separated item) is appended to target. If `name`
   // is already registered (e.g. by a shared option group) it is turned into this list in place.
-  void add_list(const std::string& name, const std::string& metavar, std::vector<std::string>* target,
-                const std::string& help) {
+  void add_list(const std::string& name, const std::string& metavar, std::vector<std::string>* target, const std::string& help) {
     Setter set = [this, name, metavar, target](const std::string& v) {
       for (const std::string& item : split_list(v)) {
         if (item.empty()) bad(name, "expected " + metavar + " (repeat the option or separate with commas), got " + quote_arg(v));
@@ -117,8 +116,8 @@ public:
         });
   }
   // A finite number in [lo, hi] (open at lo when lo_open).
-  void add_double(const std::string& name, const std::string& metavar, double* target, const std::string& help,
-                  double lo, double hi, bool lo_open = false, bool show_default = true) {
+  void add_double(const std::string& name, const std::string& metavar, double* target, const std::string& help, double lo,
+                  double hi, bool lo_open = false, bool show_default = true) {
     add(name, metavar, show_default ? with_default(help, format_number(*target)) : help,
         [this, name, target, lo, hi, lo_open](const std::string& v) {
           double x = 0;

@@ -20,10 +20,10 @@ namespace pgnn::cli {
 
 // Exit codes of the `pgnn` tool.
 inline constexpr int kExitOk = 0;
-inline constexpr int kExitError = 1;         // bad data, unreadable files, unidentifiable model
-inline constexpr int kExitUsage = 2;         // bad command line
-inline constexpr int kExitDiverged = 3;      // training diverged (best parameters saved)
-inline constexpr int kExitInterrupted = 130; // SIGINT (best model so far saved)
+inline constexpr int kExitError = 1;          // bad data, unreadable files, unidentifiable model
+inline constexpr int kExitUsage = 2;          // bad command line
+inline constexpr int kExitDiverged = 3;       // training diverged (best parameters saved)
+inline constexpr int kExitInterrupted = 130;  // SIGINT (best model so far saved)
 
 // A finite number, or null (JSON has no inf/NaN).
 inline json::Value number_or_null(double x) { return std::isfinite(x) ? json::Value(x) : json::Value(); }
@@ -93,7 +93,7 @@ inline std::string provenance_options(const std::string& command_line, const Loa
 
 // Which data options came from the model file and which from the command line.
 struct PreprocessingSource {
-  bool stored = false;                 // the model file has stored preprocessing
+  bool stored = false;  // the model file has stored preprocessing
   std::vector<std::string> from_model, overridden;
   json::Value to_json() const {
     json::Value j = json::Value::object();
@@ -109,8 +109,8 @@ struct PreprocessingSource {
 
 // Sets every data option not given on the command line from the model file's stored
 // preprocessing. `options` is Provenance::options; `source` names the model file for errors.
-inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const std::string& options,
-                                                      const std::string& source, DataOptions& d) {
+inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const std::string& options, const std::string& source,
+                                                      DataOptions& d) {
   PreprocessingSource out;
   json::Value j;
   try {

@@ -17,8 +17,9 @@ namespace pgnn::cli {
 inline int run_compare(int argc, char** argv) {
   std::string runs, baseline, out;
   bool quiet = false;
-  ArgParser p("pgnn compare", "Combines reports of pgnn fit into one summary JSON: per run the relative error on its "
-                              "evaluation samples, the parameters and their relative change against a baseline run.");
+  ArgParser p("pgnn compare",
+              "Combines reports of pgnn fit into one summary JSON: per run the relative error on its "
+              "evaluation samples, the parameters and their relative change against a baseline run.");
   p.section("Options");
   p.add_string("--runs", "NAME=REPORT,...", &runs, "the runs to combine, each a name and a report of pgnn fit (required)");
   p.add_string("--baseline", "NAME", &baseline, "the run whose parameters the others are compared with (default: the first)");

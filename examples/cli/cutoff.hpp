@@ -17,8 +17,8 @@ namespace pgnn::cli {
 
 // Sets d.cutoff_hz and returns why (empty when the cut-off was not automatic).
 template <class Entry>
-std::string choose_cutoff_for_model(DataOptions& d, const std::string& file, const ModelOptions& mo, bool fix_mass,
-                                    bool quiet, const char* command) {
+std::string choose_cutoff_for_model(DataOptions& d, const std::string& file, const ModelOptions& mo, bool fix_mass, bool quiet,
+                                    const char* command) {
   if (d.cutoff_hz > 0 || d.filter_order <= 0 || d.preset != "none") return {};
   AugmentedModel<typename Entry::Base> model(Entry::make(mo));
   PhysicalFitOptions<double> po;

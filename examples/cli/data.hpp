@@ -38,41 +38,41 @@
 namespace pgnn::cli {
 
 struct DataOptions {
-  std::string file;                 // --data
-  std::string time_column = "t";    // --time
-  double dt = 0.0;                  // --dt; 0: from the time column
-  double time_tolerance = 0.01;     // --time-tolerance: timestamps within this fraction of Ts are on the grid
-  long max_gap = 5;                 // --max-gap: longest step (sample times) repaired by interpolation
+  std::string file;                     // --data
+  std::string time_column = "t";        // --time
+  double dt = 0.0;                      // --dt; 0: from the time column
+  double time_tolerance = 0.01;         // --time-tolerance: timestamps within this fraction of Ts are on the grid
+  long max_gap = 5;                     // --max-gap: longest step (sample times) repaired by interpolation
   double sample_time_tolerance = 1e-3;  // --sample-time-tolerance: records of one loop (relative)
   std::string position_column = "q";
   std::string input_column = "u";
-  std::string reference_column;     // empty: none
+  std::string reference_column;  // empty: none
   std::string position_unit = "rad";
   double input_scale = 1.0;
-  std::string preset = "none";      // --preset none|idim-ls
-  int filter_order = 4;             // 0: no filter
-  double cutoff_hz = 0.0;           // 0: from the record's noise floor
-  long edge_samples = -1;           // -1: the filters' settling time
-  int decimate = 1;                 // with anti-alias filter
-  int pick_every = 1;               // without
+  std::string preset = "none";  // --preset none|idim-ls
+  int filter_order = 4;         // 0: no filter
+  double cutoff_hz = 0.0;       // 0: from the record's noise floor
+  long edge_samples = -1;       // -1: the filters' settling time
+  int decimate = 1;             // with anti-alias filter
+  int pick_every = 1;           // without
   std::string features = "measured";
   // Set by the subcommand: whether the input column must exist (fit) or is optional (eval).
   bool input_required = true;
-  bool input_explicit = false;      // --input was given: then the column must exist
+  bool input_explicit = false;  // --input was given: then the column must exist
 };
 
 // The log after preprocessing; all vectors have the same length (samples kept).
 struct LoadedData {
-  Motion<double> motion;            // from the measured or the reference position (see features)
-  VectorX<double> input;            // scaled input; size 0 when the log has none (eval only)
-  VectorX<double> time;             // time of each kept sample [s]
-  double sample_time = 0;           // of the log [s]
-  double kept_sample_time = 0;      // between kept samples
-  std::size_t rows = 0;             // data rows in the file
-  std::string hash;                 // FNV-1a 64 of the file, hex
-  std::string features;             // "measured" | "reference"
-  std::string position_column;      // the column the motion was built from
-  double cutoff_hz = 0;             // the cut-off used (0: no filter)
+  Motion<double> motion;        // from the measured or the reference position (see features)
+  VectorX<double> input;        // scaled input; size 0 when the log has none (eval only)
+  VectorX<double> time;         // time of each kept sample [s]
+  double sample_time = 0;       // of the log [s]
+  double kept_sample_time = 0;  // between kept samples
+  std::size_t rows = 0;         // data rows in the file
+  std::string hash;             // FNV-1a 64 of the file, hex
+  std::string features;         // "measured" | "reference"
+  std::string position_column;  // the column the motion was built from
+  double cutoff_hz = 0;         // the cut-off used (0: no filter)
   DataOptions options;
   preprocess::PreparedRecord prepared;  // what the library did (choices, time grid, warnings)
 
@@ -84,20 +84,21 @@ struct LoadedData {
 inline void add_data_options(ArgParser& p, DataOptions& d) {
   p.section("Data (a CSV log with a header line of column names)");
   p.add_string("--data", "FILE", &d.file, "the CSV log (required)");
-  p.add_string("--time", "NAME", &d.time_column, "time column [s]; put on a uniform grid (jitter, dropped and doubled samples repaired)");
+  p.add_string("--time", "NAME", &d.time_column,
+               "time column [s]; put on a uniform grid (jitter, dropped and doubled samples repaired)");
   p.add_double("--dt", "SECONDS", &d.dt, "sample time; replaces the time column", 0.0, kInf, true, false);
   p.add_double("--time-tolerance", "FRACTION", &d.time_tolerance,
                "timestamps within this fraction of the sample time of the uniform grid are used as they are; "
-               "otherwise the log is interpolated onto the grid", 0.0, 1.0);
-  p.add_int("--max-gap", "N", &d.max_gap, "longest time step, in sample times, that is filled by interpolation; longer gaps are refused", 1,
-            1000000);
+               "otherwise the log is interpolated onto the grid",
+               0.0, 1.0);
+  p.add_int("--max-gap", "N", &d.max_gap,
+            "longest time step, in sample times, that is filled by interpolation; longer gaps are refused", 1, 1000000);
   p.add_double("--sample-time-tolerance", "FRACTION", &d.sample_time_tolerance,
                "relative difference of sample times up to which several logs count as one loop's", 0.0, 1.0);
   p.add_string("--position", "NAME", &d.position_column, "measured position column");
   p.add_string("--input", "NAME", &d.input_column, "input column (actuator command: force, torque, voltage)");
   p.add_string("--reference", "NAME", &d.reference_column, "reference position column (optional)");
-  p.add_choice("--position-unit", &d.position_unit, {"rad", "deg", "m"},
-               "unit of the position columns; deg is converted to rad");
+  p.add_choice("--position-unit", &d.position_unit, {"rad", "deg", "m"}, "unit of the position columns; deg is converted to rad");
   p.add_double("--input-scale", "K", &d.input_scale,
                "constant factor on the input, e.g. 35.15 N/V to turn the EMPS voltage into force", -1e12, 1e12);
   p.add_choice("--preset", &d.preset, {"none", "idim-ls"},
@@ -106,13 +107,14 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
   p.add_int("--filter-order", "N", &d.filter_order,
             "order of the zero-phase Butterworth low-pass on the position before differentiation; 0: no filter", 0, 8);
   p.add_double("--cutoff", "HZ", &d.cutoff_hz,
-               "cut-off of that filter (default: chosen from the log, where the position's spectrum meets its noise floor)",
-               0.0, kInf, true, false);
-  p.add_int("--edge-samples", "N", &d.edge_samples,
-            "samples dropped at each end (default: the settling time of the filters)", 0, 100000000, false);
+               "cut-off of that filter (default: chosen from the log, where the position's spectrum meets its noise floor)", 0.0,
+               kInf, true, false);
+  p.add_int("--edge-samples", "N", &d.edge_samples, "samples dropped at each end (default: the settling time of the filters)", 0,
+            100000000, false);
   p.add_int("--decimate", "N", &d.decimate,
             "keep every N-th sample after an anti-alias low-pass (Matlab decimate's Chebyshev filter) of q, qd, qdd and "
-            "the input", 1, 100000);
+            "the input",
+            1, 100000);
   p.add_int("--pick-every", "N", &d.pick_every, "keep every N-th sample, without a filter", 1, 100000);
   p.add_choice("--features", &d.features, {"measured", "reference"},
                "build the motion (q, qd, qdd) for the physical model and the network input T from the filtered "
@@ -156,8 +158,8 @@ inline const std::vector<double>& column(const csv::Table& t, const std::string&
   if (!t.has(name)) {
     std::string list;
     for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
-    throw Error(t.source + ": line 1: no " + role + " column '" + name + "' (the header has: " + list +
-                "); name it with " + option + " NAME");
+    throw Error(t.source + ": line 1: no " + role + " column '" + name + "' (the header has: " + list + "); name it with " +
+                option + " NAME");
   }
   return t.column(name);
 }

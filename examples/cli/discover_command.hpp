@@ -86,7 +86,8 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     p.bad(opt, "unknown parameter " + quote_arg(n));
   };
   discovery::DiscoveryOptions<double> opt;
-  for (const std::string& n : o.fix.empty() ? std::vector<std::string>{} : split_list(o.fix)) opt.fit.fixed.push_back(index_of("--fix", n));
+  for (const std::string& n : o.fix.empty() ? std::vector<std::string>{} : split_list(o.fix))
+    opt.fit.fixed.push_back(index_of("--fix", n));
   opt.naming.alpha = o.alpha;
   opt.naming.replicates = o.replicates;
   opt.naming.seed = std::uint64_t(o.seed);
@@ -149,7 +150,8 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       ref.qdd = VectorX<double>::Zero(ref.size());  // read only by a feedforward; none was active here
       simerr = [ref, qmeas, spec, Ts, rms_gap](const Model& md, const VectorX<double>& z) {
         return rms_gap(discovery::simulate_model_loop(md, z, ref.size(), Ts, qmeas[0], 0.0,
-                                                      discovery::position_controller_loop(spec, ref, Ts), 4).q);
+                                                      discovery::position_controller_loop(spec, ref, Ts), 4)
+                           .q);
       };
     } else {
       discovery::EmpsController c;
@@ -159,8 +161,9 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       c.cascade = o.controller == "emps-cascade";
       simerr = [qref, qmeas, c, Ts, rms_gap](const Model& md, const VectorX<double>& z) {
         const VectorX<double> r = Eigen::Map<const VectorX<double>>(qref.data(), Index(qref.size()));
-        return rms_gap(discovery::simulate_model_loop(md, z, r.size(), Ts, qmeas[0], 0.0,
-                                                      discovery::emps_controller<double>(r, Ts, c), 4).q);
+        return rms_gap(
+            discovery::simulate_model_loop(md, z, r.size(), Ts, qmeas[0], 0.0, discovery::emps_controller<double>(r, Ts, c), 4)
+                .q);
       };
     }
   }
@@ -310,26 +313,32 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       } else {
         os << " " << q.name;
       }
-      os << " = " << fmt(q.value * f, 4) << (ang ? "\u00b0" : "") << " (\u00b1" << fmt(q.std_error * f, 2) << (ang ? "\u00b0" : "") << ")";
+      os << " = " << fmt(q.value * f, 4) << (ang ? "\u00b0" : "") << " (\u00b1" << fmt(q.std_error * f, 2)
+         << (ang ? "\u00b0" : "") << ")";
     }
     os << "; held-out residual RMS " << fmt(e.heldout_rms_before) << " \u2192 " << fmt(e.heldout_rms_after);
-    if (std::isfinite(e.sim_error_after)) os << "; simulated position error RMS " << fmt(e.sim_error_before) << " \u2192 " << fmt(e.sim_error_after);
+    if (std::isfinite(e.sim_error_after))
+      os << "; simulated position error RMS " << fmt(e.sim_error_before) << " \u2192 " << fmt(e.sim_error_after);
     os << " (p = " << fmt(e.p_value, 2) << ")\n";
   }
-  for (const auto& n : rep.not_identifiable) os << "not identifiable from this data: " << n.name << " (absorbed by " << n.absorbed_by << ")\n";
+  for (const auto& n : rep.not_identifiable)
+    os << "not identifiable from this data: " << n.name << " (absorbed by " << n.absorbed_by << ")\n";
   for (const auto& w : rep.weakly_identifiable)
-    os << "weakly identifiable: " << w.name << ", " << fmt(100 * w.outside_fraction, 2) << " % outside the model's span (overlaps " << w.overlaps << ")\n";
+    os << "weakly identifiable: " << w.name << ", " << fmt(100 * w.outside_fraction, 2)
+       << " % outside the model's span (overlaps " << w.overlaps << ")\n";
   for (const auto& r : rep.refinements)
     if (r.accepted) os << "shape refined: " << r.parameter << " " << fmt(r.before, 3) << " \u2192 " << fmt(r.after, 3) << "\n";
   for (const auto& e : rep.rejected) os << "not named: " << e.name << " (" << e.rejected_because << ")\n";
   if (rep.gap.found) os << rep.gap.message() << "\n";
-  os << "residual RMS " << fmt(rep.rms_before) << " \u2192 " << fmt(rep.rms_after) << " (training), " << fmt(rep.heldout_rms_before)
-     << " \u2192 " << fmt(rep.heldout_rms_after) << " (held-out); relative error " << fmt(100 * rep.relative_error_before) << " % \u2192 "
-     << fmt(100 * rep.relative_error_after) << " %; noise std " << fmt(rep.before.noise_std) << "\n";
+  os << "residual RMS " << fmt(rep.rms_before) << " \u2192 " << fmt(rep.rms_after) << " (training), "
+     << fmt(rep.heldout_rms_before) << " \u2192 " << fmt(rep.heldout_rms_after) << " (held-out); relative error "
+     << fmt(100 * rep.relative_error_before) << " % \u2192 " << fmt(100 * rep.relative_error_after) << " %; noise std "
+     << fmt(rep.before.noise_std) << "\n";
   if (!rep.before.regions.empty()) {
     const auto& g = rep.before.regions.front();
-    os << "largest disagreement before: " << g.variable << " in [" << fmt(g.lo) << ", " << fmt(g.hi) << "], mean residual " << fmt(g.mean)
-       << " (z = " << fmt(g.z) << "); " << rep.before.regions.size() << " significant regions before, " << rep.after.regions.size() << " after\n";
+    os << "largest disagreement before: " << g.variable << " in [" << fmt(g.lo) << ", " << fmt(g.hi) << "], mean residual "
+       << fmt(g.mean) << " (z = " << fmt(g.z) << "); " << rep.before.regions.size() << " significant regions before, "
+       << rep.after.regions.size() << " after\n";
   }
   std::fputs(os.str().c_str(), stdout);
 
@@ -383,16 +392,19 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
 // argv[1] == "discover".
 inline int run_discover(int argc, char** argv) {
   DiscoverOptions o;
-  ArgParser p("pgnn discover", "Finds where the physical model and the log disagree, names the missing effects, adds them and "
-                               "refits; reports both gap views (equation error and, with --controller, simulation error).");
+  ArgParser p("pgnn discover",
+              "Finds where the physical model and the log disagree, names the missing effects, adds them and "
+              "refits; reports both gap views (equation error and, with --controller, simulation error).");
   add_data_options(p, o.data);
   p.section("Model");
   add_model_option(p, &o.model, "the starting physical model");
   p.add_double("--phi", "DEG", &o.model_options.phi_deg, "roll-axis: tilt of the roll axis in degrees", -90.0, 90.0);
-  p.add_double("--v-eps", "V", &o.model_options.v_eps, "linear-axis: velocity scale of the smoothed Coulomb sign; 0 = exact sign", 0.0, 1e12);
+  p.add_double("--v-eps", "V", &o.model_options.v_eps, "linear-axis: velocity scale of the smoothed Coulomb sign; 0 = exact sign",
+               0.0, 1e12);
   p.add_string("--initial", "NAME=V,...", &o.initial, "initial physical parameters");
-  p.add_string("--fix", "NAME,...", &o.fix,
-               "parameters held at their initial value, e.g. Fc,offset to start the linear axis from mass and viscous friction only");
+  p.add_string(
+      "--fix", "NAME,...", &o.fix,
+      "parameters held at their initial value, e.g. Fc,offset to start the linear axis from mass and viscous friction only");
   p.section("Discovery");
   p.add_string("--effects", "NAME,...", &o.effects, "candidate effects searched (default: all built-in effects)");
   p.add_double("--alpha", "A", &o.alpha, "family-wise significance level per step", 1e-6, 0.5);
@@ -417,14 +429,16 @@ inline int run_discover(int argc, char** argv) {
   p.add_string("--report", "FILE", &o.report, "JSON report");
   p.add_string("--plot", "DIR", &o.plot_dir, "residual against q and qd, before and after (CSV + gnuplot, PNG with gnuplot)");
   p.add_string("--out", "FILE", &o.out, "write the augmented physical model as a model file");
-  p.note("Example (EMPS, from mass and viscous friction):\n"
-         "  pgnn discover --data examples/data/emps/emps_train.csv --time t --position q_meas --input u --position-unit m \\\n"
-         "    --input-scale 35.15065188248547 --cutoff 100 --decimate 10 --fix Fc,offset --reference q_ref \\\n"
-         "    --controller emps-cascade --report discover.json --plot plots");
+  p.note(
+      "Example (EMPS, from mass and viscous friction):\n"
+      "  pgnn discover --data examples/data/emps/emps_train.csv --time t --position q_meas --input u --position-unit m \\\n"
+      "    --input-scale 35.15065188248547 --cutoff 100 --decimate 10 --fix Fc,offset --reference q_ref \\\n"
+      "    --controller emps-cascade --report discover.json --plot plots");
   if (!p.parse(argc, argv, 2)) return kExitOk;
   finish_data_options(p, o.data);
   check_model_options(p, o.model);
-  if (o.controller != "none" && o.controller != "emps-cascade" && o.controller != "emps-parallel" && !is_controller_spec(o.controller))
+  if (o.controller != "none" && o.controller != "emps-cascade" && o.controller != "emps-parallel" &&
+      !is_controller_spec(o.controller))
     p.bad("--controller", "expected none, emps-cascade, emps-parallel, pid:... or cascade:..., got " + quote_arg(o.controller));
   if (is_controller_spec(o.controller)) {
     try {
@@ -433,7 +447,8 @@ inline int run_discover(int argc, char** argv) {
       p.bad("--controller", e.what());
     }
   }
-  if (o.controller != "none" && o.data.reference_column.empty()) p.bad("--controller", "needs --reference (the logged reference column)");
+  if (o.controller != "none" && o.data.reference_column.empty())
+    p.bad("--controller", "needs --reference (the logged reference column)");
   if (o.idim_ls && o.model != "linear-axis") p.bad("--idim-ls", "needs --model linear-axis (a model linear in its parameters)");
   if (!o.report.empty()) prepare_output(p, "--report", o.report);
   if (!o.out.empty()) prepare_output(p, "--out", o.out);

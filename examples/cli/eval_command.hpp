@@ -47,7 +47,8 @@ inline void add_eval_options(ArgParser& p, EvalOptions& o) {
   add_data_options(p, o.data);
   p.section("Model and output");
   p.add_string("--model", "FILE", &o.model_file, "the model file written by pgnn fit (required)");
-  p.add_string("--out", "FILE", &o.out, "the feedforward as CSV with columns t, f, f_M, f_C (and w, the network's share, unless --no-fade) (required)");
+  p.add_string("--out", "FILE", &o.out,
+               "the feedforward as CSV with columns t, f, f_M, f_C (and w, the network's share, unless --no-fade) (required)");
   p.add_string("--report", "FILE", &o.report, "the JSON report (default: the --out name with .report.json)");
   p.add_string("--plot", "DIR", &o.plot_dir, "write figures to DIR: feedforward (and residual when the log has an input)");
   p.add_flag("--quiet", &o.quiet, "no summary on stderr");
@@ -57,17 +58,17 @@ inline void add_eval_options(ArgParser& p, EvalOptions& o) {
              "fade_outside_envelope: f = f_M + w f_C (the default)");
   p.add("--no-fade", "", "keep the network in everywhere, also where it extrapolates (w = 1)",
         [&o](const std::string&) { o.fade = false; });
-  p.add_double("--fade-time", "SECONDS", &o.fade_time, "when fading: the network share ramps 1 -> 0 over this time", 0.0,
-               1e9);
+  p.add_double("--fade-time", "SECONDS", &o.fade_time, "when fading: the network share ramps 1 -> 0 over this time", 0.0, 1e9);
   p.add_double("--envelope-margin", "F", &o.envelope_margin,
                "the envelope is widened by this fraction of each range's width (samples outside are counted)", 0.0, 1e6);
-  p.note("The input column (--input, default u) is optional: without it the model is applied to a trajectory and the\n"
-         "report has no norms (\"residual\": null). The data options default to those stored in the model file by pgnn fit\n"
-         "(columns, units, input scale, filter, cut-off, edges, decimation, features); any given here overrides, and the\n"
-         "report lists both (\"preprocessing_source\"). The log's sample time must equal the model's (the controller\n"
-         "rate). Use --features reference with\n"
-         "--reference NAME to apply the model to a reference trajectory. Exit codes: 0 ok, 1 data or file error,\n"
-         "2 bad command line.");
+  p.note(
+      "The input column (--input, default u) is optional: without it the model is applied to a trajectory and the\n"
+      "report has no norms (\"residual\": null). The data options default to those stored in the model file by pgnn fit\n"
+      "(columns, units, input scale, filter, cut-off, edges, decimation, features); any given here overrides, and the\n"
+      "report lists both (\"preprocessing_source\"). The log's sample time must equal the model's (the controller\n"
+      "rate). Use --features reference with\n"
+      "--reference NAME to apply the model to a reference trajectory. Exit codes: 0 ok, 1 data or file error,\n"
+      "2 bad command line.");
 }
 
 // Provenance::options of a model file ("" when absent).
@@ -172,8 +173,8 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
   r["plots"] = files;
   json::write_file(o.report, r);
   if (!o.quiet) {
-    std::string s = "pgnn eval: " + ff.method + " model " + o.model_file + " on " + std::to_string(d.size()) +
-                    " samples of " + d.options.file;
+    std::string s = "pgnn eval: " + ff.method + " model " + o.model_file + " on " + std::to_string(d.size()) + " samples of " +
+                    d.options.file;
     if (d.has_input())
       s += "\n  relative error " + format_number(100 * r.at("residual").at("relative").as_number()) + " %, rms " +
            format_number(r.at("residual").at("rms").as_number());
@@ -201,16 +202,17 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
 // argv[1] == "eval".
 inline int run_eval(int argc, char** argv) {
   EvalOptions o;
-  ArgParser p("pgnn eval", "Applies a saved model to a CSV log or a reference trajectory; writes f, f_M, f_C as CSV "
-                           "and a JSON report with the norms against the logged input when there is one.");
+  ArgParser p("pgnn eval",
+              "Applies a saved model to a CSV log or a reference trajectory; writes f, f_M, f_C as CSV "
+              "and a JSON report with the norms against the logged input when there is one.");
   add_eval_options(p, o);
   if (!p.parse(argc, argv, 2)) return kExitOk;
   if (o.model_file.empty()) p.bad("--model", "missing: the model file is required (--model FILE)");
   if (o.out.empty()) p.bad("--out", "missing: the output CSV is required (--out FILE)");
   const std::string kind = peek_model_kind(o.model_file);
   if (canonical_model_name(kind).empty())
-    throw Error(o.model_file + ": field 'physical_model.kind': expected one of the kinds of " + model_names() +
-                ", got \"" + kind + "\"");
+    throw Error(o.model_file + ": field 'physical_model.kind': expected one of the kinds of " + model_names() + ", got \"" +
+                kind + "\"");
   o.preprocessing = apply_stored_preprocessing(p, stored_options(o.model_file), o.model_file, o.data);
   finish_data_options(p, o.data);
   if (o.report.empty()) {

@@ -34,12 +34,12 @@
 namespace pgnn::cli {
 
 struct FitOptions {
-  DataOptions data;                   // the data options shared by every file
+  DataOptions data;  // the data options shared by every file
   std::vector<std::string> data_files, validation_files, test_files;
   std::string method = "pgnn-op";
   std::string model = "linear-axis";
   ModelOptions model_options;
-  std::string initial;        // NAME=VALUE,...
+  std::string initial;  // NAME=VALUE,...
   bool fix_mass = false;
   double lambda = 0.1;
   std::string subspace = "regressor";
@@ -48,8 +48,8 @@ struct FitOptions {
   double learning_rate = 1e-3;
   long batch_size = 256;
   int patience = 5;
-  long eval_interval = 0;     // 0: automatic (the trainer's rule)
-  long warm_up = 0;           // --warm-up; 0: automatic
+  long eval_interval = 0;  // 0: automatic (the trainer's rule)
+  long warm_up = 0;        // --warm-up; 0: automatic
   double weight_decay = 0.0;
   std::string keep_physical = "on";
   long max_iterations = 100000;
@@ -101,8 +101,7 @@ inline void add_fit_options(ArgParser& p, FitOptions& o) {
   add_model_option(p, &o.model, "the physical model");
   p.add_double("--phi", "DEG", &o.model_options.phi_deg, "roll-axis: tilt of the roll axis in degrees", -90.0, 90.0);
   p.add_double("--v-eps", "V", &o.model_options.v_eps,
-               "linear-axis: velocity scale of the smoothed Coulomb sign tanh(qd/V); 0 = exact sign (as IDIM-LS)",
-               0.0, 1e12);
+               "linear-axis: velocity scale of the smoothed Coulomb sign tanh(qd/V); 0 = exact sign (as IDIM-LS)", 0.0, 1e12);
   p.add_string("--initial", "NAME=V,...", &o.initial,
                "initial physical parameters, e.g. m=1 (roll-axis: the scale of the structurally free mass; the other "
                "parameters start from the linear sub-problem; the linear-axis fit is linear and needs no start)");
@@ -113,31 +112,27 @@ inline void add_fit_options(ArgParser& p, FitOptions& o) {
   p.add_string("--hidden", "W1,W2,...", &o.hidden, "hidden layer widths of the tanh network");
   p.add_double("--learning-rate", "LR", &o.learning_rate, "Adam learning rate", 0.0, 1e300, true);
   p.add_int("--batch-size", "N", &o.batch_size, "minibatch size", 1, 100000000);
-  p.add_int("--patience", "N", &o.patience, "early stopping: evaluations without improvement of the validation loss",
-            1, 1000000000);
+  p.add_int("--patience", "N", &o.patience, "early stopping: evaluations without improvement of the validation loss", 1,
+            1000000000);
   p.add_int("--eval-interval", "N", &o.eval_interval,
             "iterations between evaluations; 0 = automatic: one epoch, at least 100 iterations", 0, 1000000000000LL);
   p.add_int("--warm-up", "N", &o.warm_up,
-            "iterations before early stopping may stop; 0 = automatic: 10 evaluations, at least 2000", 0,
-            1000000000000LL);
+            "iterations before early stopping may stop; 0 = automatic: 10 evaluations, at least 2000", 0, 1000000000000LL);
   p.add_double("--weight-decay", "W", &o.weight_decay, "decoupled weight decay on the network weights", 0.0, 1e6);
   p.add_choice("--keep-physical", &o.keep_physical, {"on", "off"},
                "on: when the trained network does not beat the physical model on the validation samples by 5 %, "
                "write the physical model (and say so); off: write the network anyway");
   p.add_int("--max-iterations", "N", &o.max_iterations, "maximum number of Adam iterations", 1, 1000000000000LL);
-  p.add_int("--seed", "N", &o.seed, "seed of the initialisation, the minibatches and the random split", 0,
-            9007199254740991LL);
+  p.add_int("--seed", "N", &o.seed, "seed of the initialisation, the minibatches and the random split", 0, 9007199254740991LL);
   p.section("Split of the samples of every --data record (in record order)");
-  p.add_double("--train", "F", &o.train, "fraction for training (default: 1 - validation - test)", 0.0, 1.0, true,
-               false);
+  p.add_double("--train", "F", &o.train, "fraction for training (default: 1 - validation - test)", 0.0, 1.0, true, false);
   p.add_double("--validation", "F", &o.validation, "fraction for validation (early stopping)", 0.0, 1.0);
   p.add_double("--test", "F", &o.test, "fraction for the test (the report's norms)", 0.0, 1.0);
   p.add_choice("--split", &o.split, {"interleaved", "block", "random"},
                "interleaved: each of --segments segments split train|validation|test; block: one contiguous block "
                "each (the test block is held out at the end); random: per sample");
   p.add_int("--segments", "N", &o.segments, "segments of the interleaved split, per record", 1, 1000000);
-  p.add_int("--guard", "N", &o.guard, "samples dropped at each split boundary; -1 = 0.1 % of the record", -1,
-            1000000000);
+  p.add_int("--guard", "N", &o.guard, "samples dropped at each split boundary; -1 = 0.1 % of the record", -1, 1000000000);
   p.section("Output");
   p.add_string("--out", "FILE", &o.out, "the model file to write (required)");
   p.add_string("--report", "FILE", &o.report, "the JSON report (default: the model file name with .report.json)");
@@ -159,16 +154,16 @@ inline void finish_fit_options(const ArgParser& p, FitOptions& o) {
     p.bad("--lambda", "goes with --method pgnn-op only (pgnn-ls is lambda = 0; physical has no network)");
   if (p.given("--op-subspace") && o.method != "pgnn-op") p.bad("--op-subspace", "goes with --method pgnn-op only");
   if (o.method == "physical") {
-    for (const char* opt : {"--hidden", "--learning-rate", "--batch-size", "--patience", "--eval-interval",
-                            "--max-iterations", "--validation-data", "--warm-up", "--weight-decay", "--keep-physical"})
+    for (const char* opt : {"--hidden", "--learning-rate", "--batch-size", "--patience", "--eval-interval", "--max-iterations",
+                            "--validation-data", "--warm-up", "--weight-decay", "--keep-physical"})
       if (p.given(opt)) p.bad(opt, "has no effect with --method physical (no network is trained)");
   }
   check_model_options(p, o.model);
   with_model(o.model, [&](auto entry) {
     using E = decltype(entry);
     if (p.given("--fix-mass") && E::structurally_free().empty())
-      p.bad("--fix-mass", "goes with a model that has a structurally free mass (" + std::string(RollAxisEntry::kName) +
-                              "), not " + o.model);
+      p.bad("--fix-mass",
+            "goes with a model that has a structurally free mass (" + std::string(RollAxisEntry::kName) + "), not " + o.model);
     if (E::kAngular && o.data.position_unit == "m")
       p.bad("--position-unit", "m is a linear position; the " + o.model + " model needs rad or deg");
     return 0;
@@ -186,12 +181,10 @@ inline void finish_fit_options(const ArgParser& p, FitOptions& o) {
   if (!p.given("--train")) o.train = 1.0 - o.validation - o.test;
   const double sum = o.train + o.validation + o.test;
   if (std::abs(sum - 1.0) > 1e-9 || !(o.train > 0))
-    p.fail("--train, --validation, --test: expected fractions that sum to 1 with --train > 0, got " +
-           format_number(o.train) + " + " + format_number(o.validation) + " + " + format_number(o.test) + " = " +
-           format_number(sum));
+    p.fail("--train, --validation, --test: expected fractions that sum to 1 with --train > 0, got " + format_number(o.train) +
+           " + " + format_number(o.validation) + " + " + format_number(o.test) + " = " + format_number(sum));
   if (o.method != "physical" && o.validation == 0.0 && o.validation_files.empty() && !o.quiet)
-    std::fprintf(stderr, "%s: note: --validation 0: no early stopping; the last parameters are kept\n",
-                 p.command().c_str());
+    std::fprintf(stderr, "%s: note: --validation 0: no early stopping; the last parameters are kept\n", p.command().c_str());
   o.hidden_widths.clear();
   for (const std::string& w : split_list(o.hidden)) {
     long long x = 0;
@@ -217,9 +210,9 @@ struct FitRecord {
 // All records back to back.
 struct FitData {
   std::vector<FitRecord> records;
-  Motion<double> motion;   // motion.starts: the seams
+  Motion<double> motion;  // motion.starts: the seams
   VectorX<double> input;
-  VectorX<double> time;    // each record's own time, shifted to follow the previous record (plots)
+  VectorX<double> time;  // each record's own time, shifted to follow the previous record (plots)
   double sample_time = 0;
   Index size() const { return motion.size(); }
   const LoadedData& first() const { return records.front().data; }
@@ -303,8 +296,8 @@ inline Split make_fit_split(const FitOptions& o, const FitData& fd) {
     try {
       s = make_split(r.size(), so);
     } catch (const Error& e) {
-      throw Error(r.data.options.file + ": " + e.what() + " (after edge removal and decimation: " +
-                  std::to_string(r.size()) + " samples)");
+      throw Error(r.data.options.file + ": " + e.what() + " (after edge removal and decimation: " + std::to_string(r.size()) +
+                  " samples)");
     }
     for (Index k : s.train) split.train.push_back(r.begin + k);
     for (Index k : s.validation) split.validation.push_back(r.begin + k);
@@ -389,12 +382,12 @@ TrainOutcome train_network(PgnnFeedforward<Base>& ff, const FitOptions& o, const
   progress.finish();
   if (tr.stop == StopReason::interrupted) {
     out.status = "interrupted";
-    out.message = "interrupted by SIGINT at iteration " + std::to_string(tr.iterations) +
-                  "; the best model so far (iteration " + std::to_string(tr.best_iteration) + ") was saved";
+    out.message = "interrupted by SIGINT at iteration " + std::to_string(tr.iterations) + "; the best model so far (iteration " +
+                  std::to_string(tr.best_iteration) + ") was saved";
   } else if (tr.stop == StopReason::diverged) {
     out.status = "diverged";
-    out.message = "training " + tr.message + " Setting to change: --learning-rate (now " +
-                  format_number(o.learning_rate) + "; try 10x smaller); also check --input-scale and --position-unit";
+    out.message = "training " + tr.message + " Setting to change: --learning-rate (now " + format_number(o.learning_rate) +
+                  "; try 10x smaller); also check --input-scale and --position-unit";
   }
   json::Value t = json::Value::object();
   t["lambda"] = to.lambda;
@@ -439,10 +432,10 @@ TrainOutcome train_network(PgnnFeedforward<Base>& ff, const FitOptions& o, const
 // Everything the report and the figures need.
 template <class Base>
 struct FitResult {
-  PgnnFeedforward<Base> ff, phys;         // the model written, and the physical model alone
+  PgnnFeedforward<Base> ff, phys;  // the model written, and the physical model alone
   PhysicalFit<double> fit;
   typename PgnnFeedforward<Base>::Output out, out_phys;  // over all samples
-  VectorX<double> share;  // the network's share in out (faded outside the training envelope)
+  VectorX<double> share;                                 // the network's share in out (faded outside the training envelope)
   bool trained = false;
   TrainOutcome training;
 };
@@ -561,8 +554,7 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
 
 // Step 6: the model, the figures, then the report (last: it says the run is complete).
 template <class Base>
-void write_fit_outputs(const FitOptions& o, const FitData& fd, const Split& split, const FitResult<Base>& R,
-                       json::Value& r) {
+void write_fit_outputs(const FitOptions& o, const FitData& fd, const Split& split, const FitResult<Base>& R, json::Value& r) {
   save_model(R.ff, o.out);
   json::Value files = json::Value::array();
   if (!o.plot_dir.empty()) {
@@ -626,14 +618,14 @@ int fit_summary(const FitOptions& o, const FitData& fd, const FitResult<Base>& R
     std::string s = "pgnn fit: " + o.method + " on " + std::to_string(fd.size()) + " samples of " +
                     std::to_string(fd.records.size()) + " record(s): " + detail::files_of(fd) + "\n  parameters:";
     for (std::size_t i = 0; i < names.size(); ++i) s += " " + names[i] + "=" + format_number(R.ff.zeta(Index(i)));
-    s += "\n  " + std::string(r.at("norms_on").as_string() == "test" ? "test" : "training") +
-         " samples: relative error " + format_number(100 * res_j.at("relative").as_number()) + " % (physical model: " +
-         format_number(100 * r.at("physical_fit").at("residual").at("relative").as_number()) + " %), rms " +
-         format_number(res_j.at("rms").as_number()) + ", rms f_C " + format_number(r.at("rms_fc").as_number());
+    s += "\n  " + std::string(r.at("norms_on").as_string() == "test" ? "test" : "training") + " samples: relative error " +
+         format_number(100 * res_j.at("relative").as_number()) +
+         " % (physical model: " + format_number(100 * r.at("physical_fit").at("residual").at("relative").as_number()) +
+         " %), rms " + format_number(res_j.at("rms").as_number()) + ", rms f_C " + format_number(r.at("rms_fc").as_number());
     for (const json::Value& t : r.at("test_records").as_array())
       s += "\n  test record " + t.at("file").as_string() + ": relative error " +
-           format_number(100 * t.at("residual").at("relative").as_number()) + " % (physical model: " +
-           format_number(100 * t.at("physical_residual").at("relative").as_number()) + " %)";
+           format_number(100 * t.at("residual").at("relative").as_number()) +
+           " % (physical model: " + format_number(100 * t.at("physical_residual").at("relative").as_number()) + " %)";
     if (R.trained)
       s += "\n  training: " + std::string(to_string(R.training.result.stop)) + " after " +
            std::to_string(R.training.result.iterations) + " iterations";
@@ -648,8 +640,9 @@ int fit_summary(const FitOptions& o, const FitData& fd, const FitResult<Base>& R
       std::fprintf(stderr, "pgnn fit: warning: %s; %s holds the physical model only (--keep-physical off keeps the network)\n",
                    tr.message.c_str(), o.out.c_str());
     else if (!(tr.best_iteration > 0 && tr.best_val < tr.physical_val))
-      std::fprintf(stderr, "pgnn fit: warning: the network does not beat the physical model on the validation samples "
-                           "(validation loss %.4g vs %.4g); it was kept because of --keep-physical off\n",
+      std::fprintf(stderr,
+                   "pgnn fit: warning: the network does not beat the physical model on the validation samples "
+                   "(validation loss %.4g vs %.4g); it was kept because of --keep-physical off\n",
                    tr.best_val, tr.physical_val);
   }
   if (status == "interrupted") {
@@ -699,8 +692,9 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
 // argv[1] == "fit".
 inline int run_fit(int argc, char** argv) {
   FitOptions o;
-  ArgParser p("pgnn fit", "Fits a feedforward (physical model, default PGNN or PGNN-OP) to one or more CSV logs and "
-                          "writes the model file and a JSON report.");
+  ArgParser p("pgnn fit",
+              "Fits a feedforward (physical model, default PGNN or PGNN-OP) to one or more CSV logs and "
+              "writes the model file and a JSON report.");
   add_fit_options(p, o);
   if (!p.parse(argc, argv, 2)) return kExitOk;
   finish_fit_options(p, o);

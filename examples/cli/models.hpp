@@ -112,9 +112,8 @@ int with_model(const std::string& name, F&& f) {
 // Help text: one line per model.
 inline std::string model_help() {
   std::string s;
-  std::apply([&](auto... e) {
-    ((s += "  " + std::string(decltype(e)::kName) + ": " + decltype(e)::formula() + "\n"), ...);
-  }, ModelTable{});
+  std::apply([&](auto... e) { ((s += "  " + std::string(decltype(e)::kName) + ": " + decltype(e)::formula() + "\n"), ...); },
+             ModelTable{});
   return s;
 }
 
@@ -137,13 +136,15 @@ inline void check_model_options(const ArgParser& p, const std::string& model) {
       for (const auto& s : own) applies = applies || s == opt;
       if (p.given(opt) && !applies) {
         std::string users;
-        std::apply([&](auto... x) {
-          auto add = [&](auto y) {
-            for (const auto& s : decltype(y)::options())
-              if (s == opt) users += (users.empty() ? "" : ", ") + std::string(decltype(y)::kName);
-          };
-          (add(x), ...);
-        }, ModelTable{});
+        std::apply(
+            [&](auto... x) {
+              auto add = [&](auto y) {
+                for (const auto& s : decltype(y)::options())
+                  if (s == opt) users += (users.empty() ? "" : ", ") + std::string(decltype(y)::kName);
+              };
+              (add(x), ...);
+            },
+            ModelTable{});
         p.bad(opt, "goes with --model " + users + " only");
       }
     }

@@ -105,8 +105,8 @@ public:
     const double rate = p.iteration > 0 ? p.elapsed_s / double(p.iteration) : 0.0;
     const double eta = rate * double(p.max_iterations - p.iteration);
     char buf[256];
-    std::snprintf(buf, sizeof buf, "iter %ld/%ld  train %.4e  val %.4e  best %.4e%s  elapsed %s  ETA <= %s",
-                  p.iteration, p.max_iterations, p.train_loss, p.val_loss, p.best_val, p.improved ? "*" : " ",
+    std::snprintf(buf, sizeof buf, "iter %ld/%ld  train %.4e  val %.4e  best %.4e%s  elapsed %s  ETA <= %s", p.iteration,
+                  p.max_iterations, p.train_loss, p.val_loss, p.best_val, p.improved ? "*" : " ",
                   format_duration(p.elapsed_s).c_str(), format_duration(eta).c_str());
     return buf;
   }

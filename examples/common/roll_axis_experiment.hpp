@@ -50,10 +50,10 @@ using Record = sim::SimulationRecord<double>;
 // tracks to 0.0035 deg, the encoder's quantisation (0.0119 deg / sqrt(12)).
 inline sim::PdGains<double> demo_gains() {
   sim::PdGains<double> g;
-  g.kp = 200.0;                 // V/rad: omega_n ~ 10.5 rad/s with M ~ 1.8 V s^2/rad
-  g.kd = 12.0;                  // V s/rad: damping ratio ~ 0.4 together with d
-  g.derivative_cutoff_hz = 6.0; // first-order filter on the difference of the error
-  g.derivative_of_error = true; // C(s) = kp + kd s / (1 + s / w_f) on e = theta_d - theta_m
+  g.kp = 200.0;                  // V/rad: omega_n ~ 10.5 rad/s with M ~ 1.8 V s^2/rad
+  g.kd = 12.0;                   // V s/rad: damping ratio ~ 0.4 together with d
+  g.derivative_cutoff_hz = 6.0;  // first-order filter on the difference of the error
+  g.derivative_of_error = true;  // C(s) = kp + kd s / (1 + s / w_f) on e = theta_d - theta_m
   return g;
 }
 
@@ -73,17 +73,17 @@ struct Config {
   // Data set: ILC refinement of the feedforward on the training trajectory. 0: feedback only.
   // Chosen by --select from {4, 8} (see docs/roll_axis_selection.md).
   int ilc_iterations = 8;
-  double ilc_cutoff_hz = 8.0;   // zero-phase Q filter of each ILC update (2nd order, forward-backward)
+  double ilc_cutoff_hz = 8.0;  // zero-phase Q filter of each ILC update (2nd order, forward-backward)
 
   // Training (lambda and subspace are set per feedforward).
   TrainOptions<double> train{};
 
   // Anomaly monitor: a half-sine collision torque on the evaluation trajectory.
-  double collision_time = 0.0;       // s; <= 0: in the middle of the longest constant-velocity move
-  double collision_duration = 0.15;  // s
-  double collision_amplitude = -0.8; // V (opposes a positive move; sign chosen from the move)
-  double monitor_margin = 1.25;      // threshold = margin * max |u_fb| on a collision-free run
-  double monitor_holdoff = 0.1;      // s: alarms closer than this are one event
+  double collision_time = 0.0;        // s; <= 0: in the middle of the longest constant-velocity move
+  double collision_duration = 0.15;   // s
+  double collision_amplitude = -0.8;  // V (opposes a positive move; sign chosen from the move)
+  double monitor_margin = 1.25;       // threshold = margin * max |u_fb| on a collision-free run
+  double monitor_holdoff = 0.1;       // s: alarms closer than this are one event
 
   Config() {
     gains = demo_gains();
@@ -104,9 +104,9 @@ struct Config {
 // ------------------------------------------------------------------------------------------------
 // Hyper-parameter selection: one grid point (batch size fixed) and its figures per selection seed.
 struct SelectionRow {
-  long warmup = 0;           // TrainOptions::min_iterations
-  int ilc_trials = 0;        // Config::ilc_iterations
-  double learning_rate = 0;  // Adam
+  long warmup = 0;                    // TrainOptions::min_iterations
+  int ilc_trials = 0;                 // Config::ilc_iterations
+  double learning_rate = 0;           // Adam
   std::vector<double> val_rms;        // PGNN-OP: RMS(u_hat - f) on the validation split [V]
   std::vector<double> track_rms_deg;  // PGNN-OP: tracking RMS on the selection trajectory [deg]
   std::vector<long> best_iteration;
@@ -190,9 +190,9 @@ inline VectorX<double> true_zeta(const Config& c) {
 // Data set
 struct DataSet {
   Trajectory ref;
-  Record record;              // the last (used) trial
-  Motion<double> motion;      // features: the reference theta_d, dtheta_d, ddtheta_d
-  VectorX<double> u;          // u_hat: the applied input
+  Record record;                      // the last (used) trial
+  Motion<double> motion;              // features: the reference theta_d, dtheta_d, ddtheta_d
+  VectorX<double> u;                  // u_hat: the applied input
   std::vector<double> trial_rms_deg;  // tracking RMS per ILC trial (trial 0: feedback only)
 };
 
@@ -238,10 +238,10 @@ inline DataSet make_dataset(const Plant& plant, const Trajectory& ref, const Con
 // ------------------------------------------------------------------------------------------------
 // Feedforwards and their residuals
 struct Residual {
-  Norms eps;               // of eps = u_hat - f on the test split
-  Norms moving, standstill;  // eps on the test samples where the reference moves / is at rest
-  double rms_fc = 0;       // RMS(f_C) on the test split
-  double inside = 0;       // ||P_U1 f_C|| / ||f_C|| on the training split
+  Norms eps;                  // of eps = u_hat - f on the test split
+  Norms moving, standstill;   // eps on the test samples where the reference moves / is at rest
+  double rms_fc = 0;          // RMS(f_C) on the test split
+  double inside = 0;          // ||P_U1 f_C|| / ||f_C|| on the training split
   double inside_tangent = 0;  // the same for the tangent subspace
 };
 
@@ -391,9 +391,9 @@ struct OracleFeedforward {
 // over the at-rest samples of idx (runs of consecutive at-rest samples with the same theta_d),
 // and, in `overall`, its share of the RMS over all of idx (a strict lower bound for RMS(eps)).
 struct StandstillFloor {
-  double within_dwell_rms = 0;  // over the at-rest samples
-  double overall = 0;           // the same squared error spread over all samples of idx
-  double between_dwell_rms = 0; // RMS of the dwell means of u_hat - oracle (holding force), at-rest samples
+  double within_dwell_rms = 0;   // over the at-rest samples
+  double overall = 0;            // the same squared error spread over all samples of idx
+  double between_dwell_rms = 0;  // RMS of the dwell means of u_hat - oracle (holding force), at-rest samples
 };
 inline StandstillFloor standstill_floor(const VectorX<double>& u, const VectorX<double>& oracle, const Motion<double>& m,
                                         const std::vector<Index>& idx) {
@@ -513,13 +513,13 @@ inline sim::TorquePulse<double> make_collision(const Trajectory& ref, const Conf
 }
 
 struct MonitorResult {
-  double threshold = 0;       // V
-  double calibration_max = 0; // max |u_fb| on the collision-free calibration run
+  double threshold = 0;        // V
+  double calibration_max = 0;  // max |u_fb| on the collision-free calibration run
   bool detected = false;
-  double delay_s = -1;        // first alarm after the collision start
-  int false_alarms = 0;       // events outside the collision window, collision run + second run
+  double delay_s = -1;   // first alarm after the collision start
+  int false_alarms = 0;  // events outside the collision window, collision run + second run
   long false_alarm_samples = 0;
-  double peak_during = 0;     // max |u_fb| during the collision window
+  double peak_during = 0;  // max |u_fb| during the collision window
 };
 
 // Alarm events of |u_fb| > thr in [from, to) with hold-off merging.
@@ -549,8 +549,7 @@ inline double max_abs(const std::vector<double>& v) {
 // `collision`, false alarms outside [t_c, t_c + duration + recovery) of `collision` and on the
 // whole of `second` (another collision-free trajectory).
 inline MonitorResult evaluate_monitor(const Record& calibration, const Record& collision, const Record& second,
-                                      const sim::TorquePulse<double>& pulse, const Config& c, double Ts,
-                                      double threshold = -1) {
+                                      const sim::TorquePulse<double>& pulse, const Config& c, double Ts, double threshold = -1) {
   MonitorResult m;
   m.calibration_max = max_abs(calibration.u_fb);
   m.threshold = threshold > 0 ? threshold : c.monitor_margin * m.calibration_max;
@@ -565,7 +564,8 @@ inline MonitorResult evaluate_monitor(const Record& calibration, const Record& c
   const auto during = alarm_events(collision, m.threshold, k0, k1, c.monitor_holdoff, Ts);
   m.detected = !during.empty();
   if (m.detected) m.delay_s = double(during.front() - k0) * Ts;
-  for (std::size_t k = k0; k < std::min(k1, collision.size()); ++k) m.peak_during = std::max(m.peak_during, std::abs(collision.u_fb[k]));
+  for (std::size_t k = k0; k < std::min(k1, collision.size()); ++k)
+    m.peak_during = std::max(m.peak_during, std::abs(collision.u_fb[k]));
   return m;
 }
 

@@ -54,9 +54,13 @@ struct BeltDriveModel {
   }
   static std::vector<std::string> constant_names() { return {"v_eps"}; }
   // "M" (the least inertia) is what the effects' plausibility rules compare against.
-  static std::vector<std::pair<std::string, double>> combinations(const Eigen::Ref<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& zeta) {
-    return {{"M", static_cast<double>(zeta(0))}, {"Mq", static_cast<double>(zeta(1))}, {"Fv", static_cast<double>(zeta(2))},
-            {"Fc", static_cast<double>(zeta(3))}, {"c", static_cast<double>(zeta(4))}};
+  static std::vector<std::pair<std::string, double>> combinations(
+      const Eigen::Ref<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& zeta) {
+    return {{"M", static_cast<double>(zeta(0))},
+            {"Mq", static_cast<double>(zeta(1))},
+            {"Fv", static_cast<double>(zeta(2))},
+            {"Fc", static_cast<double>(zeta(3))},
+            {"c", static_cast<double>(zeta(4))}};
   }
 };
 

@@ -8,9 +8,12 @@
 namespace pgnn {
 
 using Index = Eigen::Index;
-template <class S> using VectorX = Eigen::Matrix<S, Eigen::Dynamic, 1>;
-template <class S> using RowVectorX = Eigen::Matrix<S, 1, Eigen::Dynamic>;
-template <class S> using MatrixX = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
+template <class S>
+using VectorX = Eigen::Matrix<S, Eigen::Dynamic, 1>;
+template <class S>
+using RowVectorX = Eigen::Matrix<S, 1, Eigen::Dynamic>;
+template <class S>
+using MatrixX = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
 
 // A time-ordered record of axis motion: position, velocity and acceleration per sample.
 // Several recordings can be held back to back: `starts` lists the first sample of every record
@@ -22,9 +25,7 @@ struct Motion {
   std::vector<Index> starts{};
   Index size() const { return q.size(); }
   // True at the first sample of every record (sample 0 included).
-  bool starts_record(Index k) const noexcept {
-    return k == 0 || std::binary_search(starts.begin(), starts.end(), k);
-  }
+  bool starts_record(Index k) const noexcept { return k == 0 || std::binary_search(starts.begin(), starts.end(), k); }
 };
 
 // Records joined back to back, with their seams in `starts`.

@@ -138,8 +138,7 @@ struct HandWritten {
   Eigen::Matrix<S, 30, 30> W2;
   Eigen::Matrix<S, 30, 1> b2;
   Eigen::Matrix<S, 30, 1> w3;
-  explicit HandWritten(const pgnn::Mlp<S>& net)
-      : W1(net.W(1)), b1(net.b(1)), W2(net.W(2)), b2(net.b(2)), w3(net.w_out()) {}
+  explicit HandWritten(const pgnn::Mlp<S>& net) : W1(net.W(1)), b1(net.b(1)), W2(net.W(2)), b2(net.b(2)), w3(net.w_out()) {}
   S operator()(const S* x) const noexcept {
     const Eigen::Matrix<S, 30, 1> h1 = (W1 * Eigen::Map<const Eigen::Matrix<S, 4, 1>>(x) + b1).array().tanh().matrix();
     const Eigen::Matrix<S, 30, 1> h2 = (W2 * h1 + b2).array().tanh().matrix();
@@ -262,8 +261,10 @@ int main(int argc, char** argv) {
   add_variants<double>(v, calls, reps, npt, ovh, "double");
   add_variants<float>(v, calls, reps, npt, ovh, "float");
   if (!json) {
-    std::printf("bench_realtime: %zu calls per run, %d run(s), median of runs shown; TSC %.4f ns/tick, timer overhead %.1f ns subtracted\n",
-                calls, reps, npt, ovh * npt);
+    std::printf(
+        "bench_realtime: %zu calls per run, %d run(s), median of runs shown; TSC %.4f ns/tick, timer overhead %.1f ns "
+        "subtracted\n",
+        calls, reps, npt, ovh * npt);
     std::printf("%-7s %-72s %8s %8s %8s %9s %9s\n", "scalar", "variant", "median", "p99", "p99.9", "max", "loop");
   }
   for (const auto& var : v) {
@@ -277,11 +278,13 @@ int main(int argc, char** argv) {
     }
     const double a = median_of(md), b = median_of(p99), c = median_of(p999), d = median_of(mx), e = median_of(ml);
     if (json)
-      std::printf("{\"bench\":\"realtime\",\"variant\":\"%s\",\"scalar\":\"%s\",\"calls\":%zu,\"median_ns\":%.2f,\"p99_ns\":%.2f,"
-                  "\"p999_ns\":%.2f,\"max_ns\":%.1f,\"loop_ns\":%.2f}\n",
-                  var.name.c_str(), var.scalar.c_str(), calls, a, b, c, d, e);
+      std::printf(
+          "{\"bench\":\"realtime\",\"variant\":\"%s\",\"scalar\":\"%s\",\"calls\":%zu,\"median_ns\":%.2f,\"p99_ns\":%.2f,"
+          "\"p999_ns\":%.2f,\"max_ns\":%.1f,\"loop_ns\":%.2f}\n",
+          var.name.c_str(), var.scalar.c_str(), calls, a, b, c, d, e);
     else
-      std::printf("%-7s %-72s %6.1f ns %6.1f ns %6.1f ns %7.0f ns %7.1f ns\n", var.scalar.c_str(), var.what.c_str(), a, b, c, d, e);
+      std::printf("%-7s %-72s %6.1f ns %6.1f ns %6.1f ns %7.0f ns %7.1f ns\n", var.scalar.c_str(), var.what.c_str(), a, b, c, d,
+                  e);
   }
   return 0;
 }

@@ -109,7 +109,8 @@ double slope(const std::vector<double>& x, const std::vector<double>& y) {
 
 int main(int argc, char** argv) {
   const bool json = bench::has_flag(argc, argv, "--json");
-  const std::vector<Index> ns = bench::smoke() ? std::vector<Index>{2000, 5000, 10000} : std::vector<Index>{10000, 100000, 1000000};
+  const std::vector<Index> ns =
+      bench::smoke() ? std::vector<Index>{2000, 5000, 10000} : std::vector<Index>{10000, 100000, 1000000};
   std::vector<Result> res;
   for (Index n : ns) {
     Result r;
@@ -119,8 +120,9 @@ int main(int argc, char** argv) {
     }
     res.push_back(r);
     if (json)
-      std::printf("{\"bench\":\"scaling\",\"n\":%ld,\"fit_s\":%.5f,\"op_setup_s\":%.5f,\"epoch_s\":%.5f,\"peak_rss_bytes\":%.0f}\n", long(n), r.fit_s,
-                  r.op_s, r.epoch_s, r.rss_bytes);
+      std::printf(
+          "{\"bench\":\"scaling\",\"n\":%ld,\"fit_s\":%.5f,\"op_setup_s\":%.5f,\"epoch_s\":%.5f,\"peak_rss_bytes\":%.0f}\n",
+          long(n), r.fit_s, r.op_s, r.epoch_s, r.rss_bytes);
   }
   std::vector<double> lx, lfit, lop, lep, lrss, x, rss;
   for (const auto& r : res) {
@@ -134,8 +136,10 @@ int main(int argc, char** argv) {
   }
   const double bps = slope(x, rss);
   if (json) {
-    std::printf("{\"bench\":\"scaling_slopes\",\"fit\":%.3f,\"op_setup\":%.3f,\"epoch\":%.3f,\"peak_rss\":%.3f,\"bytes_per_sample\":%.1f}\n",
-                slope(lx, lfit), slope(lx, lop), slope(lx, lep), slope(lx, lrss), bps);
+    std::printf(
+        "{\"bench\":\"scaling_slopes\",\"fit\":%.3f,\"op_setup\":%.3f,\"epoch\":%.3f,\"peak_rss\":%.3f,\"bytes_per_sample\":%.1f}"
+        "\n",
+        slope(lx, lfit), slope(lx, lop), slope(lx, lep), slope(lx, lrss), bps);
     return 0;
   }
   std::printf("bench_scaling (each N in a fresh process; times are single runs, wall clock)\n");

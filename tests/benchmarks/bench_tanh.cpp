@@ -70,13 +70,11 @@ void bench(benchmark::State& state) {
     benchmark::DoNotOptimize(y.data());
     benchmark::ClobberMemory();
   }
-  state.counters["time/elem"] = benchmark::Counter(
-      static_cast<double>(n) * static_cast<double>(state.iterations()),
-      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["time/elem"] = benchmark::Counter(static_cast<double>(n) * static_cast<double>(state.iterations()),
+                                                   benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
-#define PGNN_TANH_BENCH(V, S)                                                    \
-  BENCHMARK_TEMPLATE(bench, V<S>, S)->Name(std::string(#S " ") + V<S>::name)->Arg(30)->Arg(7680)
+#define PGNN_TANH_BENCH(V, S) BENCHMARK_TEMPLATE(bench, V<S>, S)->Name(std::string(#S " ") + V<S>::name)->Arg(30)->Arg(7680)
 
 PGNN_TANH_BENCH(Pgnn, double);
 PGNN_TANH_BENCH(StdLoop, double);

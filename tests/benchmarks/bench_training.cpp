@@ -16,7 +16,8 @@
 // --quality: the exact run alone); --seed=S: the seed of the lambda = 0.1 trainings.
 // Flags: --json (JSON lines), --n=N samples, --dump=DIR (writes the training problem for
 // compare_pytorch.py: standardised inputs, targets, U1, zeta0, zscale, free directions, initial
-// weights), --no-train (steps only), --no-exact (skip the exact-OP step timing). PGNN_BENCH_SMOKE=1: 5,000 samples, few steps, 300 iterations.
+// weights), --no-train (steps only), --no-exact (skip the exact-OP step timing). PGNN_BENCH_SMOKE=1: 5,000 samples, few steps,
+// 300 iterations.
 // --seeds=K (default 1: nothing extra): also the lambda = 0 train-to-early-stop for seeds 1..K
 // (TrainOptions::seed sets the Glorot initial weights and the minibatch shuffle), per seed and as
 // median and min-max of seconds, iterations and validation loss; with --dump also
@@ -75,7 +76,8 @@ Problem make_problem(Index n) {
     const double c = std::sqrt(J.col(i).squaredNorm() / double(J.rows()));
     P.zscale(i) = c > 0 ? urms / c : 0;
   }
-  const auto ident = analyze_identifiability<double>(J, P.model.parameter_names(), std::vector<bool>(std::size_t(J.cols()), false));
+  const auto ident =
+      analyze_identifiability<double>(J, P.model.parameter_names(), std::vector<bool>(std::size_t(J.cols()), false));
   if (ident.nullity() > 0) {
     MatrixX<double> N = ident.null_space;
     for (Index i = 0; i < N.rows(); ++i) N.row(i) *= P.zscale(i) > 0 ? 1 / P.zscale(i) : 0;
@@ -119,7 +121,8 @@ double step_time(const Problem& P, double lambda, bool exact, long steps, int re
       b = perm[cursor++];
     }
     if (cached && g_op.op_correction != OpStaleCorrection::none) {  // as train_pgnn
-      const Index R = g_op.op_correction == OpStaleCorrection::sample ? ntr : std::max<Index>(B, Index(perm.size()) - Index(cursor) + B);
+      const Index R =
+          g_op.op_correction == OpStaleCorrection::sample ? ntr : std::max<Index>(B, Index(perm.size()) - Index(cursor) + B);
       obj.set_stale_weight(double(std::min<Index>(R, ntr)) / double(B));
     }
     obj.gradient(theta, batch, grad, exact);
@@ -231,9 +234,10 @@ void dump(const Problem& P, const std::string& dir, long seeds) {
   };
   const AdamOptions<double> a{};
   const TrainOptions<double> o{};
-  m << "{\"n_train\":" << P.split.train.size() << ",\"n_val\":" << P.split.validation.size() << ",\"n_test\":" << P.split.test.size()
-    << ",\"rank\":" << P.basis.rank << ",\"nullity\":" << P.nullD.cols() << ",\"zeta0\":" << vec(P.zeta0) << ",\"zscale\":" << vec(P.zscale)
-    << ",\"phi\":" << P.model.base.phi() << ",\"gravity\":" << P.model.base.gravity() << ",\"hidden\":[30,30],\"batch\":" << o.batch_size
+  m << "{\"n_train\":" << P.split.train.size() << ",\"n_val\":" << P.split.validation.size()
+    << ",\"n_test\":" << P.split.test.size() << ",\"rank\":" << P.basis.rank << ",\"nullity\":" << P.nullD.cols()
+    << ",\"zeta0\":" << vec(P.zeta0) << ",\"zscale\":" << vec(P.zscale) << ",\"phi\":" << P.model.base.phi()
+    << ",\"gravity\":" << P.model.base.gravity() << ",\"hidden\":[30,30],\"batch\":" << o.batch_size
     << ",\"lr\":" << a.learning_rate << ",\"beta1\":" << a.beta1 << ",\"beta2\":" << a.beta2 << ",\"eps\":" << a.epsilon
     << ",\"patience\":" << o.patience << ",\"lambda\":0.1}\n";
 }
@@ -253,29 +257,34 @@ void seed_runs(const Problem& P, long seeds, long max_it, bool json, const std::
   std::vector<double> secs, its, vals;
   if (!json) std::printf("train_pgnn lambda = 0 from start to stop, seeds 1..%ld (seed: initial weights and shuffle):\n", seeds);
   for (long s = 1; s <= seeds; ++s) {
-    const Quality q = train(P, 0.0, false, max_it, std::uint64_t(s), dir.empty() ? "" : dir + "/final_s" + std::to_string(s) + ".bin");
+    const Quality q =
+        train(P, 0.0, false, max_it, std::uint64_t(s), dir.empty() ? "" : dir + "/final_s" + std::to_string(s) + ".bin");
     secs.push_back(q.res.elapsed_s);
     its.push_back(double(q.res.iterations));
     vals.push_back(q.res.best_val);
     if (json)
-      std::printf("{\"bench\":\"train_to_stop_seed\",\"mode\":\"lambda0\",\"n\":%ld,\"seed\":%ld,\"seconds\":%.4f,\"iterations\":%ld,"
-                  "\"best_iteration\":%ld,\"val_loss\":%.6e,\"test_rms\":%.6e,\"stop\":\"%s\"}\n",
-                  long(P.rec.u.size()), s, q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms,
-                  to_string(q.res.stop));
+      std::printf(
+          "{\"bench\":\"train_to_stop_seed\",\"mode\":\"lambda0\",\"n\":%ld,\"seed\":%ld,\"seconds\":%.4f,\"iterations\":%ld,"
+          "\"best_iteration\":%ld,\"val_loss\":%.6e,\"test_rms\":%.6e,\"stop\":\"%s\"}\n",
+          long(P.rec.u.size()), s, q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms,
+          to_string(q.res.stop));
     else
-      std::printf("  seed %3ld  %7.2f s  %6ld it (best %6ld)  val loss %.4e  test RMS %.4e  %s\n", s, q.res.elapsed_s, q.res.iterations,
-                  q.res.best_iteration, q.res.best_val, q.test_rms, to_string(q.res.stop));
+      std::printf("  seed %3ld  %7.2f s  %6ld it (best %6ld)  val loss %.4e  test RMS %.4e  %s\n", s, q.res.elapsed_s,
+                  q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, to_string(q.res.stop));
     std::fflush(stdout);
   }
   const Spread t = spread(secs), i = spread(its), v = spread(vals);
   if (json)
-    std::printf("{\"bench\":\"train_to_stop_seeds\",\"mode\":\"lambda0\",\"n\":%ld,\"seeds\":%ld,\"seconds_median\":%.4f,\"seconds_min\":%.4f,"
-                "\"seconds_max\":%.4f,\"iterations_median\":%.1f,\"iterations_min\":%.0f,\"iterations_max\":%.0f,\"val_loss_median\":%.6e,"
-                "\"val_loss_min\":%.6e,\"val_loss_max\":%.6e}\n",
-                long(P.rec.u.size()), seeds, t.median, t.min, t.max, i.median, i.min, i.max, v.median, v.min, v.max);
+    std::printf(
+        "{\"bench\":\"train_to_stop_seeds\",\"mode\":\"lambda0\",\"n\":%ld,\"seeds\":%ld,\"seconds_median\":%.4f,\"seconds_min\":"
+        "%.4f,"
+        "\"seconds_max\":%.4f,\"iterations_median\":%.1f,\"iterations_min\":%.0f,\"iterations_max\":%.0f,\"val_loss_median\":%."
+        "6e,"
+        "\"val_loss_min\":%.6e,\"val_loss_max\":%.6e}\n",
+        long(P.rec.u.size()), seeds, t.median, t.min, t.max, i.median, i.min, i.max, v.median, v.min, v.max);
   else
-    std::printf("  median    %7.2f s  %6.0f it  val loss %.4e   (min-max: %.2f-%.2f s, %.0f-%.0f it, val loss %.4e-%.4e)\n", t.median,
-                i.median, v.median, t.min, t.max, i.min, i.max, v.min, v.max);
+    std::printf("  median    %7.2f s  %6.0f it  val loss %.4e   (min-max: %.2f-%.2f s, %.0f-%.0f it, val loss %.4e-%.4e)\n",
+                t.median, i.median, v.median, t.min, t.max, i.min, i.max, v.min, v.max);
 }
 
 }  // namespace
@@ -308,7 +317,8 @@ int main(int argc, char** argv) {
   if (!dir.empty()) dump(P, dir, seeds);
   if (seeds_only) {
     if (!json)
-      std::printf("bench_training: roll-axis record of %ld samples (%zu train), set-up %.2f s\n", long(n), P.split.train.size(), setup_s);
+      std::printf("bench_training: roll-axis record of %ld samples (%zu train), set-up %.2f s\n", long(n), P.split.train.size(),
+                  setup_s);
     seed_runs(P, seeds, max_it, json, dir);
     return 0;
   }
@@ -320,31 +330,39 @@ int main(int argc, char** argv) {
   const double t_ex = bench::has_flag(argc, argv, "--no-exact") ? 0.0 : step_time(P, 0.1, true, smoke ? 3 : 20, smoke ? 1 : 3);
   const std::size_t ntr = P.split.train.size();
   if (json) {
-    std::printf("{\"bench\":\"train_step\",\"n\":%ld,\"n_train\":%zu,\"batch\":256,\"ls_s\":%.4e,\"op_cached_s\":%.4e,\"op_exact_s\":%.4e}\n",
-                long(n), ntr, t_ls, t_op, t_ex);
+    std::printf(
+        "{\"bench\":\"train_step\",\"n\":%ld,\"n_train\":%zu,\"batch\":256,\"ls_s\":%.4e,\"op_cached_s\":%.4e,\"op_exact_s\":%."
+        "4e}\n",
+        long(n), ntr, t_ls, t_op, t_ex);
   } else {
-    std::printf("bench_training: roll-axis record of %ld samples (%zu train), OP rank %d, set-up %.2f s\n", long(n), ntr, P.basis.rank, setup_s);
+    std::printf("bench_training: roll-axis record of %ld samples (%zu train), OP rank %d, set-up %.2f s\n", long(n), ntr,
+                P.basis.rank, setup_s);
     std::printf("Adam minibatch step, batch 256 (median of %d runs):\n", reps);
     std::printf("  lambda = 0              %8.1f us/step  %9.0f steps/s\n", 1e6 * t_ls, 1 / t_ls);
-    std::printf("  lambda = 0.1 cached OP  %8.1f us/step  %9.0f steps/s   OP cost ratio %.2f (exact cache refresh %.2f ms)\n", 1e6 * t_op, 1 / t_op, t_op / t_ls, 1e3 * t_refresh);
-    std::printf("  lambda = 0.1 exact OP   %8.1f us/step  %9.0f steps/s   ratio to plain %.1f\n", 1e6 * t_ex, 1 / t_ex, t_ex / t_ls);
+    std::printf("  lambda = 0.1 cached OP  %8.1f us/step  %9.0f steps/s   OP cost ratio %.2f (exact cache refresh %.2f ms)\n",
+                1e6 * t_op, 1 / t_op, t_op / t_ls, 1e3 * t_refresh);
+    std::printf("  lambda = 0.1 exact OP   %8.1f us/step  %9.0f steps/s   ratio to plain %.1f\n", 1e6 * t_ex, 1 / t_ex,
+                t_ex / t_ls);
   }
   if (bench::has_flag(argc, argv, "--no-train")) return 0;
   std::vector<std::pair<std::string, Quality>> runs;
   if (!only_cached) runs.emplace_back("lambda0", train(P, 0.0, false, max_it));
-  if (!bench::has_flag(argc, argv, "--no-cached")) runs.emplace_back("lambda0.1_cached", train(P, 0.1, false, max_it, cached_seed));
+  if (!bench::has_flag(argc, argv, "--no-cached"))
+    runs.emplace_back("lambda0.1_cached", train(P, 0.1, false, max_it, cached_seed));
   if (bench::has_flag(argc, argv, "--quality")) runs.emplace_back("lambda0.1_exact", train(P, 0.1, true, max_it, cached_seed));
   if (!json) std::printf("train_pgnn from start to stop (default options):\n");
   for (const auto& [name, q] : runs) {
     if (json)
-      std::printf("{\"bench\":\"train_to_stop\",\"mode\":\"%s\",\"n\":%ld,\"seconds\":%.4f,\"iterations\":%ld,\"best_iteration\":%ld,"
-                  "\"val_loss\":%.6e,\"test_rms\":%.6e,\"rms_fc\":%.6e,\"fc_inside_U1\":%.4e,\"stop\":\"%s\"}\n",
-                  name.c_str(), long(n), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc,
-                  q.inside, to_string(q.res.stop));
+      std::printf(
+          "{\"bench\":\"train_to_stop\",\"mode\":\"%s\",\"n\":%ld,\"seconds\":%.4f,\"iterations\":%ld,\"best_iteration\":%ld,"
+          "\"val_loss\":%.6e,\"test_rms\":%.6e,\"rms_fc\":%.6e,\"fc_inside_U1\":%.4e,\"stop\":\"%s\"}\n",
+          name.c_str(), long(n), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc,
+          q.inside, to_string(q.res.stop));
     else
-      std::printf("  %-17s %7.2f s  %6ld it (best %6ld)  val loss %.4e  test RMS %.4e  RMS(f_C) %.4e  |P_U1 f_C|/|f_C| %.3e  %s\n",
-                  name.c_str(), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc, q.inside,
-                  to_string(q.res.stop));
+      std::printf(
+          "  %-17s %7.2f s  %6ld it (best %6ld)  val loss %.4e  test RMS %.4e  RMS(f_C) %.4e  |P_U1 f_C|/|f_C| %.3e  %s\n",
+          name.c_str(), q.res.elapsed_s, q.res.iterations, q.res.best_iteration, q.res.best_val, q.test_rms, q.rms_fc, q.inside,
+          to_string(q.res.stop));
   }
   if (seeds > 1) seed_runs(P, seeds, max_it, json, dir);
   return 0;

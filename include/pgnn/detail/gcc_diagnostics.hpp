@@ -7,9 +7,8 @@
 // end of the file) uses PGNN_GCC_PR105593_FILE once, after its includes: the rest of the file.
 // Clang and other compilers do not warn, so the macros are empty there.
 #if defined(__GNUC__) && !defined(__clang__)
-#define PGNN_GCC_PR105593_FILE                                  \
-  _Pragma("GCC diagnostic ignored \"-Wmaybe-uninitialized\"")   \
-  _Pragma("GCC diagnostic ignored \"-Wuninitialized\"")
+#define PGNN_GCC_PR105593_FILE \
+  _Pragma("GCC diagnostic ignored \"-Wmaybe-uninitialized\"") _Pragma("GCC diagnostic ignored \"-Wuninitialized\"")
 #define PGNN_GCC_PR105593_BEGIN _Pragma("GCC diagnostic push") PGNN_GCC_PR105593_FILE
 #define PGNN_GCC_PR105593_END _Pragma("GCC diagnostic pop")
 #else

@@ -27,16 +27,16 @@ using ParamPoint = std::array<S, 3>;
 
 template <class S>
 struct Candidate {
-  std::string name;                        // reported name (built-in: effect_name(kind))
-  std::optional<EffectKind> kind;          // effect kind (user: see `user`); empty: report-only
+  std::string name;                           // reported name (built-in: effect_name(kind))
+  std::optional<EffectKind> kind;             // effect kind (user: see `user`); empty: report-only
   std::shared_ptr<const UserEffect<S>> user;  // the definition of a user effect kind
-  int columns = 1;                         // number of linear amplitudes
-  std::vector<std::string> parameter_names;  // names of p[0..] (nonlinear parameters)
+  int columns = 1;                            // number of linear amplitudes
+  std::vector<std::string> parameter_names;   // names of p[0..] (nonlinear parameters)
   std::vector<std::string> amplitude_names;
-  std::vector<ParamPoint<S>> grid;         // parameter points searched (at least one)
-  int refine_index = -1;                   // p[refine_index] is refined by golden section (-1: none)
-  bool refine_log = false;                 // refine on a log scale (positive parameters)
-  std::vector<int> report_parameters;      // which p[] are reported (the others are settings)
+  std::vector<ParamPoint<S>> grid;     // parameter points searched (at least one)
+  int refine_index = -1;               // p[refine_index] is refined by golden section (-1: none)
+  bool refine_log = false;             // refine on a log scale (positive parameters)
+  std::vector<int> report_parameters;  // which p[] are reported (the others are settings)
   // N x columns regressor of a time-ordered record at parameter point p.
   std::function<MatrixX<S>(const Motion<S>&, const ParamPoint<S>&)> generate;
 

@@ -26,10 +26,11 @@ struct LoopSimulation {
 };
 
 template <class Base>
-LoopSimulation<typename Base::Scalar> simulate_model_loop(const AugmentedModel<Base>& model, const VectorX<typename Base::Scalar>& zeta,
-                                                          Index samples, typename Base::Scalar Ts, typename Base::Scalar q0,
-                                                          typename Base::Scalar qd0, const LoopController<typename Base::Scalar>& ctrl,
-                                                          int substeps = 10) {
+LoopSimulation<typename Base::Scalar> simulate_model_loop(const AugmentedModel<Base>& model,
+                                                          const VectorX<typename Base::Scalar>& zeta, Index samples,
+                                                          typename Base::Scalar Ts, typename Base::Scalar q0,
+                                                          typename Base::Scalar qd0,
+                                                          const LoopController<typename Base::Scalar>& ctrl, int substeps = 10) {
   using S = typename Base::Scalar;
   if (zeta.size() != model.num_params()) PGNN_THROW("simulate_model_loop: wrong number of parameters");
   if (!(Ts > S(0)) || substeps < 1) PGNN_THROW("simulate_model_loop: Ts must be > 0 and substeps >= 1");

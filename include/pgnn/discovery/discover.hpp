@@ -77,14 +77,14 @@ struct DiscoveryOptions {
   std::vector<Candidate<S>> extra_candidates;  // user candidates (a report-only one stops the loop, see candidates.hpp)
   PhysicalFitOptions<S> fit{};                 // fit.fixed: indices of the initial model held fixed
   int max_effects = 6;
-  double confirm_alpha = 0.01;                 // held-out confirmation, one-sided
-  bool refit_initial = true;                   // fit the initial model on the training rows first
-  ObservationMap<S> observation{};             // parallel filtering of model and candidate columns (optional)
-  bool refine_shapes = true;                   // refine shape parameters (sign smoothing, v_s, onsets) before each search
-  double min_share = 0.2;                      // parsimony: share of the residual beyond noise an effect must remove
-  double partial_share = 0.5;                  // below this an effect is a partial match; two in a row end the loop
-  double plausibility_se = 3;                  // a physical bound is violated beyond this many standard errors
-  GapOptions gap{};                            // the "not in the library" analysis of the final residual
+  double confirm_alpha = 0.01;      // held-out confirmation, one-sided
+  bool refit_initial = true;        // fit the initial model on the training rows first
+  ObservationMap<S> observation{};  // parallel filtering of model and candidate columns (optional)
+  bool refine_shapes = true;        // refine shape parameters (sign smoothing, v_s, onsets) before each search
+  double min_share = 0.2;           // parsimony: share of the residual beyond noise an effect must remove
+  double partial_share = 0.5;       // below this an effect is a partial match; two in a row end the loop
+  double plausibility_se = 3;       // a physical bound is violated beyond this many standard errors
+  GapOptions gap{};                 // the "not in the library" analysis of the final residual
 };
 
 // The simulation view: RMS of (simulated - measured) position for a model and its parameters.
@@ -96,34 +96,34 @@ struct FoundEffect {
   std::string name;
   std::optional<EffectKind> kind;
   ParamPoint<S> p{};
-  std::vector<NamedValue> parameters;  // reported nonlinear parameters with standard errors
-  std::vector<NamedValue> amplitudes;  // fitted linear amplitudes with standard errors
-  double p_value = 1;                  // family-wise bootstrap p-value of the step
-  double heldout_gain = 0;             // 1 - RSS_after / RSS_before on the held-out rows
-  double heldout_z = 0;                // held-out confirmation statistic (see detail::heldout_z)
+  std::vector<NamedValue> parameters;                    // reported nonlinear parameters with standard errors
+  std::vector<NamedValue> amplitudes;                    // fitted linear amplitudes with standard errors
+  double p_value = 1;                                    // family-wise bootstrap p-value of the step
+  double heldout_gain = 0;                               // 1 - RSS_after / RSS_before on the held-out rows
+  double heldout_z = 0;                                  // held-out confirmation statistic (see detail::heldout_z)
   double rms_before = 0, rms_after = 0;                  // training rows
   double heldout_rms_before = 0, heldout_rms_after = 0;  // held-out rows
   double relative_error_after = 0;                       // ||u - f_M|| / ||u|| over all rows, after
   double sim_error_before = NAN, sim_error_after = NAN;  // simulation view (if given)
   std::vector<NamedValue> base_before, base_after;       // original physical parameters
-  double share = 0;                    // share of the step's residual energy beyond noise (outside the span) it removes
-  std::string rejected_because;        // why a rejected pick was not named
+  double share = 0;              // share of the step's residual energy beyond noise (outside the span) it removes
+  std::string rejected_because;  // why a rejected pick was not named
 };
 
 // A shape parameter refined before the next search (accepted when the held-out rows confirm it).
 struct ShapeRefinement {
-  std::string parameter;               // "v_eps" (the base's), "coulomb_friction.v_eps", "one_sided_spring.q0", ...
+  std::string parameter;  // "v_eps" (the base's), "coulomb_friction.v_eps", "one_sided_spring.q0", ...
   double before = 0, after = 0;
   double rms_before = 0, rms_after = 0;  // training rows
   double heldout_z = 0, heldout_gain = 0;
   bool accepted = false;
-  int step = 0;                        // number of effects named before it
+  int step = 0;  // number of effects named before it
 };
 
 struct WeaklyIdentifiable {
   std::string name;
-  double outside_fraction = 0;         // share of the column's norm outside the model's span
-  std::string overlaps;                // the model parameters it overlaps
+  double outside_fraction = 0;  // share of the column's norm outside the model's span
+  std::string overlaps;         // the model parameters it overlaps
 };
 
 struct NotIdentifiable {
@@ -134,20 +134,20 @@ template <class Base>
 struct DiscoveryReport {
   using S = typename Base::Scalar;
   std::vector<FoundEffect<S>> effects;
-  std::vector<FoundEffect<S>> rejected;      // significant on training but not named (rejected_because says why)
+  std::vector<FoundEffect<S>> rejected;  // significant on training but not named (rejected_because says why)
   std::vector<NotIdentifiable> not_identifiable;
   std::vector<WeaklyIdentifiable> weakly_identifiable;  // testable, but mostly inside the model's span
-  std::vector<ShapeRefinement> refinements;  // shape parameters refined (accepted or not)
-  LibraryGap gap;                            // "not in the library" (gap.found) for the final residual
-  std::string stop;                          // why the loop ended
-  Localisation before, after;                // localisation of the training residual
+  std::vector<ShapeRefinement> refinements;             // shape parameters refined (accepted or not)
+  LibraryGap gap;                                       // "not in the library" (gap.found) for the final residual
+  std::string stop;                                     // why the loop ended
+  Localisation before, after;                           // localisation of the training residual
   double rms_before = 0, rms_after = 0, heldout_rms_before = 0, heldout_rms_after = 0;
   double relative_error_before = 0, relative_error_after = 0;  // all rows
   double sim_error_before = NAN, sim_error_after = NAN;
-  std::vector<NamingResult<S>> steps;        // the naming result of every step
+  std::vector<NamingResult<S>> steps;  // the naming result of every step
   AugmentedModel<Base> initial_model, model;
   VectorX<S> initial_zeta, zeta;
-  std::vector<int> fixed;                    // fixed parameter indices of the final model
+  std::vector<int> fixed;                      // fixed parameter indices of the final model
   VectorX<S> residual_before, residual_after;  // all rows, u - f_M
 };
 
@@ -202,8 +202,10 @@ PhysicalFit<S> linear_fit(const MatrixX<S>& X, const VectorX<S>& u, const Vector
     qr.setThreshold(S(1e-10));
     if (qr.rank() < A.cols()) throw Error("linear_fit: the free columns are rank deficient");
     const VectorX<S> b = qr.solve(y);
-    const MatrixX<S> Rinv = qr.matrixR().topLeftCorner(A.cols(), A.cols()).template triangularView<Eigen::Upper>().solve(
-        MatrixX<S>::Identity(A.cols(), A.cols()));
+    const MatrixX<S> Rinv = qr.matrixR()
+                                .topLeftCorner(A.cols(), A.cols())
+                                .template triangularView<Eigen::Upper>()
+                                .solve(MatrixX<S>::Identity(A.cols(), A.cols()));
     const MatrixX<S> cov = qr.colsPermutation() * (Rinv * Rinv.transpose()) * qr.colsPermutation().transpose();
     const VectorX<S> r = y - A * b;
     f.rss = r.squaredNorm();
@@ -237,9 +239,9 @@ struct LoopContext {
   Motion<S> mtr;  // the training rows, with a seam wherever they skip samples (see select_rows)
   VectorX<S> utr;
 
-  LoopContext(const Motion<S>& m_, const VectorX<S>& u_, const Split& s, const DiscoveryOptions<S>& o, const SimulationError<Base>& se)
-      : m(m_), u(u_), split(s), opt(o), simulation(se), mtr(select_rows(m_, s.train)),
-        utr(select_rows(u_, s.train)) {
+  LoopContext(const Motion<S>& m_, const VectorX<S>& u_, const Split& s, const DiscoveryOptions<S>& o,
+              const SimulationError<Base>& se)
+      : m(m_), u(u_), split(s), opt(o), simulation(se), mtr(select_rows(m_, s.train)), utr(select_rows(u_, s.train)) {
     if (u.size() != m.size()) PGNN_THROW("discover: input and motion have different lengths");
     if (s.train.size() < 20 || s.test.size() < 20) PGNN_THROW("discover: need at least 20 training and 20 held-out rows");
     if (observed() && o.observation.full.size() < m.size())
@@ -344,7 +346,8 @@ struct ShapeParameter {
 };
 
 template <class Base>
-std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, double vmax, double qrange, const std::vector<int>& fixed) {
+std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, double vmax, double qrange,
+                                             const std::vector<int>& fixed) {
   std::vector<ShapeParameter> v;
   const double slo = 1e-4 * vmax, shi = 0.3 * vmax;
   bool base_sign = false;
@@ -363,7 +366,9 @@ std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, dou
     switch (e.kind) {
       case EffectKind::coulomb_friction:
       case EffectKind::asymmetric_friction:
-      case EffectKind::configuration_dependent_friction: v.push_back({ej, 0, true, true, slo, shi, n + "v_eps"}); break;
+      case EffectKind::configuration_dependent_friction:
+        v.push_back({ej, 0, true, true, slo, shi, n + "v_eps"});
+        break;
       case EffectKind::stribeck_friction:
         v.push_back({ej, 0, true, false, 0.004 * vmax, shi, n + "v_s"});
         v.push_back({ej, 1, true, true, slo, shi, n + "v_eps"});
@@ -373,7 +378,8 @@ std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, dou
         v.push_back({ej, 0, false, false, q0 - 0.05 * qrange, q0 + 0.05 * qrange, n + "q0"});
         break;
       }
-      default: break;
+      default:
+        break;
     }
   }
   return v;
@@ -422,9 +428,17 @@ void refine_shapes(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryRe
     double x1 = b - gr * (b - a), x2 = a + gr * (b - a), f1 = rss(inv(x1), nullptr), f2 = rss(inv(x2), nullptr);
     for (int k = 0; k < cx.opt.naming.refine_iterations; ++k) {
       if (f1 < f2) {
-        b = x2; x2 = x1; f2 = f1; x1 = b - gr * (b - a); f1 = rss(inv(x1), nullptr);
+        b = x2;
+        x2 = x1;
+        f2 = f1;
+        x1 = b - gr * (b - a);
+        f1 = rss(inv(x1), nullptr);
       } else {
-        a = x1; x1 = x2; f1 = f2; x2 = a + gr * (b - a); f2 = rss(inv(x2), nullptr);
+        a = x1;
+        x1 = x2;
+        f1 = f2;
+        x2 = a + gr * (b - a);
+        f2 = rss(inv(x2), nullptr);
       }
     }
     double vb = f1 < f2 ? inv(x1) : inv(x2), fb = std::min(f1, f2);
@@ -463,7 +477,8 @@ void refine_shapes(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryRe
 
 // Tangent space of the free parameters on the training rows, with their names.
 template <class Base>
-MatrixX<typename Base::Scalar> training_tangent(const LoopContext<Base>& cx, const LoopState<Base>& st, std::vector<std::string>& names) {
+MatrixX<typename Base::Scalar> training_tangent(const LoopContext<Base>& cx, const LoopState<Base>& st,
+                                                std::vector<std::string>& names) {
   using S = typename Base::Scalar;
   const MatrixX<S> Jall = cx.tangent(st.model, st.zeta);
   std::vector<int> freei;
@@ -482,9 +497,10 @@ MatrixX<typename Base::Scalar> training_tangent(const LoopContext<Base>& cx, con
 // Standard error of a refined nonlinear parameter pi of an added candidate: linearised, jointly with
 // every free parameter of the refitted model nm.
 template <class Base>
-double nonlinear_std_error(const LoopContext<Base>& cx, const AugmentedModel<Base>& nm, const PhysicalFit<typename Base::Scalar>& nf,
-                           const std::vector<int>& nfixed, const Candidate<typename Base::Scalar>& cand,
-                           const ParamPoint<typename Base::Scalar>& p, int pi, int nl_old) {
+double nonlinear_std_error(const LoopContext<Base>& cx, const AugmentedModel<Base>& nm,
+                           const PhysicalFit<typename Base::Scalar>& nf, const std::vector<int>& nfixed,
+                           const Candidate<typename Base::Scalar>& cand, const ParamPoint<typename Base::Scalar>& p, int pi,
+                           int nl_old) {
   using S = typename Base::Scalar;
   const auto& tr = cx.split.train;
   const MatrixX<S> J1 = cx.tangent(nm, nf.zeta);
@@ -522,8 +538,9 @@ enum class AddOutcome { added, rejected, stop };
 // Add the named winner, refit, and keep it when it is plausible, explains enough of the residual
 // outside the span (parsimony) and the held-out rows confirm it.
 template <class Base>
-AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep, const NamingResult<typename Base::Scalar>& nr,
-                      const Candidate<typename Base::Scalar>& cand, int& partial_in_a_row) {
+AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep,
+                      const NamingResult<typename Base::Scalar>& nr, const Candidate<typename Base::Scalar>& cand,
+                      int& partial_in_a_row) {
   using S = typename Base::Scalar;
   const auto& tr = cx.split.train;
   const auto& ho = cx.split.test;
@@ -540,7 +557,8 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   fe.base_before = LoopContext<Base>::base_values(st.model, st.zeta, st.se);
   if (!cand.addable()) {
     // A bare column generator cannot be added to an AugmentedModel: report it and stop.
-    for (int i : cand.report_parameters) fe.parameters.push_back({cand.parameter_names[std::size_t(i)], double(sc.p[std::size_t(i)]), NAN});
+    for (int i : cand.report_parameters)
+      fe.parameters.push_back({cand.parameter_names[std::size_t(i)], double(sc.p[std::size_t(i)]), NAN});
     rep.effects.push_back(fe);
     return AddOutcome::stop;
   }
@@ -569,7 +587,8 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   fe.rms_after = rms(select_rows(r_new, tr));
   fe.heldout_rms_after = c.rms_after;
   for (int j = 0; j < cols; ++j)
-    fe.amplitudes.push_back({cand.amplitude_names[std::size_t(j)], double(nf.zeta(nl_old + j)), double(nf.std_error(nl_old + j))});
+    fe.amplitudes.push_back(
+        {cand.amplitude_names[std::size_t(j)], double(nf.zeta(nl_old + j)), double(nf.std_error(nl_old + j))});
   for (int pi : cand.report_parameters)
     fe.parameters.push_back({cand.parameter_names[std::size_t(pi)], double(sc.p[std::size_t(pi)]),
                              pi == cand.refine_index ? nonlinear_std_error(cx, nm, nf, nfixed, cand, sc.p, pi, nl_old) : 0.0});
@@ -582,14 +601,16 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   for (int i = 0; i < 3; ++i) pin.p[std::size_t(i)] = double(sc.p[std::size_t(i)]);
   pin.amplitudes = fe.amplitudes;
   for (int i = 0; i < nm.num_params(); ++i)
-    if (i < nl_old || i >= nl_old + cols) pin.model.push_back({nm.parameter_name(i), double(nf.zeta(i)), double(nf.std_error(i))});
+    if (i < nl_old || i >= nl_old + cols)
+      pin.model.push_back({nm.parameter_name(i), double(nf.zeta(i)), double(nf.std_error(i))});
   pin.q_lo = double(cx.m.q.minCoeff());
   pin.q_hi = double(cx.m.q.maxCoeff());
   pin.tolerance_se = cx.opt.plausibility_se;
   fe.rejected_because = implausible(pin);
   if (fe.rejected_because.empty() && fe.share < cx.opt.min_share)
-    fe.rejected_because = "explains only " + std::to_string(int(std::lround(100 * fe.share))) + " % of the residual beyond noise (parsimony: " +
-                          std::to_string(int(std::lround(100 * cx.opt.min_share))) + " % needed)";
+    fe.rejected_because =
+        "explains only " + std::to_string(int(std::lround(100 * fe.share))) +
+        " % of the residual beyond noise (parsimony: " + std::to_string(int(std::lround(100 * cx.opt.min_share))) + " % needed)";
   if (fe.rejected_because.empty() && fe.share < cx.opt.partial_share && partial_in_a_row >= 1)
     fe.rejected_because = "a second partial match in a row (" + std::to_string(int(std::lround(100 * fe.share))) +
                           " % of the residual beyond noise): the residual is not one of the library's kinds";
@@ -597,7 +618,8 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   if (!fe.rejected_because.empty()) {
     rep.rejected.push_back(fe);
     // A pick that fails on parsimony ends the loop: nothing left explains enough.
-    return fe.share < cx.opt.min_share || (fe.share < cx.opt.partial_share && partial_in_a_row >= 1) ? AddOutcome::stop : AddOutcome::rejected;
+    return fe.share < cx.opt.min_share || (fe.share < cx.opt.partial_share && partial_in_a_row >= 1) ? AddOutcome::stop
+                                                                                                     : AddOutcome::rejected;
   }
   partial_in_a_row = fe.share < cx.opt.partial_share ? partial_in_a_row + 1 : 0;
   st.model = nm;
@@ -653,7 +675,8 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
       int c = Base::kLinear;
       for (std::size_t j = 0; j < st.model.effects.size(); ++j) {
         const auto& ej = st.model.effects[j];
-        const bool contains = j > e && !ej.is_user() && !st.model.effects[e].is_user() && effect_contains(ej.kind, st.model.effects[e].kind);
+        const bool contains =
+            j > e && !ej.is_user() && !st.model.effects[e].is_user() && effect_contains(ej.kind, st.model.effects[e].kind);
         for (int k = 0; k < ej.columns(); ++k) frees[std::size_t(c + k)] = contains;
         c += ej.columns();
       }

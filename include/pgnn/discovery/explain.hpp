@@ -26,14 +26,14 @@ struct ExplainedEffect {
   std::shared_ptr<const UserEffect<S>> user;  // when kind == EffectKind::user
   ParamPoint<S> p{};
   double p_value = 1;
-  double fraction = 0;    // share of the (remaining) f_C energy it explains
+  double fraction = 0;  // share of the (remaining) f_C energy it explains
 };
 
 template <class S>
 struct Explanation {
   std::vector<ExplainedEffect<S>> effects;
-  double fc_rms = 0;            // RMS(f_C) on the training rows
-  double unexplained_rms = 0;   // RMS of f_C minus its fit by the named effects
+  double fc_rms = 0;           // RMS(f_C) on the training rows
+  double unexplained_rms = 0;  // RMS of f_C minus its fit by the named effects
   std::vector<NamingResult<S>> steps;
 };
 
@@ -84,7 +84,7 @@ struct Absorption {
   PgnnFeedforward<Base> before, after;
   Explanation<S> explanation;
   double fc_rms_before = 0, fc_rms_after = 0;  // RMS(f_C) on the training rows
-  double shrink = 0;                            // 1 - after / before
+  double shrink = 0;                           // 1 - after / before
   TrainResult training;
   std::vector<std::string> added;
 };
@@ -92,8 +92,9 @@ struct Absorption {
 // Adds the effects of an explanation (built-in and user kinds) to ff's physical model, refits it on the training
 // rows of split and retrains the PGNN with the same options.
 template <class Base>
-Absorption<Base> absorb(const PgnnFeedforward<Base>& ff, const Explanation<typename Base::Scalar>& ex, const Motion<typename Base::Scalar>& m,
-                        const VectorX<typename Base::Scalar>& u, const Split& split, const TrainOptions<typename Base::Scalar>& topt,
+Absorption<Base> absorb(const PgnnFeedforward<Base>& ff, const Explanation<typename Base::Scalar>& ex,
+                        const Motion<typename Base::Scalar>& m, const VectorX<typename Base::Scalar>& u, const Split& split,
+                        const TrainOptions<typename Base::Scalar>& topt,
                         const PhysicalFitOptions<typename Base::Scalar>& fopt = {}) {
   using S = typename Base::Scalar;
   Absorption<Base> a;

@@ -24,8 +24,8 @@ namespace pgnn::discovery {
 struct GapBin {
   double lo = 0, hi = 0, centre = 0;  // range and median of the variable in the bin
   Index samples = 0;
-  double mean = 0;                    // mean residual
-  double half_width = 0;              // half width of the confidence band of the mean
+  double mean = 0;        // mean residual
+  double half_width = 0;  // half width of the confidence band of the mean
 };
 
 struct GapOptions {
@@ -37,11 +37,11 @@ struct GapOptions {
 
 struct LibraryGap {
   bool found = false;
-  std::string variable;      // q | qd | qdd | sign_qd | time (the strongest dependence)
-  double z = 0;              // its normal score
+  std::string variable;  // q | qd | qdd | sign_qd | time (the strongest dependence)
+  double z = 0;          // its normal score
   double z_critical = 0;
-  std::vector<std::pair<std::string, double>> scores;  // every variable's normal score
-  std::vector<GapBin> bins;  // the residual's shape against `variable`
+  std::vector<std::pair<std::string, double>> scores;   // every variable's normal score
+  std::vector<GapBin> bins;                             // the residual's shape against `variable`
   std::vector<std::pair<std::string, double>> closest;  // library kinds by share of the residual they explain
   double residual_rms = 0, noise_std = 0;
   std::string message() const {
@@ -136,8 +136,8 @@ inline std::string library_gap_csv(const LibraryGap& g) {
   os.precision(9);
   os << g.variable << ",mean,lower,upper,lo,hi,samples\n";
   for (const auto& b : g.bins)
-    os << b.centre << "," << b.mean << "," << b.mean - b.half_width << "," << b.mean + b.half_width << "," << b.lo << "," << b.hi << ","
-       << b.samples << "\n";
+    os << b.centre << "," << b.mean << "," << b.mean - b.half_width << "," << b.mean + b.half_width << "," << b.lo << "," << b.hi
+       << "," << b.samples << "\n";
   return os.str();
 }
 

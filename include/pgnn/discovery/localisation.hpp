@@ -23,12 +23,12 @@
 namespace pgnn::discovery {
 
 struct Region {
-  std::string variable;  // time | q | sign_qd | log_abs_qd | qdd
-  double lo = 0, hi = 0; // range of the variable (time in samples of the record, or s if Ts given)
+  std::string variable;   // time | q | sign_qd | log_abs_qd | qdd
+  double lo = 0, hi = 0;  // range of the variable (time in samples of the record, or s if Ts given)
   Index samples = 0;
-  double mean = 0;       // mean residual in the region
-  double rms = 0;        // RMS residual in the region
-  double z = 0;          // mean / standard error
+  double mean = 0;  // mean residual in the region
+  double rms = 0;   // RMS residual in the region
+  double z = 0;     // mean / standard error
 };
 
 struct LocalisationOptions {
@@ -39,10 +39,10 @@ struct LocalisationOptions {
 };
 
 struct Localisation {
-  double noise_std = 0;      // estimated from the data
+  double noise_std = 0;  // estimated from the data
   double residual_rms = 0;
-  double tau = 1;            // integrated autocorrelation time of the noise [samples]: long-run variance / noise_std^2
-  Index noise_block = 1;     // block length [samples] at which the long-run variance was read
+  double tau = 1;         // integrated autocorrelation time of the noise [samples]: long-run variance / noise_std^2
+  Index noise_block = 1;  // block length [samples] at which the long-run variance was read
   double z_critical = 0;
   std::vector<Region> regions;  // significant regions, by |z| descending
 };
@@ -53,25 +53,27 @@ inline double normal_quantile(double p) {
   // Acklam's rational approximation refined by one Newton step; |error| < 1e-12.
   if (p <= 0) return -1e300;
   if (p >= 1) return 1e300;
-  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
-                             1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00};
-  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-                             6.680131188771972e+01, -1.328068155288572e+01};
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,  -2.759285104469687e+02,
+                             1.383577518672690e+02,  -3.066479806614716e+01, 2.506628277459239e+00};
+  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02, 6.680131188771972e+01,
+                             -1.328068155288572e+01};
   static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
-                             -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00};
+                             -2.549732539343734e+00, 4.374664141464968e+00,  2.938163982698783e+00};
   static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00};
   const double pl = 0.02425;
   double x;
   if (p < pl) {
     const double q = std::sqrt(-2 * std::log(p));
-    x = (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
+    x = (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+        ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
   } else if (p <= 1 - pl) {
     const double q = p - 0.5, r = q * q;
     x = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
         (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
   } else {
     const double q = std::sqrt(-2 * std::log(1 - p));
-    x = -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
+    x = -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+        ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
   }
   const double e = 0.5 * std::erfc(-x / std::sqrt(2.0)) - p;
   const double u = e * std::sqrt(2 * 3.14159265358979323846) * std::exp(x * x / 2);
@@ -102,9 +104,9 @@ inline double robust_std(std::vector<double> x) {
 
 // Noise of a residual in time order, for correlated (filtered, AR) noise and a smooth model error.
 struct NoiseEstimate {
-  double sigma = 0;     // marginal standard deviation
-  double lrv = 0;       // long-run variance: n Var(mean of n consecutive samples) for large n
-  Index block = 1;      // block length used
+  double sigma = 0;  // marginal standard deviation
+  double lrv = 0;    // long-run variance: n Var(mean of n consecutive samples) for large n
+  Index block = 1;   // block length used
   double tau() const { return sigma > 0 ? std::max(1.0, lrv / (sigma * sigma)) : 1.0; }
 };
 
@@ -225,9 +227,12 @@ Localisation localise(const VectorX<S>& r, const Motion<S>& m, const Localisatio
       region(var, lo, hi, idx);
     }
   };
-  binned("q", [&](Index k) { return double(m.q(k)); }, true);
-  binned("log_abs_qd", [&](Index k) { return m.qd(k) != S(0) ? std::log10(std::abs(double(m.qd(k)))) : -INFINITY; }, true);
-  binned("qdd", [&](Index k) { return double(m.qdd(k)); }, true);
+  binned(
+      "q", [&](Index k) { return double(m.q(k)); }, true);
+  binned(
+      "log_abs_qd", [&](Index k) { return m.qd(k) != S(0) ? std::log10(std::abs(double(m.qd(k)))) : -INFINITY; }, true);
+  binned(
+      "qdd", [&](Index k) { return double(m.qdd(k)); }, true);
   for (int sgn : {-1, 0, 1}) {
     std::vector<Index> idx;
     for (Index k = 0; k < n; ++k)
@@ -237,7 +242,8 @@ Localisation localise(const VectorX<S>& r, const Motion<S>& m, const Localisatio
   out.z_critical = detail::normal_quantile(1 - o.alpha / (2.0 * double(std::max<std::size_t>(1, all.size()))));
   for (const auto& g : all)
     if (std::abs(g.z) > out.z_critical) out.regions.push_back(g);
-  std::sort(out.regions.begin(), out.regions.end(), [](const Region& a, const Region& b) { return std::abs(a.z) > std::abs(b.z); });
+  std::sort(out.regions.begin(), out.regions.end(),
+            [](const Region& a, const Region& b) { return std::abs(a.z) > std::abs(b.z); });
   return out;
 }
 

@@ -35,14 +35,14 @@
 namespace pgnn::discovery {
 
 struct NamingOptions {
-  double alpha = 0.01;       // family-wise, per step (the loop stops at the first non-significant step)
-  int replicates = 199;      // bootstrap replicates; p >= 1 / (replicates + 1)
-  Index block_length = 0;    // 0: 4 x the integrated autocorrelation time, at least 10
+  double alpha = 0.01;         // family-wise, per step (the loop stops at the first non-significant step)
+  int replicates = 199;        // bootstrap replicates; p >= 1 / (replicates + 1)
+  Index block_length = 0;      // 0: 4 x the integrated autocorrelation time, at least 10
   double detect_alpha = 0.01;  // identifiability: f sqrt(N / tau) > z(1 - detect_alpha / 2)
   double weak_fraction = 0.5;  // testable but less than this share outside the span: "weakly identifiable"
   std::uint64_t seed = 12345;
   int refine_iterations = 30;
-  int null_cleanup = 3;      // candidates removed from the residual before it is resampled
+  int null_cleanup = 3;  // candidates removed from the residual before it is resampled
 };
 
 template <class S>
@@ -50,31 +50,31 @@ struct CandidateScore {
   int candidate = -1;
   std::string name;
   bool identifiable = true;
-  std::string absorbed_by;        // when not identifiable (or weakly: the parameters it overlaps)
-  double outside_fraction = 1;    // best ||P_perp C|| / ||C|| over the grid (min over columns)
-  bool weak = false;              // testable, but outside_fraction < weak_fraction at the best point
-  ParamPoint<S> p{};              // best parameter point
-  double fraction = 0;            // share of the projected residual's energy removed
-  double gain = 0;                // error removed (sum of squares) on the training rows
-  double z = 0;                   // fraction / bootstrap median
-  double score = 0;               // (fraction - its own 1 - alpha bootstrap quantile) / columns
-  double p_value = 1;             // own (max over its grid) bootstrap p-value
+  std::string absorbed_by;            // when not identifiable (or weakly: the parameters it overlaps)
+  double outside_fraction = 1;        // best ||P_perp C|| / ||C|| over the grid (min over columns)
+  bool weak = false;                  // testable, but outside_fraction < weak_fraction at the best point
+  ParamPoint<S> p{};                  // best parameter point
+  double fraction = 0;                // share of the projected residual's energy removed
+  double gain = 0;                    // error removed (sum of squares) on the training rows
+  double z = 0;                       // fraction / bootstrap median
+  double score = 0;                   // (fraction - its own 1 - alpha bootstrap quantile) / columns
+  double p_value = 1;                 // own (max over its grid) bootstrap p-value
   std::vector<bool> column_absorbed;  // per amplitude column at the best point
 };
 
 template <class S>
 struct NamingResult {
   std::vector<CandidateScore<S>> scores;
-  int winner = -1;                // index into scores, or -1: nothing significant
+  int winner = -1;  // index into scores, or -1: nothing significant
   double family_p = 1;
   double family_statistic = 0;
-  double family_critical = 0;     // 1 - alpha bootstrap quantile of the family statistic
+  double family_critical = 0;  // 1 - alpha bootstrap quantile of the family statistic
   Index block_length = 0;
   int replicates = 0;
-  double span_tolerance = 0;      // outside fraction a column needs to be testable (see NamingOptions)
-  double residual_energy = 0;     // ||P_perp r||^2 on the training rows
-  double noise_energy = 0;        // its expectation under noise alone: (N - rank) sigma^2, sigma of the
-                                  // residual with the best candidates' fits removed
+  double span_tolerance = 0;   // outside fraction a column needs to be testable (see NamingOptions)
+  double residual_energy = 0;  // ||P_perp r||^2 on the training rows
+  double noise_energy = 0;     // its expectation under noise alone: (N - rank) sigma^2, sigma of the
+                               // residual with the best candidates' fits removed
   double excess() const { return residual_energy - noise_energy; }
 };
 
@@ -167,8 +167,8 @@ template <class S>
 MatrixX<S> candidate_columns(const Candidate<S>& c, const Motion<S>& m, const std::vector<Index>& rows, const ParamPoint<S>& p) {
   const MatrixX<S> C = c.generate(m, p);
   if (C.rows() != m.size() || C.cols() != c.columns)
-    PGNN_THROW("candidate '" + c.name + "': the generator returned " + std::to_string(C.rows()) + " x " + std::to_string(C.cols()) +
-                ", expected " + std::to_string(m.size()) + " x " + std::to_string(c.columns));
+    PGNN_THROW("candidate '" + c.name + "': the generator returned " + std::to_string(C.rows()) + " x " +
+               std::to_string(C.cols()) + ", expected " + std::to_string(m.size()) + " x " + std::to_string(c.columns));
   if (!C.allFinite()) PGNN_THROW("candidate '" + c.name + "': the generator returned non-finite values");
   return select_rows(C, rows);
 }
@@ -264,7 +264,8 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
   // inflate the null distribution of the first.
   int best = -1;
   for (std::size_t c = 0; c < res.scores.size(); ++c)
-    if (res.scores[c].identifiable && (best < 0 || res.scores[c].fraction > res.scores[std::size_t(best)].fraction)) best = int(c);
+    if (res.scores[c].identifiable && (best < 0 || res.scores[c].fraction > res.scores[std::size_t(best)].fraction))
+      best = int(c);
   if (best < 0 || !(rr > 0)) return res;
   VectorX<S> r0 = rp;
   for (int it = 0; it < o.null_cleanup; ++it) {
@@ -282,9 +283,10 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
     if (!qb) break;
     r0 -= (*qb) * (qb->transpose() * r0);
   }
-  const Index L = o.block_length > 0 ? o.block_length
-                                     : std::min<Index>(std::max<Index>(10, Index(std::ceil(4 * integrated_autocorrelation_time(r0)))),
-                                                       std::max<Index>(1, N / 10));
+  const Index L = o.block_length > 0
+                      ? o.block_length
+                      : std::min<Index>(std::max<Index>(10, Index(std::ceil(4 * integrated_autocorrelation_time(r0)))),
+                                        std::max<Index>(1, N / 10));
   res.block_length = L;
   res.replicates = o.replicates;
 
@@ -393,9 +395,17 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
       double x1 = bnd - gr * (bnd - a), x2 = a + gr * (bnd - a), f1 = f(x1), f2 = f(x2);
       for (int k = 0; k < o.refine_iterations; ++k) {
         if (f1 > f2) {
-          bnd = x2; x2 = x1; f2 = f1; x1 = bnd - gr * (bnd - a); f1 = f(x1);
+          bnd = x2;
+          x2 = x1;
+          f2 = f1;
+          x1 = bnd - gr * (bnd - a);
+          f1 = f(x1);
         } else {
-          a = x1; x1 = x2; f1 = f2; x2 = a + gr * (bnd - a); f2 = f(x2);
+          a = x1;
+          x1 = x2;
+          f1 = f2;
+          x2 = a + gr * (bnd - a);
+          f2 = f(x2);
         }
       }
       const double xb = f1 > f2 ? x1 : x2, fb = std::max(f1, f2);

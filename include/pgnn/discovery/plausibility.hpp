@@ -21,12 +21,12 @@ struct NamedValue {
 };
 
 struct PlausibilityInput {
-  std::optional<EffectKind> kind;          // empty: a report-only candidate (always plausible)
-  std::array<double, 3> p{};               // the effect's nonlinear parameters
-  std::vector<NamedValue> amplitudes;      // fitted amplitudes with standard errors
-  std::vector<NamedValue> model;           // every other parameter of the fitted model, by name
-  double q_lo = 0, q_hi = 0;               // position range of the record
-  double tolerance_se = 3;                 // a bound counts as violated beyond this many standard errors
+  std::optional<EffectKind> kind;      // empty: a report-only candidate (always plausible)
+  std::array<double, 3> p{};           // the effect's nonlinear parameters
+  std::vector<NamedValue> amplitudes;  // fitted amplitudes with standard errors
+  std::vector<NamedValue> model;       // every other parameter of the fitted model, by name
+  double q_lo = 0, q_hi = 0;           // position range of the record
+  double tolerance_se = 3;             // a bound counts as violated beyond this many standard errors
 };
 
 namespace detail {

@@ -22,9 +22,9 @@ namespace pgnn::discovery {
 struct PreprocessOptions {
   int order = 4;
   double cutoff_hz = 100;
-  std::size_t edge = 50;   // samples dropped at each edge (before decimation)
+  std::size_t edge = 50;  // samples dropped at each edge (before decimation)
   int decimation = 10;
-  double input_gain = 1;   // force = input_gain * u
+  double input_gain = 1;      // force = input_gain * u
   bool filter_input = false;  // filter u with the same zero-phase low-pass (parallel filtering)
   double min_speed = 0;       // drop rows with |qd| below this (standstill: stiction, not inverse dynamics)
   // The published IDIM-LS procedure (Script_IDIM_LS.m of the EMPS benchmark), see idim_ls_preprocessing():
@@ -53,9 +53,9 @@ inline PreprocessOptions idim_ls_preprocessing(double input_gain = 1) {
 
 struct PreprocessedRecord {
   Motion<double> m;
-  VectorX<double> u;           // force (input_gain * logged input)
-  std::vector<Index> source;   // original sample index of every row
-  double Ts = 0;               // sample time after decimation
+  VectorX<double> u;                   // force (input_gain * logged input)
+  std::vector<Index> source;           // original sample index of every row
+  double Ts = 0;                       // sample time after decimation
   ObservationMap<double> observation;  // set with parallel_decimation: pass it in DiscoveryOptions::observation
 };
 
@@ -96,7 +96,9 @@ inline PreprocessedRecord preprocess_position_log(const std::vector<double>& q_m
     r.m = Motion<double>{pick(dq), pick(dqd), pick(dqdd)};
     r.u = pick(du);
     r.Ts = Ts * o.decimation;
-    const auto to_eigen = [](const std::vector<double>& x) { return VectorX<double>(Eigen::Map<const VectorX<double>>(x.data(), Index(x.size()))); };
+    const auto to_eigen = [](const std::vector<double>& x) {
+      return VectorX<double>(Eigen::Map<const VectorX<double>>(x.data(), Index(x.size())));
+    };
     r.observation.full = Motion<double>{to_eigen(qi), to_eigen(qdi), to_eigen(qddi)};
     const int factor = o.decimation;
     r.observation.apply = [keep, factor](const VectorX<double>& col) {
@@ -183,7 +185,8 @@ template <class Base>
 SimulationError<Base> emps_simulation_error(const EmpsLog& l, const EmpsController& c = {}) {
   return [l, c](const AugmentedModel<Base>& md, const VectorX<double>& z) {
     const VectorX<double> qref = Eigen::Map<const VectorX<double>>(l.q_ref.data(), Index(l.q_ref.size()));
-    const auto sim = simulate_model_loop(md, z, Index(l.q_ref.size()), l.Ts, l.q_meas[0], 0.0, emps_controller<double>(qref, l.Ts, c), 4);
+    const auto sim =
+        simulate_model_loop(md, z, Index(l.q_ref.size()), l.Ts, l.q_meas[0], 0.0, emps_controller<double>(qref, l.Ts, c), 4);
     double s = 0;
     for (Index k = 0; k < sim.q.size(); ++k) s += std::pow(sim.q(k) - l.q_meas[std::size_t(k)], 2);
     return std::sqrt(s / double(sim.q.size()));

@@ -21,9 +21,9 @@ struct HiddenEffect {
 struct SyntheticOptions {
   Index samples = 3000;
   double Ts = 0.01;
-  double range = 1.2;          // peak |q|
-  double noise_std = 0.05;     // marginal std of the AR(1) input noise
-  double noise_ar = 0.5;       // AR(1) coefficient (autocorrelated noise)
+  double range = 1.2;       // peak |q|
+  double noise_std = 0.05;  // marginal std of the AR(1) input noise
+  double noise_ar = 0.5;    // AR(1) coefficient (autocorrelated noise)
   double M = 2.0, Fv = 1.0, Fc = 0.3, offset = 0.1, v_eps = 0.0;
   std::uint64_t seed = 1;
 };

@@ -47,8 +47,8 @@ struct Envelope {
 // physical model; fading at the envelope's edge kept it no worse.
 template <class S>
 struct FadeOptions {
-  S envelope_margin = S(0);     // fraction of each range's width
-  S fade_time = S(0.2);         // [s] the network's share ramps 1 -> 0 (and back) over this time
+  S envelope_margin = S(0);  // fraction of each range's width
+  S fade_time = S(0.2);      // [s] the network's share ramps 1 -> 0 (and back) over this time
 };
 
 // The network's share per sample of a time-ordered record (sample time Ts): it ramps by

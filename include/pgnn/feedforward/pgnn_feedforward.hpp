@@ -29,15 +29,15 @@ struct PgnnFeedforward {
   using Model = AugmentedModel<Base>;
 
   Model model;
-  VectorX<S> zeta;                     // physical parameters, physical units: see model.parameter_names()
-  Mlp<S> net;                          // empty: physical model only
+  VectorX<S> zeta;  // physical parameters, physical units: see model.parameter_names()
+  Mlp<S> net;       // empty: physical model only
   Standardizer<S> standardizer = Standardizer<S>::identity(kPhysicsGuidedInputs);
-  S lambda = S(0);                     // OP weight used in training (recorded)
+  S lambda = S(0);  // OP weight used in training (recorded)
   OpSubspace subspace = OpSubspace::regressor;
-  S sample_time = S(0);                // [s]
+  S sample_time = S(0);  // [s]
   Envelope<S> envelope;
   Provenance provenance;
-  std::string method = "physical";     // physical | pgnn-ls | pgnn-op
+  std::string method = "physical";  // physical | pgnn-ls | pgnn-op
 
   struct Output {
     VectorX<S> f, f_M, f_C;

@@ -17,13 +17,13 @@ namespace pgnn {
 template <class S>
 struct Identifiability {
   std::vector<std::string> names;
-  std::vector<bool> fixed;          // parameters held at known values (not analysed)
-  int num_free = 0;                 // parameters analysed
+  std::vector<bool> fixed;  // parameters held at known values (not analysed)
+  int num_free = 0;         // parameters analysed
   int rank = 0;
-  VectorX<S> singular_values;       // of the column-normalised Jacobian of the free parameters
-  MatrixX<S> null_space;            // p x (num_free - rank), unit directions in parameter units
-  std::vector<bool> identifiable;   // per parameter: unaffected by every free direction
-  std::vector<bool> zero_column;    // per parameter: the data do not excite it at all
+  VectorX<S> singular_values;      // of the column-normalised Jacobian of the free parameters
+  MatrixX<S> null_space;           // p x (num_free - rank), unit directions in parameter units
+  std::vector<bool> identifiable;  // per parameter: unaffected by every free direction
+  std::vector<bool> zero_column;   // per parameter: the data do not excite it at all
 
   int nullity() const noexcept { return num_free - rank; }
   bool full_rank() const noexcept { return nullity() == 0; }
@@ -60,8 +60,7 @@ struct Identifiability {
 // J: N x p Jacobian of f_M with respect to zeta. Fixed parameters are excluded from the analysis.
 template <class S>
 Identifiability<S> analyze_identifiability(const MatrixX<S>& J, const std::vector<std::string>& names,
-                                           const std::vector<bool>& fixed = {},
-                                           S rtol = default_rank_tolerance<S>()) {
+                                           const std::vector<bool>& fixed = {}, S rtol = default_rank_tolerance<S>()) {
   const Index p = J.cols();
   Identifiability<S> id;
   id.names = names;

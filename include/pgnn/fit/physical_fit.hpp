@@ -29,20 +29,20 @@ namespace pgnn {
 
 template <class S>
 struct PhysicalFitOptions {
-  std::vector<int> fixed;                      // indices of zeta held at their initial value
-  bool nonnegative = true;                     // keep the model's non-negative parameters >= 0
+  std::vector<int> fixed;   // indices of zeta held at their initial value
+  bool nonnegative = true;  // keep the model's non-negative parameters >= 0
   int max_iterations = 100;
   S tolerance = std::numeric_limits<S>::epsilon() * S(100);
   S rank_rtol = default_rank_tolerance<S>();
-  std::vector<VectorX<S>> zn_candidates;       // extra starting points for zeta_n
-  bool allow_structural_nullity = true;        // the model's known free directions are not an error
+  std::vector<VectorX<S>> zn_candidates;  // extra starting points for zeta_n
+  bool allow_structural_nullity = true;   // the model's known free directions are not an error
 };
 
 template <class S>
 struct PhysicalFit {
   VectorX<S> zeta;
-  VectorX<S> std_error;          // +inf where not identifiable, 0 where fixed or at its bound
-  std::vector<bool> at_bound;    // per parameter: held at its bound (0) by the non-negativity
+  VectorX<S> std_error;        // +inf where not identifiable, 0 where fixed or at its bound
+  std::vector<bool> at_bound;  // per parameter: held at its bound (0) by the non-negativity
   S rss = S(0);
   S rms = S(0);
   Index samples = 0;
@@ -181,7 +181,7 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
   const int allowed = opt.allow_structural_nullity ? Base::kStructuralNullity : 0;
   if (out.identifiability.nullity() > allowed)
     PGNN_THROW("fit_physical: the data cannot identify the physical model (" + out.identifiability.report() +
-                "). Record more varied motion, fix known parameters, or drop the unexcited terms.");
+               "). Record more varied motion, fix known parameters, or drop the unexcited terms.");
   out.zeta = zeta;
   out.rss = rss;
   out.samples = m.size();

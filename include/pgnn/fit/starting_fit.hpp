@@ -27,8 +27,7 @@ namespace pgnn {
 template <class Base>
 VectorX<typename Base::Scalar> starting_point(const AugmentedModel<Base>& /*model*/, const Motion<typename Base::Scalar>& /*m*/,
                                               const VectorX<typename Base::Scalar>& /*u*/,
-                                              const VectorX<typename Base::Scalar>& zeta0,
-                                              const std::vector<int>& /*fixed*/) {
+                                              const VectorX<typename Base::Scalar>& zeta0, const std::vector<int>& /*fixed*/) {
   return zeta0;
 }
 

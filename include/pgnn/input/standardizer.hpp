@@ -26,9 +26,7 @@ struct Standardizer {
   }
   static Standardizer identity(Index n) { return Standardizer{VectorX<S>::Zero(n), VectorX<S>::Ones(n)}; }
 
-  MatrixX<S> apply(const MatrixX<S>& X) const {
-    return ((X.colwise() - mean).array().colwise() / scale.array()).matrix();
-  }
+  MatrixX<S> apply(const MatrixX<S>& X) const { return ((X.colwise() - mean).array().colwise() / scale.array()).matrix(); }
   template <class In, class Out>
   void apply_one(const In& x, Out& out) const noexcept {
     for (Index i = 0; i < mean.size(); ++i) out[i] = (x[i] - mean(i)) / scale(i);

@@ -56,14 +56,12 @@ inline void write_file_atomic(const std::string& path, const std::string& conten
   int fd = -1;
   // O_EXCL: never reuse a stale temp file left by a crashed process with the same pid.
   for (int attempt = 0; attempt < 100 && fd < 0; ++attempt) {
-    tmp = path + ".tmp." + std::to_string(static_cast<long>(::getpid())) + "." +
-          std::to_string(counter++);
+    tmp = path + ".tmp." + std::to_string(static_cast<long>(::getpid())) + "." + std::to_string(counter++);
     fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     if (fd < 0 && errno != EEXIST) break;
   }
   if (fd < 0) {
-    throw Error(fail_prefix + "cannot create temporary file '" + tmp + "': " +
-                detail::errno_text(errno));
+    throw Error(fail_prefix + "cannot create temporary file '" + tmp + "': " + detail::errno_text(errno));
   }
   auto fail = [&](const char* step, int e) {
     if (fd >= 0) ::close(fd);
@@ -116,9 +114,8 @@ inline void make_directories(const std::string& dir) {
 
 // Reads a whole file; rejects files larger than `max_bytes` before allocating for them.
 inline std::string read_text_file(const std::string& path, std::size_t max_bytes) {
-  const std::string limit_text = max_bytes % (1024 * 1024) == 0
-                                     ? std::to_string(max_bytes / (1024 * 1024)) + " MiB"
-                                     : std::to_string(max_bytes) + " bytes";
+  const std::string limit_text =
+      max_bytes % (1024 * 1024) == 0 ? std::to_string(max_bytes / (1024 * 1024)) + " MiB" : std::to_string(max_bytes) + " bytes";
   std::error_code ec;
   const auto status = std::filesystem::status(path, ec);
   if (ec) throw Error(path + ": cannot open file: " + ec.message());
@@ -126,8 +123,7 @@ inline std::string read_text_file(const std::string& path, std::size_t max_bytes
   if (std::filesystem::is_regular_file(status)) {
     const auto size = std::filesystem::file_size(path, ec);
     if (!ec && size > max_bytes) {
-      throw Error(path + ": file is too large (" + std::to_string(size) + " bytes, limit " +
-                  limit_text + ")");
+      throw Error(path + ": file is too large (" + std::to_string(size) + " bytes, limit " + limit_text + ")");
     }
   }
   std::FILE* f = std::fopen(path.c_str(), "rb");

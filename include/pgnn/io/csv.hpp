@@ -29,9 +29,7 @@ struct Table {
   std::string source;
 
   std::size_t rows() const { return columns.empty() ? 0 : columns.front().size(); }
-  bool has(const std::string& name) const {
-    return std::find(names.begin(), names.end(), name) != names.end();
-  }
+  bool has(const std::string& name) const { return std::find(names.begin(), names.end(), name) != names.end(); }
   const std::vector<double>& column(const std::string& name) const {
     const auto it = std::find(names.begin(), names.end(), name);
     if (it == names.end()) {
@@ -185,16 +183,13 @@ inline Table read_file(const std::string& path, const Options& options = {}) {
 // Checks that `t` increases strictly with a uniform step (each step within rel_tol of the median
 // step) and returns the median step. Errors name the 1-based data row and its file line, which is
 // row + 1 for tables from csv::read (one header line, no blank lines).
-inline double check_uniform_time(const std::vector<double>& t, const std::string& source,
-                                 const std::string& column, double rel_tol = 0.01) {
+inline double check_uniform_time(const std::vector<double>& t, const std::string& source, const std::string& column,
+                                 double rel_tol = 0.01) {
   const std::string prefix = source + ": column " + detail::excerpt(column) + ": ";
-  const auto row = [](std::size_t i) {
-    return "data row " + std::to_string(i + 1) + " (line " + std::to_string(i + 2) + ")";
-  };
+  const auto row = [](std::size_t i) { return "data row " + std::to_string(i + 1) + " (line " + std::to_string(i + 2) + ")"; };
   if (!(rel_tol >= 0.0)) throw Error(prefix + "check_uniform_time: rel_tol must be >= 0");
   if (t.size() < 2) {
-    throw Error(prefix + "expected at least 2 samples to determine the sample time, got " +
-                std::to_string(t.size()));
+    throw Error(prefix + "expected at least 2 samples to determine the sample time, got " + std::to_string(t.size()));
   }
   std::vector<double> steps(t.size() - 1);
   for (std::size_t i = 1; i < t.size(); ++i) {
@@ -203,12 +198,11 @@ inline double check_uniform_time(const std::vector<double>& t, const std::string
       throw Error(prefix + "expected a finite time at " + row(bad) + ", got " + detail::format_double(t[bad]));
     }
     if (t[i] == t[i - 1]) {
-      throw Error(prefix + "duplicated time " + detail::format_double(t[i]) + " at " + row(i) +
-                  " (same as the previous row)");
+      throw Error(prefix + "duplicated time " + detail::format_double(t[i]) + " at " + row(i) + " (same as the previous row)");
     }
     if (t[i] < t[i - 1]) {
-      throw Error(prefix + "time goes backwards at " + row(i) + ": " + detail::format_double(t[i]) +
-                  " after " + detail::format_double(t[i - 1]));
+      throw Error(prefix + "time goes backwards at " + row(i) + ": " + detail::format_double(t[i]) + " after " +
+                  detail::format_double(t[i - 1]));
     }
     steps[i - 1] = t[i] - t[i - 1];
     if (!std::isfinite(steps[i - 1])) throw Error(prefix + "time step overflows at " + row(i));
@@ -229,8 +223,7 @@ inline double check_uniform_time(const std::vector<double>& t, const std::string
       *r1.ptr = '\0';
       *r2.ptr = '\0';
       throw Error(prefix + "non-uniform sampling at " + row(i + 1) + ": step " + detail::format_double(steps[i]) +
-                  " differs from the median step " + detail::format_double(median) + " by " + pct +
-                  "% (tolerance " + tol + "%)");
+                  " differs from the median step " + detail::format_double(median) + " by " + pct + "% (tolerance " + tol + "%)");
     }
   }
   return median;

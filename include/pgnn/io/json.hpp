@@ -27,18 +27,24 @@ enum class Type : std::uint8_t { null, boolean, number, string, array, object };
 
 inline const char* type_name(Type t) {
   switch (t) {
-    case Type::null: return "null";
-    case Type::boolean: return "a boolean";
-    case Type::number: return "a number";
-    case Type::string: return "a string";
-    case Type::array: return "an array";
-    case Type::object: return "an object";
+    case Type::null:
+      return "null";
+    case Type::boolean:
+      return "a boolean";
+    case Type::number:
+      return "a number";
+    case Type::string:
+      return "a string";
+    case Type::array:
+      return "an array";
+    case Type::object:
+      return "an object";
   }
   return "?";
 }
 
-inline constexpr int max_depth = 256;                           // nested arrays/objects
-inline constexpr std::size_t max_file_bytes = 256u << 20;       // parse_file limit
+inline constexpr int max_depth = 256;                            // nested arrays/objects
+inline constexpr std::size_t max_file_bytes = 256u << 20;        // parse_file limit
 inline constexpr std::size_t max_values = std::size_t(1) << 22;  // values in one document
 inline constexpr std::size_t npos = static_cast<std::size_t>(-1);
 
@@ -113,8 +119,16 @@ public:
   Value& operator=(Value&&) noexcept = default;
   ~Value() = default;
 
-  static Value object() { Value v; v.become(Type::object); return v; }
-  static Value array() { Value v; v.become(Type::array); return v; }
+  static Value object() {
+    Value v;
+    v.become(Type::object);
+    return v;
+  }
+  static Value array() {
+    Value v;
+    v.become(Type::array);
+    return v;
+  }
 
   Type type() const { return type_; }
   bool is_null() const { return type_ == Type::null; }
@@ -125,7 +139,10 @@ public:
   bool is_object() const { return type_ == Type::object; }
 
   // Where a parsed value came from; empty/0 for values built in code. path() is built on demand.
-  const std::string& source() const { static const std::string none; return doc_ ? doc_->source : none; }
+  const std::string& source() const {
+    static const std::string none;
+    return doc_ ? doc_->source : none;
+  }
   std::string path() const {
     if (!doc_) return {};
     std::vector<std::uint32_t> chain;
@@ -151,16 +168,13 @@ public:
     if (!std::isfinite(number_)) fail("expected a finite number, got " + detail::format_number(number_));
     return number_;
   }
-  int as_int() const {
-    return as_int(std::numeric_limits<int>::min(), std::numeric_limits<int>::max());
-  }
+  int as_int() const { return as_int(std::numeric_limits<int>::min(), std::numeric_limits<int>::max()); }
   // An integral number within [lo, hi].
   int as_int(int lo, int hi) const {
     const double x = as_number();
     if (std::trunc(x) != x) fail("expected an integer, got " + detail::format_number(x));
     if (x < lo || x > hi) {
-      fail("expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
-           detail::format_number(x));
+      fail("expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + detail::format_number(x));
     }
     return static_cast<int>(x);
   }
@@ -184,8 +198,7 @@ public:
     }
     const std::vector<Value>& array_ = p_->array;
     if (expected_size != npos && array_.size() != expected_size) {
-      fail("expected an array of " + std::to_string(expected_size) + " numbers, got " +
-           std::to_string(array_.size()));
+      fail("expected an array of " + std::to_string(expected_size) + " numbers, got " + std::to_string(array_.size()));
     }
     std::vector<double> out;
     out.reserve(array_.size());
@@ -230,8 +243,8 @@ public:
   const Value& at(std::size_t index) const {
     if (type_ != Type::array) fail_type("an array");
     if (index >= p_->array.size()) {
-      fail("expected an array with an element [" + std::to_string(index) + "], got " +
-           std::to_string(p_->array.size()) + " elements");
+      fail("expected an array with an element [" + std::to_string(index) + "], got " + std::to_string(p_->array.size()) +
+           " elements");
     }
     return p_->array[index];
   }
@@ -258,17 +271,22 @@ public:
   friend bool operator==(const Value& a, const Value& b) {
     if (a.type_ != b.type_) return false;
     switch (a.type_) {
-      case Type::null: return true;
-      case Type::boolean: return a.bool_ == b.bool_;
+      case Type::null:
+        return true;
+      case Type::boolean:
+        return a.bool_ == b.bool_;
       case Type::number: {
         std::uint64_t x = 0, y = 0;
         std::memcpy(&x, &a.number_, sizeof x);
         std::memcpy(&y, &b.number_, sizeof y);
         return x == y;
       }
-      case Type::string: return a.p_->string == b.p_->string;
-      case Type::array: return a.p_->array == b.p_->array;
-      case Type::object: return a.p_->object == b.p_->object;
+      case Type::string:
+        return a.p_->string == b.p_->string;
+      case Type::array:
+        return a.p_->array == b.p_->array;
+      case Type::object:
+        return a.p_->object == b.p_->object;
     }
     return false;
   }
@@ -287,16 +305,12 @@ private:
     type_ = t;
     if (!p_) p_ = std::make_unique<detail::Payload>();
   }
-  [[noreturn]] void fail_at(const std::string& path, std::size_t line, std::size_t column,
-                            const std::string& what) const {
-    std::string msg = prefix_source() + (path.empty() ? std::string("top-level value") : "field '" + path + "'") +
-                      ": " + what;
+  [[noreturn]] void fail_at(const std::string& path, std::size_t line, std::size_t column, const std::string& what) const {
+    std::string msg = prefix_source() + (path.empty() ? std::string("top-level value") : "field '" + path + "'") + ": " + what;
     if (line > 0) msg += " (line " + std::to_string(line) + ", column " + std::to_string(column) + ")";
     throw Error(msg);
   }
-  [[noreturn]] void fail_type(const std::string& expected) const {
-    fail("expected " + expected + ", got " + type_name(type_));
-  }
+  [[noreturn]] void fail_type(const std::string& expected) const { fail("expected " + expected + ", got " + type_name(type_)); }
   std::string child_path(const std::string& key) const {
     std::string p = path();
     return p.empty() ? key : p + "." + key;
@@ -385,14 +399,11 @@ private:
     std::snprintf(buf, sizeof buf, "0x%02X", c);
     return std::string("byte ") + buf;
   }
-  [[noreturn]] void fail_at(std::size_t line, std::size_t column, const std::string& expected,
-                            const std::string& got) const {
-    throw Error(doc_->source + ":" + std::to_string(line) + ":" + std::to_string(column) + ": expected " +
-                expected + ", got " + got);
+  [[noreturn]] void fail_at(std::size_t line, std::size_t column, const std::string& expected, const std::string& got) const {
+    throw Error(doc_->source + ":" + std::to_string(line) + ":" + std::to_string(column) + ": expected " + expected + ", got " +
+                got);
   }
-  [[noreturn]] void fail(const std::string& expected) const {
-    fail_at(line_, column_, expected, describe_current());
-  }
+  [[noreturn]] void fail(const std::string& expected) const { fail_at(line_, column_, expected, describe_current()); }
   void expect(char c, const char* what) {
     if (at_end() || peek() != c) fail(what);
     advance();
@@ -410,12 +421,29 @@ private:
     v.column_ = static_cast<std::uint32_t>(column_);
     if (at_end()) fail("a JSON value");
     switch (peek()) {
-      case '{': parse_object(v, depth); break;
-      case '[': parse_array(v, depth); break;
-      case '"': v.become(Type::string); v.p_->string = parse_string(); break;
-      case 't': parse_literal("true"); v.type_ = Type::boolean; v.bool_ = true; break;
-      case 'f': parse_literal("false"); v.type_ = Type::boolean; v.bool_ = false; break;
-      case 'n': parse_literal("null"); break;
+      case '{':
+        parse_object(v, depth);
+        break;
+      case '[':
+        parse_array(v, depth);
+        break;
+      case '"':
+        v.become(Type::string);
+        v.p_->string = parse_string();
+        break;
+      case 't':
+        parse_literal("true");
+        v.type_ = Type::boolean;
+        v.bool_ = true;
+        break;
+      case 'f':
+        parse_literal("false");
+        v.type_ = Type::boolean;
+        v.bool_ = false;
+        break;
+      case 'n':
+        parse_literal("null");
+        break;
       default:
         if (peek() == '-' || (peek() >= '0' && peek() <= '9')) {
           v.type_ = Type::number;
@@ -539,14 +567,30 @@ private:
         if (at_end()) fail("an escape character");
         const char e = peek();
         switch (e) {
-          case '"': out += '"'; break;
-          case '\\': out += '\\'; break;
-          case '/': out += '/'; break;
-          case 'b': out += '\b'; break;
-          case 'f': out += '\f'; break;
-          case 'n': out += '\n'; break;
-          case 'r': out += '\r'; break;
-          case 't': out += '\t'; break;
+          case '"':
+            out += '"';
+            break;
+          case '\\':
+            out += '\\';
+            break;
+          case '/':
+            out += '/';
+            break;
+          case 'b':
+            out += '\b';
+            break;
+          case 'f':
+            out += '\f';
+            break;
+          case 'n':
+            out += '\n';
+            break;
+          case 'r':
+            out += '\r';
+            break;
+          case 't':
+            out += '\t';
+            break;
           case 'u': {
             advance();
             std::uint32_t cp = parse_hex4();
@@ -567,7 +611,8 @@ private:
             append_utf8(out, cp);
             continue;  // parse_hex4 already consumed the digits
           }
-          default: fail("an escape character (one of \" \\ / b f n r t u)");
+          default:
+            fail("an escape character (one of \" \\ / b f n r t u)");
         }
         advance();
         continue;
@@ -634,12 +679,24 @@ public:
 
   void value(const Value& v) {
     switch (v.type()) {
-      case Type::null: out_ += "null"; break;
-      case Type::boolean: out_ += v.as_bool() ? "true" : "false"; break;
-      case Type::number: number(v); break;
-      case Type::string: string(v.as_string()); break;
-      case Type::array: array(v); break;
-      case Type::object: object(v); break;
+      case Type::null:
+        out_ += "null";
+        break;
+      case Type::boolean:
+        out_ += v.as_bool() ? "true" : "false";
+        break;
+      case Type::number:
+        number(v);
+        break;
+      case Type::string:
+        string(v.as_string());
+        break;
+      case Type::array:
+        array(v);
+        break;
+      case Type::object:
+        object(v);
+        break;
     }
   }
   std::string take() { return std::move(out_); }
@@ -651,8 +708,7 @@ private:
       if (p.key) path += (path.empty() ? "" : ".") + *p.key;
       else path += "[" + std::to_string(p.index) + "]";
     }
-    throw Error("json::dump: " + (path.empty() ? std::string("top-level value") : "field '" + path + "'") +
-                ": " + what);
+    throw Error("json::dump: " + (path.empty() ? std::string("top-level value") : "field '" + path + "'") + ": " + what);
   }
 
   void number(const Value& v) {
@@ -672,11 +728,21 @@ private:
         out_ += static_cast<char>(c);
       } else if (c < 0x20) {
         switch (c) {
-          case '\b': out_ += "\\b"; break;
-          case '\f': out_ += "\\f"; break;
-          case '\n': out_ += "\\n"; break;
-          case '\r': out_ += "\\r"; break;
-          case '\t': out_ += "\\t"; break;
+          case '\b':
+            out_ += "\\b";
+            break;
+          case '\f':
+            out_ += "\\f";
+            break;
+          case '\n':
+            out_ += "\\n";
+            break;
+          case '\r':
+            out_ += "\\r";
+            break;
+          case '\t':
+            out_ += "\\t";
+            break;
           default: {
             char buf[8];
             std::snprintf(buf, sizeof buf, "\\u%04x", c);

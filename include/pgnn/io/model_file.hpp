@@ -161,19 +161,21 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
   if (j.at("format").as_string() != "pgnn-model") j.at("format").fail("expected \"pgnn-model\"");
   const int ver = j.at("format_version").as_int();
   if (ver != kModelFormatVersion)
-    j.at("format_version").fail("expected format version " + std::to_string(kModelFormatVersion) + ", got " + std::to_string(ver));
+    j.at("format_version")
+        .fail("expected format version " + std::to_string(kModelFormatVersion) + ", got " + std::to_string(ver));
   // A double of the file as S, range-checked before the cast (out of range is undefined behaviour).
   auto to_scalar = [](const json::Value& v, double x) {
     if (!(std::abs(x) <= static_cast<double>(std::numeric_limits<S>::max())))
-      v.fail(std::string("expected a number within the range of ") + (sizeof(S) == sizeof(float) ? "float (+-3.4e38)" : "double") +
-             ", got " + json::detail::format_number(x));
+      v.fail(std::string("expected a number within the range of ") +
+             (sizeof(S) == sizeof(float) ? "float (+-3.4e38)" : "double") + ", got " + json::detail::format_number(x));
     return static_cast<S>(x);
   };
   auto finite = [&](const json::Value& v) { return to_scalar(v, v.as_number()); };
   // Files of either scalar type load into either: float -> double is exact, double -> float
   // rounds each number to the nearest float (range-checked).
   const std::string scalar = j.at("scalar").as_string();
-  if (scalar != "float" && scalar != "double") j.at("scalar").fail("expected \"float\" or \"double\", got " + json::detail::quote_excerpt(scalar));
+  if (scalar != "float" && scalar != "double")
+    j.at("scalar").fail("expected \"float\" or \"double\", got " + json::detail::quote_excerpt(scalar));
   PgnnFeedforward<Base> ff;
   ff.method = j.at("method").as_string();
   if (ff.method != "physical" && ff.method != "pgnn-ls" && ff.method != "pgnn-op")
@@ -184,10 +186,11 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
     const double ts = static_cast<double>(ff.sample_time), want = *expected_sample_time;
     if (!(sample_time_rel_tol >= 0.0)) PGNN_THROW("model_from_json: sample_time_rel_tol must be >= 0");
     if (!(std::abs(ts - want) <= sample_time_rel_tol * std::abs(want)))
-      j.at("sample_time").fail("the model was trained at Ts = " + json::detail::format_number(ts) + " s, but the controller runs at Ts = " +
-                               json::detail::format_number(want) + " s (relative difference " +
-                               json::detail::format_number(std::abs(ts - want) / std::abs(want)) + ", tolerance " +
-                               json::detail::format_number(sample_time_rel_tol) + ")");
+      j.at("sample_time")
+          .fail("the model was trained at Ts = " + json::detail::format_number(ts) +
+                " s, but the controller runs at Ts = " + json::detail::format_number(want) + " s (relative difference " +
+                json::detail::format_number(std::abs(ts - want) / std::abs(want)) + ", tolerance " +
+                json::detail::format_number(sample_time_rel_tol) + ")");
   }
   ff.lambda = finite(j.at("lambda"));
   if (!(ff.lambda >= S(0))) j.at("lambda").fail("expected lambda >= 0");
@@ -198,7 +201,8 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
 
   const json::Value& pm = j.at("physical_model");
   const std::string kind = pm.at("kind").as_string();
-  if (kind != Base::kKind) pm.at("kind").fail("expected physical model \"" + std::string(Base::kKind) + "\", got \"" + kind + "\"");
+  if (kind != Base::kKind)
+    pm.at("kind").fail("expected physical model \"" + std::string(Base::kKind) + "\", got \"" + kind + "\"");
   const json::Value& consts = pm.at("constants");
   for (const auto& name : Base::constant_names()) ff.model.base.set_constant(name, static_cast<double>(finite(consts.at(name))));
   for (const auto& e : pm.at("effects").as_array()) {
@@ -221,7 +225,8 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
         try {
           effect_kind_from_name(name);
         } catch (const Error& err) {
-          nm.fail(std::string(err.what()) + ", or a user effect registered with the loader (registered: " + registry.names_text() + ")");
+          nm.fail(std::string(err.what()) +
+                  ", or a user effect registered with the loader (registered: " + registry.names_text() + ")");
         }
       }
       ef.kind = EffectKind::user;
@@ -239,7 +244,8 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
   const auto& names = z.at("names").as_array();
   const std::vector<std::string> want = ff.model.parameter_names();
   if (names.size() != want.size())
-    z.at("names").fail("expected " + std::to_string(want.size()) + " parameter names for this physical model, got " + std::to_string(names.size()));
+    z.at("names").fail("expected " + std::to_string(want.size()) + " parameter names for this physical model, got " +
+                       std::to_string(names.size()));
   for (std::size_t i = 0; i < want.size(); ++i)
     if (names[i].as_string() != want[i]) names[i].fail("expected parameter \"" + want[i] + "\"");
   const auto zv = z.at("values").as_number_array(want.size());
@@ -259,7 +265,8 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
     ff.net = Mlp<S>(inputs, hidden);
     const auto& layers = n.at("layers").as_array();
     if (layers.size() != hidden.size())
-      n.at("layers").fail("expected " + std::to_string(hidden.size()) + " layers (one per hidden width), got " + std::to_string(layers.size()));
+      n.at("layers").fail("expected " + std::to_string(hidden.size()) + " layers (one per hidden width), got " +
+                          std::to_string(layers.size()));
     VectorX<S>& p = ff.net.params();
     auto copy = [&](const json::Value& v, std::size_t count, Index off) {
       const auto a = v.as_number_array(count);
@@ -290,7 +297,8 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
     // +-max of double is the unbounded default (Envelope<double>{}): it stays unbounded in S.
     auto bound = [&](std::size_t k) {
       const double x = r[k];
-      if (std::abs(x) == std::numeric_limits<double>::max()) return x < 0 ? std::numeric_limits<S>::lowest() : std::numeric_limits<S>::max();
+      if (std::abs(x) == std::numeric_limits<double>::max())
+        return x < 0 ? std::numeric_limits<S>::lowest() : std::numeric_limits<S>::max();
       return to_scalar(env.at(en[i]).at(k), x);
     };
     ff.envelope.lo[i] = bound(0);
@@ -335,7 +343,8 @@ inline std::string peek_model_kind(const std::string& path) { return model_kind(
 template <class Base>
 PgnnFeedforward<Base> load_model(const std::string& path, std::optional<double> expected_sample_time = std::nullopt,
                                  double sample_time_rel_tol = kSampleTimeRelTol) {
-  return model_from_json<Base>(parse_model_file(path), EffectRegistry<typename Base::Scalar>{}, expected_sample_time, sample_time_rel_tol);
+  return model_from_json<Base>(parse_model_file(path), EffectRegistry<typename Base::Scalar>{}, expected_sample_time,
+                               sample_time_rel_tol);
 }
 
 }  // namespace pgnn

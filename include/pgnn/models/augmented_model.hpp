@@ -197,12 +197,12 @@ private:
   void check_zn(const Eigen::Ref<const VectorX<S>>& zn) const {
     if (zn.size() != kNonlinear)
       PGNN_THROW("physical model '" + std::string(Base::kKind) + "': expected " + std::to_string(kNonlinear) +
-                  " nonlinear parameters, got " + std::to_string(zn.size()));
+                 " nonlinear parameters, got " + std::to_string(zn.size()));
   }
   void check_zeta(const Eigen::Ref<const VectorX<S>>& zeta) const {
     if (zeta.size() != num_params())
       PGNN_THROW("physical model '" + std::string(Base::kKind) + "': expected " + std::to_string(num_params()) +
-                  " parameters, got " + std::to_string(zeta.size()));
+                 " parameters, got " + std::to_string(zeta.size()));
   }
 };
 

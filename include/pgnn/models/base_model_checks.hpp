@@ -31,10 +31,10 @@ namespace detail {
 template <class...>
 using void_t = void;
 
-#define PGNN_DETECT(trait, expr)                       \
-  template <class B, class = void>                     \
-  struct trait : std::false_type {};                   \
-  template <class B>                                   \
+#define PGNN_DETECT(trait, expr)     \
+  template <class B, class = void>   \
+  struct trait : std::false_type {}; \
+  template <class B>                 \
   struct trait<B, void_t<decltype(expr)>> : std::true_type {};
 
 PGNN_DETECT(has_scalar, std::declval<typename B::Scalar>())
@@ -52,26 +52,26 @@ struct has_row : std::false_type {};
 template <class B>
 struct has_row<B, void_t<decltype(std::declval<const B&>().row(typename B::Scalar(), typename B::Scalar(), typename B::Scalar(),
                                                                std::declval<const typename B::NonlinearVec&>()))>>
-    : std::bool_constant<std::is_same_v<std::decay_t<decltype(std::declval<const B&>().row(
-                                            typename B::Scalar(), typename B::Scalar(), typename B::Scalar(),
-                                            std::declval<const typename B::NonlinearVec&>()))>,
-                                        typename B::LinearRow> &&
-                         noexcept(std::declval<const B&>().row(typename B::Scalar(), typename B::Scalar(), typename B::Scalar(),
-                                                               std::declval<const typename B::NonlinearVec&>()))> {};
+    : std::bool_constant<std::is_same_v<
+          std::decay_t<decltype(std::declval<const B&>().row(typename B::Scalar(), typename B::Scalar(), typename B::Scalar(),
+                                                             std::declval<const typename B::NonlinearVec&>()))>,
+          typename B::LinearRow>&& noexcept(std::declval<const B&>().row(typename B::Scalar(), typename B::Scalar(),
+                                                                         typename B::Scalar(),
+                                                                         std::declval<const typename B::NonlinearVec&>()))> {};
 
 template <class B, class = void>
 struct has_row_jacobian : std::false_type {};
 template <class B>
-struct has_row_jacobian<B, void_t<decltype(std::declval<const B&>().row_jacobian(
-                               typename B::Scalar(), typename B::Scalar(), typename B::Scalar(),
-                               std::declval<const typename B::NonlinearVec&>()))>>
-    : std::bool_constant<std::is_same_v<std::decay_t<decltype(std::declval<const B&>().row_jacobian(
-                                            typename B::Scalar(), typename B::Scalar(), typename B::Scalar(),
-                                            std::declval<const typename B::NonlinearVec&>()))>,
-                                        typename B::RowJacobian> &&
-                         noexcept(std::declval<const B&>().row_jacobian(typename B::Scalar(), typename B::Scalar(),
-                                                                        typename B::Scalar(),
-                                                                        std::declval<const typename B::NonlinearVec&>()))> {};
+struct has_row_jacobian<
+    B, void_t<decltype(std::declval<const B&>().row_jacobian(typename B::Scalar(), typename B::Scalar(), typename B::Scalar(),
+                                                             std::declval<const typename B::NonlinearVec&>()))>>
+    : std::bool_constant<std::is_same_v<
+          std::decay_t<decltype(std::declval<const B&>().row_jacobian(typename B::Scalar(), typename B::Scalar(),
+                                                                      typename B::Scalar(),
+                                                                      std::declval<const typename B::NonlinearVec&>()))>,
+          typename B::RowJacobian>&& noexcept(std::declval<const B&>()
+                                                  .row_jacobian(typename B::Scalar(), typename B::Scalar(), typename B::Scalar(),
+                                                                std::declval<const typename B::NonlinearVec&>()))> {};
 
 using NamedValues = std::vector<std::pair<std::string, double>>;
 
@@ -85,18 +85,21 @@ struct has_constants<B, void_t<decltype(std::declval<const B&>().constants()), d
 template <class B, class = void>
 struct has_combinations : std::false_type {};
 template <class B>
-struct has_combinations<B, void_t<decltype(B::combinations(std::declval<const Eigen::Ref<const Eigen::Matrix<typename B::Scalar, Eigen::Dynamic, 1>>&>()))>>
-    : std::bool_constant<std::is_convertible_v<decltype(B::combinations(std::declval<
-                                                   const Eigen::Ref<const Eigen::Matrix<typename B::Scalar, Eigen::Dynamic, 1>>&>())),
-                                               NamedValues>> {};
+struct has_combinations<B, void_t<decltype(B::combinations(
+                               std::declval<const Eigen::Ref<const Eigen::Matrix<typename B::Scalar, Eigen::Dynamic, 1>>&>()))>>
+    : std::bool_constant<std::is_convertible_v<
+          decltype(B::combinations(
+              std::declval<const Eigen::Ref<const Eigen::Matrix<typename B::Scalar, Eigen::Dynamic, 1>>&>())),
+          NamedValues>> {};
 
-template <class B, bool = has_scalar<B>::value && has_counts<B>::value && has_row_types<B>::value>
+template <class B, bool = has_scalar<B>::value&& has_counts<B>::value&& has_row_types<B>::value>
 struct row_types_sized : std::false_type {};
 template <class B>
 struct row_types_sized<B, true>
     : std::bool_constant<std::is_same_v<typename B::LinearRow, Eigen::Matrix<typename B::Scalar, 1, B::kLinear>> &&
                          std::is_same_v<typename B::NonlinearVec, Eigen::Matrix<typename B::Scalar, B::kNonlinear, 1>> &&
-                         std::is_same_v<typename B::RowJacobian, Eigen::Matrix<typename B::Scalar, B::kLinear, B::kNonlinear>>> {};
+                         std::is_same_v<typename B::RowJacobian, Eigen::Matrix<typename B::Scalar, B::kLinear, B::kNonlinear>>> {
+};
 
 template <class B, bool = has_counts<B>::value>
 struct counts_valid : std::false_type {};
@@ -113,7 +116,8 @@ struct scalar_floating<B, true> : std::is_floating_point<typename B::Scalar> {};
 // Instantiated by AugmentedModel<Base>: each failed check says what Base must declare.
 template <class Base>
 struct BaseModelChecks {
-  static_assert(detail::has_scalar<Base>::value, "The base model does not declare its scalar type: add `using Scalar = double;` (or float).");
+  static_assert(detail::has_scalar<Base>::value,
+                "The base model does not declare its scalar type: add `using Scalar = double;` (or float).");
   static_assert(detail::scalar_floating<Base>::value, "The base model's Scalar must be a floating-point type (float or double).");
   static_assert(detail::has_counts<Base>::value,
                 "The base model does not declare its parameter counts: add `static constexpr int kLinear = ...; static constexpr "
@@ -126,31 +130,37 @@ struct BaseModelChecks {
                 "The base model does not declare its row types: add `using LinearRow = Eigen::Matrix<Scalar, 1, kLinear>; using "
                 "NonlinearVec = Eigen::Matrix<Scalar, kNonlinear, 1>; using RowJacobian = Eigen::Matrix<Scalar, kLinear, "
                 "kNonlinear>;`.");
-  static_assert(detail::row_types_sized<Base>::value,
-                "The base model's LinearRow, NonlinearVec or RowJacobian has the wrong shape: they must be Eigen::Matrix<Scalar, 1, "
-                "kLinear>, Eigen::Matrix<Scalar, kNonlinear, 1> and Eigen::Matrix<Scalar, kLinear, kNonlinear>.");
+  static_assert(
+      detail::row_types_sized<Base>::value,
+      "The base model's LinearRow, NonlinearVec or RowJacobian has the wrong shape: they must be Eigen::Matrix<Scalar, 1, "
+      "kLinear>, Eigen::Matrix<Scalar, kNonlinear, 1> and Eigen::Matrix<Scalar, kLinear, kNonlinear>.");
   static_assert(detail::has_row<Base>::value,
                 "The base model does not have a correct row(): declare `LinearRow row(Scalar q, Scalar qd, Scalar qdd, const "
                 "NonlinearVec& zn) const noexcept;` (it runs on the real-time path, so noexcept).");
-  static_assert(detail::has_row_jacobian<Base>::value,
-                "The base model does not have a correct row_jacobian(): declare `RowJacobian row_jacobian(Scalar q, Scalar qd, Scalar "
-                "qdd, const NonlinearVec& zn) const noexcept;` (d row / d zn; an empty matrix when kNonlinear == 0).");
-  static_assert(detail::has_parameter_name<Base>::value,
-                "The base model does not have a correct parameter_name(): declare `static const char* parameter_name(int i);` for "
-                "i < kLinear + kNonlinear.");
+  static_assert(
+      detail::has_row_jacobian<Base>::value,
+      "The base model does not have a correct row_jacobian(): declare `RowJacobian row_jacobian(Scalar q, Scalar qd, Scalar "
+      "qdd, const NonlinearVec& zn) const noexcept;` (d row / d zn; an empty matrix when kNonlinear == 0).");
+  static_assert(
+      detail::has_parameter_name<Base>::value,
+      "The base model does not have a correct parameter_name(): declare `static const char* parameter_name(int i);` for "
+      "i < kLinear + kNonlinear.");
   static_assert(detail::has_nonnegative<Base>::value,
                 "The base model does not have a correct nonnegative(): declare `static bool nonnegative(int i);` (true where the "
                 "parameter is physically >= 0).");
-  static_assert(detail::has_constants<Base>::value,
-                "The base model does not have correct constants: declare `std::vector<std::pair<std::string, double>> constants() "
-                "const;` and `static std::vector<std::string> constant_names();` (empty if it has none).");
-  static_assert(detail::has_set_constant<Base>::value,
-                "The base model does not have a correct set_constant(): declare `void set_constant(const std::string& name, double "
-                "v);`.");
-  static_assert(detail::has_combinations<Base>::value,
-                "The base model does not have a correct combinations(): declare `static std::vector<std::pair<std::string, double>> "
-                "combinations(const Eigen::Ref<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& zeta);` (the identifiable "
-                "combinations of [zeta_l | zn]).");
+  static_assert(
+      detail::has_constants<Base>::value,
+      "The base model does not have correct constants: declare `std::vector<std::pair<std::string, double>> constants() "
+      "const;` and `static std::vector<std::string> constant_names();` (empty if it has none).");
+  static_assert(
+      detail::has_set_constant<Base>::value,
+      "The base model does not have a correct set_constant(): declare `void set_constant(const std::string& name, double "
+      "v);`.");
+  static_assert(
+      detail::has_combinations<Base>::value,
+      "The base model does not have a correct combinations(): declare `static std::vector<std::pair<std::string, double>> "
+      "combinations(const Eigen::Ref<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& zeta);` (the identifiable "
+      "combinations of [zeta_l | zn]).");
   static_assert(std::is_default_constructible_v<Base> && std::is_copy_constructible_v<Base>,
                 "The base model must be default-constructible and copyable (model files construct it, then set its constants).");
   static constexpr bool value = true;

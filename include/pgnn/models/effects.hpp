@@ -42,9 +42,9 @@ enum class EffectKind {
   user,                              // a UserEffect: columns, parameter names from its definition
 };
 
-inline constexpr int kEffectKinds = 13;          // built-in kinds (user excluded)
-inline constexpr int kMaxEffectColumns = 4;      // columns of one effect (built-ins use at most 2)
-inline constexpr int kMaxEffectParameters = 3;   // nonlinear parameters p[0..2] of one effect
+inline constexpr int kEffectKinds = 13;         // built-in kinds (user excluded)
+inline constexpr int kMaxEffectColumns = 4;     // columns of one effect (built-ins use at most 2)
+inline constexpr int kMaxEffectParameters = 3;  // nonlinear parameters p[0..2] of one effect
 
 template <class S>
 using EffectParams = std::array<S, kMaxEffectParameters>;
@@ -61,9 +61,9 @@ struct EffectState {
 // effect being judged). NaN: unknown, and the rules that need it are skipped.
 struct PhysicalContext {
   static constexpr double kUnknown = std::numeric_limits<double>::quiet_NaN();
-  double inertia = kUnknown;  // M of the base model (its combination "M")
-  double coulomb = kUnknown;  // Coulomb level: base "Fc" plus the other coulomb_friction terms (0 if none)
-  double viscous = kUnknown;  // viscous coefficient: base "Fv" or "d" (0 if none)
+  double inertia = kUnknown;                // M of the base model (its combination "M")
+  double coulomb = kUnknown;                // Coulomb level: base "Fc" plus the other coulomb_friction terms (0 if none)
+  double viscous = kUnknown;                // viscous coefficient: base "Fv" or "d" (0 if none)
   double q_lo = kUnknown, q_hi = kUnknown;  // position range the model is used on
 };
 
@@ -78,19 +78,19 @@ enum class ShapeScale {
 // A nonlinear parameter that shapes a column and may be refined after the effect is added
 // (the others are settings: a sign, a form, the sample time, a reference).
 struct ShapeParameter {
-  int index = 0;            // p[index]
+  int index = 0;  // p[index]
   ShapeScale scale = ShapeScale::absolute;
-  double lo = 0, hi = 0;    // bounds, in units of `scale`
-  bool log = false;         // refine on a log scale (positive parameters)
+  double lo = 0, hi = 0;  // bounds, in units of `scale`
+  bool log = false;       // refine on a log scale (positive parameters)
 };
 
 // The data ranges the candidate grids and shape bounds are scaled from.
 template <class S>
 struct EffectDataScale {
-  S vmax = S(1);          // max |qd|
+  S vmax = S(1);  // max |qd|
   S q_lo = S(0), q_hi = S(1);
-  S v_eps = S(0);         // smoothing velocity of the sign-type candidates
-  S sample_time = S(1);   // [s]
+  S v_eps = S(0);           // smoothing velocity of the sign-type candidates
+  S sample_time = S(1);     // [s]
   std::vector<S> q_sorted;  // positions, ascending (for quantiles); empty: uniform in [q_lo, q_hi]
 
   S range() const noexcept { return q_hi - q_lo; }
@@ -107,10 +107,14 @@ struct EffectDataScale {
 private:
   S bound(const ShapeParameter& s, double x) const noexcept {
     switch (s.scale) {
-      case ShapeScale::velocity: return S(x * double(vmax));
-      case ShapeScale::position: return S(double(q_lo) + x * double(range()));
-      case ShapeScale::length: return S(x * double(range()));
-      case ShapeScale::absolute: break;
+      case ShapeScale::velocity:
+        return S(x * double(vmax));
+      case ShapeScale::position:
+        return S(double(q_lo) + x * double(range()));
+      case ShapeScale::length:
+        return S(x * double(range()));
+      case ShapeScale::absolute:
+        break;
     }
     return S(x);
   }
@@ -126,8 +130,8 @@ struct EffectDescriptor {
   int num_parameters;
   std::array<const char*, kMaxEffectParameters> parameter_names;  // meaning of p[0..], as saved
   int num_columns;
-  std::array<const char*, kMaxEffectColumns> amplitude_names;     // one per column
-  bool stateful;  // the columns depend on earlier samples (state in EffectState)
+  std::array<const char*, kMaxEffectColumns> amplitude_names;  // one per column
+  bool stateful;                                               // the columns depend on earlier samples (state in EffectState)
   // Regressor columns at one sample, in time order; advances the state. Real-time path.
   void (*columns)(S q, S qd, S qdd, const Params& p, EffectState<S>& st, S* out) noexcept;
   // d columns / d p[i] at one sample, for the shape parameters of a stateless kind; else nullptr.
@@ -173,7 +177,7 @@ template <class S>
 std::string need_positive(const EffectParams<S>& p, int i, const char* name) {
   const S v = p[std::size_t(i)];
   return v > S(0) && std::isfinite(double(v)) ? std::string()
-                                                : std::string("parameter '") + name + "' must be a positive finite number";
+                                              : std::string("parameter '") + name + "' must be a positive finite number";
 }
 inline std::string smoothing_ok(double v_eps) {
   return v_eps >= 0 ? std::string() : "the smoothing velocity v_eps = " + effect_number(v_eps) + " is negative";
@@ -213,7 +217,9 @@ struct coulomb_friction {
   static std::string plausible(const P<S>& p, const S* a, const PhysicalContext& c) {
     if (auto w = detail::smoothing_ok(double(p[0])); !w.empty()) return w;
     const double fc = detail::known_or(c.coulomb, 0) + double(a[0]);
-    return fc >= 0 ? std::string() : "the Coulomb friction level Fc + a = " + detail::effect_number(fc) + " is negative: friction must oppose motion";
+    return fc >= 0
+               ? std::string()
+               : "the Coulomb friction level Fc + a = " + detail::effect_number(fc) + " is negative: friction must oppose motion";
   }
   static std::vector<P<S>> grid(const EffectDataScale<S>& d, int) { return {{d.v_eps, S(0), S(0)}}; }
 };
@@ -261,11 +267,11 @@ struct asymmetric_friction {
     // Friction in each direction: (Fv +- dFv) |qd| and (Fc +- dFc); both must be >= 0.
     const double fv = detail::known_or(c.viscous, 0), fc = detail::known_or(c.coulomb, 0);
     if (std::abs(double(a[0])) > fv)
-      return "|dFv| = " + detail::effect_number(std::abs(double(a[0]))) + " exceeds the viscous friction " + detail::effect_number(fv) +
-             ": the viscous friction would be negative in one direction";
+      return "|dFv| = " + detail::effect_number(std::abs(double(a[0]))) + " exceeds the viscous friction " +
+             detail::effect_number(fv) + ": the viscous friction would be negative in one direction";
     if (std::abs(double(a[1])) > fc)
-      return "|dFc| = " + detail::effect_number(std::abs(double(a[1]))) + " exceeds the Coulomb friction " + detail::effect_number(fc) +
-             ": the Coulomb friction would be negative in one direction";
+      return "|dFc| = " + detail::effect_number(std::abs(double(a[1]))) + " exceeds the Coulomb friction " +
+             detail::effect_number(fc) + ": the Coulomb friction would be negative in one direction";
     return {};
   }
   static std::vector<P<S>> grid(const EffectDataScale<S>& d, int) { return {{d.v_eps, S(0), S(0)}}; }
@@ -277,7 +283,9 @@ struct configuration_dependent_friction {
     const S c = std::cos(q - p[2]);
     return p[1] == S(0) ? std::abs(c) : c;
   }
-  static void columns(S q, S qd, S, const P<S>& p, EffectState<S>&, S* out) noexcept { out[0] = smooth_sign(qd, p[0]) * shape(q, p); }
+  static void columns(S q, S qd, S, const P<S>& p, EffectState<S>&, S* out) noexcept {
+    out[0] = smooth_sign(qd, p[0]) * shape(q, p);
+  }
   static void derivative(S q, S qd, S, const P<S>& p, int i, S* out) noexcept {
     if (i == 0) {
       out[0] = detail::dsign_dveps(qd, p[0]) * shape(q, p);
@@ -295,7 +303,8 @@ struct configuration_dependent_friction {
     const double fc = detail::known_or(c.coulomb, 0), amp = double(a[0]);
     const double lowest = p[1] == S(0) ? fc + std::min(0.0, amp) : fc - std::abs(amp);
     return lowest >= 0 ? std::string()
-                       : "the friction level Fc + a n(q) falls to " + detail::effect_number(lowest) + " at some position: friction must oppose motion";
+                       : "the friction level Fc + a n(q) falls to " + detail::effect_number(lowest) +
+                             " at some position: friction must oppose motion";
   }
   static std::vector<P<S>> grid(const EffectDataScale<S>& d, int n) {
     const S pi = S(3.14159265358979323846);
@@ -320,7 +329,8 @@ struct one_sided_spring {
     return p[1] == S(-1) || p[1] == S(1) ? std::string() : "parameter 'side' must be -1 or +1";
   }
   static std::string plausible(const P<S>&, const S* a, const PhysicalContext&) {
-    return a[0] >= S(0) ? std::string() : "the stiffness k = " + detail::effect_number(double(a[0])) + " is negative: a spring end stop restores";
+    return a[0] >= S(0) ? std::string()
+                        : "the stiffness k = " + detail::effect_number(double(a[0])) + " is negative: a spring end stop restores";
   }
   static std::vector<P<S>> grid(const EffectDataScale<S>& d, int n) {
     std::vector<P<S>> g;
@@ -389,7 +399,9 @@ struct hysteresis {
   }
   static std::string check(const P<S>& p) { return detail::need_positive(p, 0, "q_c"); }
   static std::string plausible(const P<S>&, const S* a, const PhysicalContext&) {
-    return a[0] >= S(0) ? std::string() : "the Dahl friction level a = " + detail::effect_number(double(a[0])) + " is negative: friction must oppose motion";
+    return a[0] >= S(0) ? std::string()
+                        : "the Dahl friction level a = " + detail::effect_number(double(a[0])) +
+                              " is negative: friction must oppose motion";
   }
   static std::vector<P<S>> grid(const EffectDataScale<S>& d, int n) {
     std::vector<P<S>> g;
@@ -405,7 +417,8 @@ template <class S>
 struct linear_spring {
   static void columns(S q, S, S, const P<S>& p, EffectState<S>&, S* out) noexcept { out[0] = q - p[0]; }
   static std::string plausible(const P<S>&, const S* a, const PhysicalContext&) {
-    return a[0] >= S(0) ? std::string() : "the stiffness k = " + detail::effect_number(double(a[0])) + " is negative: a spring restores";
+    return a[0] >= S(0) ? std::string()
+                        : "the stiffness k = " + detail::effect_number(double(a[0])) + " is negative: a spring restores";
   }
   static std::vector<P<S>> grid(const EffectDataScale<S>& d, int) { return {{S(0.5) * (d.q_lo + d.q_hi), S(0), S(0)}}; }
 };
@@ -449,7 +462,9 @@ template <class S>
 struct velocity_squared_drag {
   static void columns(S, S qd, S, const P<S>&, EffectState<S>&, S* out) noexcept { out[0] = qd * std::abs(qd); }
   static std::string plausible(const P<S>&, const S* a, const PhysicalContext&) {
-    return a[0] >= S(0) ? std::string() : "the drag coefficient c_d = " + detail::effect_number(double(a[0])) + " is negative: drag opposes motion";
+    return a[0] >= S(0)
+               ? std::string()
+               : "the drag coefficient c_d = " + detail::effect_number(double(a[0])) + " is negative: drag opposes motion";
   }
 };
 
@@ -469,12 +484,13 @@ struct time_shift {
   static std::string check(const P<S>& p) { return detail::need_positive(p, 0, "sample_time"); }
   static std::string plausible(const P<S>& p, const S* a, const PhysicalContext& c) {
     if (std::isnan(c.inertia)) return {};
-    if (!(c.inertia > 0)) return "the inertia M = " + detail::effect_number(c.inertia) + " is not positive, so M tau gives no time shift";
+    if (!(c.inertia > 0))
+      return "the inertia M = " + detail::effect_number(c.inertia) + " is not positive, so M tau gives no time shift";
     const double tau = double(a[0]) / c.inertia, ts = double(p[0]);
     return std::abs(tau) <= kMaxSamples * ts
                ? std::string()
-               : "the time shift tau = M_tau / M = " + detail::effect_number(tau) + " s is more than " + detail::effect_number(kMaxSamples) +
-                     " samples: not a logging shift";
+               : "the time shift tau = M_tau / M = " + detail::effect_number(tau) + " s is more than " +
+                     detail::effect_number(kMaxSamples) + " samples: not a logging shift";
   }
   static std::vector<P<S>> grid(const EffectDataScale<S>& d, int) { return {{d.sample_time, S(0), S(0)}}; }
 };
@@ -483,63 +499,292 @@ struct time_shift {
 // The table of built-in kinds, in EffectKind order.
 template <class S>
 inline constexpr std::array<EffectDescriptor<S>, kEffectKinds> kBuiltinEffects = {{
-    {EffectKind::coulomb_friction, "coulomb_friction", 1, {"v_eps", nullptr, nullptr}, 1, {"a", nullptr, nullptr, nullptr}, false,
-     &effect_kinds::coulomb_friction<S>::columns, &effect_kinds::coulomb_friction<S>::derivative, &detail::no_check<S>,
-     &effect_kinds::coulomb_friction<S>::plausible, 1, {{{0, ShapeScale::velocity, 1e-4, 0.05, true}, {}, {}}}, 1,
-     &effect_kinds::coulomb_friction<S>::grid, -1, false, 0, {S(0.01), S(0), S(0)}, {0.3, 0, 0, 0}, {-0.8, 0, 0, 0}, true},
-    {EffectKind::stribeck_friction, "stribeck_friction", 2, {"v_s", "v_eps", nullptr}, 1, {"a", nullptr, nullptr, nullptr}, false,
-     &effect_kinds::stribeck_friction<S>::columns, &effect_kinds::stribeck_friction<S>::derivative,
-     &effect_kinds::stribeck_friction<S>::check, &effect_kinds::stribeck_friction<S>::plausible, 2,
-     {{{0, ShapeScale::velocity, 0.004, 0.2, true}, {1, ShapeScale::velocity, 1e-4, 0.05, true}, {}}}, 12,
-     &effect_kinds::stribeck_friction<S>::grid, 0, true, 0b1, {S(0.2), S(0.01), S(0)}, {0.3, 0, 0, 0}, {-0.3, 0, 0, 0}, true},
-    {EffectKind::asymmetric_friction, "asymmetric_friction", 1, {"v_eps", nullptr, nullptr}, 2, {"dFv", "dFc", nullptr, nullptr},
-     false, &effect_kinds::asymmetric_friction<S>::columns, &effect_kinds::asymmetric_friction<S>::derivative, &detail::no_check<S>,
-     &effect_kinds::asymmetric_friction<S>::plausible, 1, {{{0, ShapeScale::velocity, 1e-4, 0.05, true}, {}, {}}}, 1,
-     &effect_kinds::asymmetric_friction<S>::grid, -1, false, 0, {S(0.01), S(0), S(0)}, {0.1, -0.2, 0, 0}, {0.1, 0.9, 0, 0}, true},
-    {EffectKind::configuration_dependent_friction, "configuration_dependent_friction", 3, {"v_eps", "form", "psi"}, 1,
-     {"a", nullptr, nullptr, nullptr}, false, &effect_kinds::configuration_dependent_friction<S>::columns,
-     &effect_kinds::configuration_dependent_friction<S>::derivative, &effect_kinds::configuration_dependent_friction<S>::check,
-     &effect_kinds::configuration_dependent_friction<S>::plausible, 1,
-     {{{2, ShapeScale::absolute, -1.5707963267948966, 1.5707963267948966, false}, {}, {}}}, 24,
-     &effect_kinds::configuration_dependent_friction<S>::grid, 2, false, 0b110, {S(0.01), S(1), S(0.3)}, {0.4, 0, 0, 0},
-     {0.7, 0, 0, 0}, true},
-    {EffectKind::one_sided_spring, "one_sided_spring", 2, {"q0", "side", nullptr}, 1, {"k", nullptr, nullptr, nullptr}, false,
-     &effect_kinds::one_sided_spring<S>::columns, &effect_kinds::one_sided_spring<S>::derivative,
-     &effect_kinds::one_sided_spring<S>::check, &effect_kinds::one_sided_spring<S>::plausible, 1,
-     {{{0, ShapeScale::position, 0.03, 0.97, false}, {}, {}}}, 40, &effect_kinds::one_sided_spring<S>::grid, 0, false, 0b11,
-     {S(-0.6), S(-1), S(0)}, {2.0, 0, 0, 0}, {-2.0, 0, 0, 0}, true},
-    {EffectKind::position_ripple, "position_ripple", 1, {"period", nullptr, nullptr}, 2, {"a_sin", "a_cos", nullptr, nullptr}, false,
-     &effect_kinds::position_ripple<S>::columns, &effect_kinds::position_ripple<S>::derivative,
-     &effect_kinds::position_ripple<S>::check, &effect_kinds::position_ripple<S>::plausible, 1,
-     {{{0, ShapeScale::length, 1.0 / 200, 0.5, true}, {}, {}}}, 120, &effect_kinds::position_ripple<S>::grid, 0, true, 0b1,
-     {S(0.3), S(0), S(0)}, {1.0, -0.5, 0, 0}, {0, 0, 0, 0}, false},
-    {EffectKind::offset, "offset", 0, {nullptr, nullptr, nullptr}, 1, {"a", nullptr, nullptr, nullptr}, false,
-     &effect_kinds::offset<S>::columns, nullptr, &detail::no_check<S>, &effect_kinds::offset<S>::plausible, 0, {{{}, {}, {}}}, 1,
-     &detail::single_point<S>, -1, false, 0, {S(0), S(0), S(0)}, {-0.2, 0, 0, 0}, {0, 0, 0, 0}, false},
-    {EffectKind::configuration_dependent_inertia, "configuration_dependent_inertia", 0, {nullptr, nullptr, nullptr}, 2,
-     {"J_cos", "J_sin", nullptr, nullptr}, false, &effect_kinds::configuration_dependent_inertia<S>::columns, nullptr,
-     &detail::no_check<S>, &effect_kinds::configuration_dependent_inertia<S>::plausible, 0, {{{}, {}, {}}}, 1,
-     &detail::single_point<S>, -1, false, 0, {S(0), S(0), S(0)}, {0.3, -0.4, 0, 0}, {0.9, 0.6, 0, 0}, true},
-    {EffectKind::hysteresis, "hysteresis", 1, {"q_c", nullptr, nullptr}, 1, {"a", nullptr, nullptr, nullptr}, true,
-     &effect_kinds::hysteresis<S>::columns, nullptr, &effect_kinds::hysteresis<S>::check, &effect_kinds::hysteresis<S>::plausible, 1,
-     {{{0, ShapeScale::length, 0.002, 0.1, true}, {}, {}}}, 12, &effect_kinds::hysteresis<S>::grid, 0, true, 0b1,
-     {S(0.05), S(0), S(0)}, {0.4, 0, 0, 0}, {-0.4, 0, 0, 0}, true},
-    {EffectKind::linear_spring, "linear_spring", 1, {"q0", nullptr, nullptr}, 1, {"k", nullptr, nullptr, nullptr}, false,
-     &effect_kinds::linear_spring<S>::columns, nullptr, &detail::no_check<S>, &effect_kinds::linear_spring<S>::plausible, 0,
-     {{{}, {}, {}}}, 1, &effect_kinds::linear_spring<S>::grid, -1, false, 0, {S(0.1), S(0), S(0)}, {1.5, 0, 0, 0},
-     {-1.5, 0, 0, 0}, true},
-    {EffectKind::cubic_stiffness, "cubic_stiffness", 1, {"q0", nullptr, nullptr}, 2, {"k1", "k3", nullptr, nullptr}, false,
-     &effect_kinds::cubic_stiffness<S>::columns, &effect_kinds::cubic_stiffness<S>::derivative, &detail::no_check<S>,
-     &effect_kinds::cubic_stiffness<S>::plausible, 1, {{{0, ShapeScale::position, 0.1, 0.9, false}, {}, {}}}, 9,
-     &effect_kinds::cubic_stiffness<S>::grid, 0, false, 0b1, {S(0.1), S(0), S(0)}, {2.0, -0.4, 0, 0}, {2.0, -1.0, 0, 0}, true},
-    {EffectKind::velocity_squared_drag, "velocity_squared_drag", 0, {nullptr, nullptr, nullptr}, 1,
-     {"c_d", nullptr, nullptr, nullptr}, false, &effect_kinds::velocity_squared_drag<S>::columns, nullptr, &detail::no_check<S>,
-     &effect_kinds::velocity_squared_drag<S>::plausible, 0, {{{}, {}, {}}}, 1, &detail::single_point<S>, -1, false, 0,
-     {S(0), S(0), S(0)}, {0.05, 0, 0, 0}, {-0.05, 0, 0, 0}, true},
-    {EffectKind::time_shift, "time_shift", 1, {"sample_time", nullptr, nullptr}, 1, {"M_tau", nullptr, nullptr, nullptr}, true,
-     &effect_kinds::time_shift<S>::columns, nullptr, &effect_kinds::time_shift<S>::check, &effect_kinds::time_shift<S>::plausible,
-     0, {{{}, {}, {}}}, 1, &effect_kinds::time_shift<S>::grid, -1, false, 0, {S(0.002), S(0), S(0)}, {0.006, 0, 0, 0},
-     {0.2, 0, 0, 0}, true},
+    {EffectKind::coulomb_friction,
+     "coulomb_friction",
+     1,
+     {"v_eps", nullptr, nullptr},
+     1,
+     {"a", nullptr, nullptr, nullptr},
+     false,
+     &effect_kinds::coulomb_friction<S>::columns,
+     &effect_kinds::coulomb_friction<S>::derivative,
+     &detail::no_check<S>,
+     &effect_kinds::coulomb_friction<S>::plausible,
+     1,
+     {{{0, ShapeScale::velocity, 1e-4, 0.05, true}, {}, {}}},
+     1,
+     &effect_kinds::coulomb_friction<S>::grid,
+     -1,
+     false,
+     0,
+     {S(0.01), S(0), S(0)},
+     {0.3, 0, 0, 0},
+     {-0.8, 0, 0, 0},
+     true},
+    {EffectKind::stribeck_friction,
+     "stribeck_friction",
+     2,
+     {"v_s", "v_eps", nullptr},
+     1,
+     {"a", nullptr, nullptr, nullptr},
+     false,
+     &effect_kinds::stribeck_friction<S>::columns,
+     &effect_kinds::stribeck_friction<S>::derivative,
+     &effect_kinds::stribeck_friction<S>::check,
+     &effect_kinds::stribeck_friction<S>::plausible,
+     2,
+     {{{0, ShapeScale::velocity, 0.004, 0.2, true}, {1, ShapeScale::velocity, 1e-4, 0.05, true}, {}}},
+     12,
+     &effect_kinds::stribeck_friction<S>::grid,
+     0,
+     true,
+     0b1,
+     {S(0.2), S(0.01), S(0)},
+     {0.3, 0, 0, 0},
+     {-0.3, 0, 0, 0},
+     true},
+    {EffectKind::asymmetric_friction,
+     "asymmetric_friction",
+     1,
+     {"v_eps", nullptr, nullptr},
+     2,
+     {"dFv", "dFc", nullptr, nullptr},
+     false,
+     &effect_kinds::asymmetric_friction<S>::columns,
+     &effect_kinds::asymmetric_friction<S>::derivative,
+     &detail::no_check<S>,
+     &effect_kinds::asymmetric_friction<S>::plausible,
+     1,
+     {{{0, ShapeScale::velocity, 1e-4, 0.05, true}, {}, {}}},
+     1,
+     &effect_kinds::asymmetric_friction<S>::grid,
+     -1,
+     false,
+     0,
+     {S(0.01), S(0), S(0)},
+     {0.1, -0.2, 0, 0},
+     {0.1, 0.9, 0, 0},
+     true},
+    {EffectKind::configuration_dependent_friction,
+     "configuration_dependent_friction",
+     3,
+     {"v_eps", "form", "psi"},
+     1,
+     {"a", nullptr, nullptr, nullptr},
+     false,
+     &effect_kinds::configuration_dependent_friction<S>::columns,
+     &effect_kinds::configuration_dependent_friction<S>::derivative,
+     &effect_kinds::configuration_dependent_friction<S>::check,
+     &effect_kinds::configuration_dependent_friction<S>::plausible,
+     1,
+     {{{2, ShapeScale::absolute, -1.5707963267948966, 1.5707963267948966, false}, {}, {}}},
+     24,
+     &effect_kinds::configuration_dependent_friction<S>::grid,
+     2,
+     false,
+     0b110,
+     {S(0.01), S(1), S(0.3)},
+     {0.4, 0, 0, 0},
+     {0.7, 0, 0, 0},
+     true},
+    {EffectKind::one_sided_spring,
+     "one_sided_spring",
+     2,
+     {"q0", "side", nullptr},
+     1,
+     {"k", nullptr, nullptr, nullptr},
+     false,
+     &effect_kinds::one_sided_spring<S>::columns,
+     &effect_kinds::one_sided_spring<S>::derivative,
+     &effect_kinds::one_sided_spring<S>::check,
+     &effect_kinds::one_sided_spring<S>::plausible,
+     1,
+     {{{0, ShapeScale::position, 0.03, 0.97, false}, {}, {}}},
+     40,
+     &effect_kinds::one_sided_spring<S>::grid,
+     0,
+     false,
+     0b11,
+     {S(-0.6), S(-1), S(0)},
+     {2.0, 0, 0, 0},
+     {-2.0, 0, 0, 0},
+     true},
+    {EffectKind::position_ripple,
+     "position_ripple",
+     1,
+     {"period", nullptr, nullptr},
+     2,
+     {"a_sin", "a_cos", nullptr, nullptr},
+     false,
+     &effect_kinds::position_ripple<S>::columns,
+     &effect_kinds::position_ripple<S>::derivative,
+     &effect_kinds::position_ripple<S>::check,
+     &effect_kinds::position_ripple<S>::plausible,
+     1,
+     {{{0, ShapeScale::length, 1.0 / 200, 0.5, true}, {}, {}}},
+     120,
+     &effect_kinds::position_ripple<S>::grid,
+     0,
+     true,
+     0b1,
+     {S(0.3), S(0), S(0)},
+     {1.0, -0.5, 0, 0},
+     {0, 0, 0, 0},
+     false},
+    {EffectKind::offset,
+     "offset",
+     0,
+     {nullptr, nullptr, nullptr},
+     1,
+     {"a", nullptr, nullptr, nullptr},
+     false,
+     &effect_kinds::offset<S>::columns,
+     nullptr,
+     &detail::no_check<S>,
+     &effect_kinds::offset<S>::plausible,
+     0,
+     {{{}, {}, {}}},
+     1,
+     &detail::single_point<S>,
+     -1,
+     false,
+     0,
+     {S(0), S(0), S(0)},
+     {-0.2, 0, 0, 0},
+     {0, 0, 0, 0},
+     false},
+    {EffectKind::configuration_dependent_inertia,
+     "configuration_dependent_inertia",
+     0,
+     {nullptr, nullptr, nullptr},
+     2,
+     {"J_cos", "J_sin", nullptr, nullptr},
+     false,
+     &effect_kinds::configuration_dependent_inertia<S>::columns,
+     nullptr,
+     &detail::no_check<S>,
+     &effect_kinds::configuration_dependent_inertia<S>::plausible,
+     0,
+     {{{}, {}, {}}},
+     1,
+     &detail::single_point<S>,
+     -1,
+     false,
+     0,
+     {S(0), S(0), S(0)},
+     {0.3, -0.4, 0, 0},
+     {0.9, 0.6, 0, 0},
+     true},
+    {EffectKind::hysteresis,
+     "hysteresis",
+     1,
+     {"q_c", nullptr, nullptr},
+     1,
+     {"a", nullptr, nullptr, nullptr},
+     true,
+     &effect_kinds::hysteresis<S>::columns,
+     nullptr,
+     &effect_kinds::hysteresis<S>::check,
+     &effect_kinds::hysteresis<S>::plausible,
+     1,
+     {{{0, ShapeScale::length, 0.002, 0.1, true}, {}, {}}},
+     12,
+     &effect_kinds::hysteresis<S>::grid,
+     0,
+     true,
+     0b1,
+     {S(0.05), S(0), S(0)},
+     {0.4, 0, 0, 0},
+     {-0.4, 0, 0, 0},
+     true},
+    {EffectKind::linear_spring,
+     "linear_spring",
+     1,
+     {"q0", nullptr, nullptr},
+     1,
+     {"k", nullptr, nullptr, nullptr},
+     false,
+     &effect_kinds::linear_spring<S>::columns,
+     nullptr,
+     &detail::no_check<S>,
+     &effect_kinds::linear_spring<S>::plausible,
+     0,
+     {{{}, {}, {}}},
+     1,
+     &effect_kinds::linear_spring<S>::grid,
+     -1,
+     false,
+     0,
+     {S(0.1), S(0), S(0)},
+     {1.5, 0, 0, 0},
+     {-1.5, 0, 0, 0},
+     true},
+    {EffectKind::cubic_stiffness,
+     "cubic_stiffness",
+     1,
+     {"q0", nullptr, nullptr},
+     2,
+     {"k1", "k3", nullptr, nullptr},
+     false,
+     &effect_kinds::cubic_stiffness<S>::columns,
+     &effect_kinds::cubic_stiffness<S>::derivative,
+     &detail::no_check<S>,
+     &effect_kinds::cubic_stiffness<S>::plausible,
+     1,
+     {{{0, ShapeScale::position, 0.1, 0.9, false}, {}, {}}},
+     9,
+     &effect_kinds::cubic_stiffness<S>::grid,
+     0,
+     false,
+     0b1,
+     {S(0.1), S(0), S(0)},
+     {2.0, -0.4, 0, 0},
+     {2.0, -1.0, 0, 0},
+     true},
+    {EffectKind::velocity_squared_drag,
+     "velocity_squared_drag",
+     0,
+     {nullptr, nullptr, nullptr},
+     1,
+     {"c_d", nullptr, nullptr, nullptr},
+     false,
+     &effect_kinds::velocity_squared_drag<S>::columns,
+     nullptr,
+     &detail::no_check<S>,
+     &effect_kinds::velocity_squared_drag<S>::plausible,
+     0,
+     {{{}, {}, {}}},
+     1,
+     &detail::single_point<S>,
+     -1,
+     false,
+     0,
+     {S(0), S(0), S(0)},
+     {0.05, 0, 0, 0},
+     {-0.05, 0, 0, 0},
+     true},
+    {EffectKind::time_shift,
+     "time_shift",
+     1,
+     {"sample_time", nullptr, nullptr},
+     1,
+     {"M_tau", nullptr, nullptr, nullptr},
+     true,
+     &effect_kinds::time_shift<S>::columns,
+     nullptr,
+     &effect_kinds::time_shift<S>::check,
+     &effect_kinds::time_shift<S>::plausible,
+     0,
+     {{{}, {}, {}}},
+     1,
+     &effect_kinds::time_shift<S>::grid,
+     -1,
+     false,
+     0,
+     {S(0.002), S(0), S(0)},
+     {0.006, 0, 0, 0},
+     {0.2, 0, 0, 0},
+     true},
 }};
 
 namespace detail {
@@ -651,7 +896,8 @@ struct UserEffect {
       for (std::size_t j = 0; j < i; ++j)
         if (parameter_names[i] == parameter_names[j]) PGNN_THROW(w + "duplicate parameter name '" + parameter_names[i] + "'");
     for (const auto& s : shape)
-      if (s.index < 0 || s.index >= int(parameter_names.size())) PGNN_THROW(w + "a shape parameter's index is beyond its parameters");
+      if (s.index < 0 || s.index >= int(parameter_names.size()))
+        PGNN_THROW(w + "a shape parameter's index is beyond its parameters");
     if (!columns) PGNN_THROW(w + "needs a column function");
   }
 };

@@ -50,7 +50,8 @@ struct LinearAxisModel {
     if (name == "v_eps") v_eps = static_cast<Scalar>(v);
   }
   static std::vector<std::string> constant_names() { return {"v_eps"}; }
-  static std::vector<std::pair<std::string, double>> combinations(const Eigen::Ref<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& zeta) {
+  static std::vector<std::pair<std::string, double>> combinations(
+      const Eigen::Ref<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& zeta) {
     std::vector<std::pair<std::string, double>> out;
     for (int i = 0; i < kLinear; ++i) out.emplace_back(parameter_name(i), static_cast<double>(zeta(i)));
     return out;

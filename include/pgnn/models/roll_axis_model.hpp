@@ -26,8 +26,14 @@ struct RollAxisModel {
   // setters so the product g cos(phi), used on every sample, is computed once.
   Scalar phi() const noexcept { return phi_; }
   Scalar gravity() const noexcept { return gravity_; }
-  void set_phi(Scalar v) noexcept { phi_ = v; gc_ = gravity_ * std::cos(phi_); }
-  void set_gravity(Scalar v) noexcept { gravity_ = v; gc_ = gravity_ * std::cos(phi_); }
+  void set_phi(Scalar v) noexcept {
+    phi_ = v;
+    gc_ = gravity_ * std::cos(phi_);
+  }
+  void set_gravity(Scalar v) noexcept {
+    gravity_ = v;
+    gc_ = gravity_ * std::cos(phi_);
+  }
 
   static const char* parameter_name(int i) noexcept {
     static constexpr std::array<const char*, 5> names{"m", "J_xx", "d", "y", "z"};
@@ -72,7 +78,8 @@ struct RollAxisModel {
   static std::vector<std::string> constant_names() { return {"phi", "gravity"}; }
 
   // The identifiable combinations M, d, m y, m z of zeta = [m, J_xx, d, y, z].
-  static std::vector<std::pair<std::string, double>> combinations(const Eigen::Ref<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& zeta) {
+  static std::vector<std::pair<std::string, double>> combinations(
+      const Eigen::Ref<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& zeta) {
     const double m = static_cast<double>(zeta(0)), J = static_cast<double>(zeta(1));
     const double d = static_cast<double>(zeta(2)), y = static_cast<double>(zeta(3)), z = static_cast<double>(zeta(4));
     return {{"M", m * (y * y + z * z) + J}, {"d", d}, {"m*y", m * y}, {"m*z", m * z}};

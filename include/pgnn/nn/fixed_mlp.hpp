@@ -100,7 +100,9 @@ public:
 
   // Copies the weights of a run-time-sized network; the architecture must match exactly.
   void load(const Mlp<S>& net) {
-    if (!matches(net)) PGNN_THROW("FixedMlp: architecture mismatch: the model has " + describe(net) + ", this real-time network is " + describe_this());
+    if (!matches(net))
+      PGNN_THROW("FixedMlp: architecture mismatch: the model has " + describe(net) + ", this real-time network is " +
+                 describe_this());
     const S* p = net.params().data();
     layers_.load(p);
   }

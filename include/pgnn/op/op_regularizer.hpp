@@ -36,14 +36,15 @@ S default_rank_tolerance() noexcept {
 
 template <class S>
 struct OpBasis {
-  MatrixX<S> U1;                // N x r, orthonormal columns
-  VectorX<S> singular_values;   // of the column-normalised matrix, descending
+  MatrixX<S> U1;               // N x r, orthonormal columns
+  VectorX<S> singular_values;  // of the column-normalised matrix, descending
   int rank = 0;
   S rtol = default_rank_tolerance<S>();
 
   static OpBasis from_columns(const MatrixX<S>& X, S rtol = default_rank_tolerance<S>()) {
-    if (X.rows() < X.cols()) PGNN_THROW("OP regularizer: need at least as many samples (" + std::to_string(X.rows()) +
-                                         ") as physical columns (" + std::to_string(X.cols()) + ")");
+    if (X.rows() < X.cols())
+      PGNN_THROW("OP regularizer: need at least as many samples (" + std::to_string(X.rows()) + ") as physical columns (" +
+                 std::to_string(X.cols()) + ")");
     if (!X.allFinite()) PGNN_THROW("OP regularizer: the physical regressor has non-finite entries");
     OpBasis b;
     b.rtol = rtol;

@@ -33,10 +33,10 @@ struct ModelCutoffChoice {
 
 // How the model-based search spans and samples the cut-offs.
 struct ModelCutoffOptions {
-  int per_octave = 4;              // grid resolution
+  int per_octave = 4;               // grid resolution
   double settling_fraction = 0.05;  // lowest cut-off: settling time at most this part of the record
-  bool refine = true;              // also try the geometric midpoints next to the best grid point
-  double tolerance = 0.02;         // relative: the highest cut-off within it of the best is chosen
+  bool refine = true;               // also try the geometric midpoints next to the best grid point
+  double tolerance = 0.02;          // relative: the highest cut-off within it of the best is chosen
 };
 
 // Log-spaced cut-offs up to 0.45 fs, `per_octave` per octave. The lowest keeps the filter's settling
@@ -157,8 +157,8 @@ struct PhysicalValidationScore {
 
 template <class Base>
 PhysicalValidationScore<Base> physical_validation_score(const AugmentedModel<Base>& model,
-                                                       const VectorX<typename Base::Scalar>& zeta0,
-                                                       const PhysicalFitOptions<typename Base::Scalar>& fo = {}) {
+                                                        const VectorX<typename Base::Scalar>& zeta0,
+                                                        const PhysicalFitOptions<typename Base::Scalar>& fo = {}) {
   PhysicalValidationScore<Base> s;
   s.model = model;
   s.zeta0 = zeta0;

@@ -65,20 +65,20 @@ std::vector<T> filtfilt_settled(const signal::SosFilter& f, const std::vector<T>
 
 struct CutoffChoice {
   double cutoff_hz = 0;
-  std::string reason;                  // one line for the user
-  std::vector<double> grid_hz;         // ascending
-  std::vector<double> residual;        // R(fc) on the grid
-  double quantum = 0;                  // encoder quantum found in the position (0: none)
-  double noise_variance = 0;           // sigma^2
-  double noise_density = 0;            // one-sided white-noise density N (for the acceleration noise)
+  std::string reason;            // one line for the user
+  std::vector<double> grid_hz;   // ascending
+  std::vector<double> residual;  // R(fc) on the grid
+  double quantum = 0;            // encoder quantum found in the position (0: none)
+  double noise_variance = 0;     // sigma^2
+  double noise_density = 0;      // one-sided white-noise density N (for the acceleration noise)
 };
 
 struct CutoffCriterion {
-  int order = 4;          // of the Butterworth low-pass
-  double margin = 1;      // residual allowed, in units of the noise variance
-  double scale = 1;       // factor on the chosen grid frequency
-  int per_octave = 4;     // grid resolution
-  double top = 0.45;      // highest grid frequency / fs
+  int order = 4;       // of the Butterworth low-pass
+  double margin = 1;   // residual allowed, in units of the noise variance
+  double scale = 1;    // factor on the chosen grid frequency
+  int per_octave = 4;  // grid resolution
+  double top = 0.45;   // highest grid frequency / fs
 };
 
 // The encoder quantum: the smallest non-zero step of x if (nearly) every step is a multiple of it.

@@ -31,15 +31,15 @@
 namespace pgnn::preprocess {
 
 struct RecordOptions {
-  std::string preset = "none";      // "none" | "idim-ls"
-  int filter_order = 4;             // 0: no filter
-  double cutoff_hz = 0;             // 0: chosen from the record (choose_cutoff)
-  long edge_samples = -1;           // -1: the filters' settling time
-  int decimate = 1;                 // with anti-alias filter (idim-ls: 0 means 10)
-  int pick_every = 1;               // without filter
-  double position_scale = 1;        // e.g. pi/180 for degrees
+  std::string preset = "none";  // "none" | "idim-ls"
+  int filter_order = 4;         // 0: no filter
+  double cutoff_hz = 0;         // 0: chosen from the record (choose_cutoff)
+  long edge_samples = -1;       // -1: the filters' settling time
+  int decimate = 1;             // with anti-alias filter (idim-ls: 0 means 10)
+  int pick_every = 1;           // without filter
+  double position_scale = 1;    // e.g. pi/180 for degrees
   double input_scale = 1;
-  double dt = 0;                    // > 0: sample time given, the time column is not used
+  double dt = 0;  // > 0: sample time given, the time column is not used
   TimeGridOptions time;
   CutoffCriterion criterion;
 };
@@ -49,23 +49,23 @@ RecordOptions record_options_from_json(const json::Value& j);
 
 // The columns of one record; time empty when the sample time is given (RecordOptions::dt).
 struct RawRecord {
-  std::string source = "record";    // file name, for messages
+  std::string source = "record";  // file name, for messages
   std::string time_column = "t", position_column = "q", input_column = "u";
   std::vector<double> time, position, input;  // input may be empty
 };
 
 struct PreparedRecord {
   Motion<double> motion;
-  VectorX<double> input;            // size 0 without an input column
-  VectorX<double> time;             // grid time of each kept sample [s]
+  VectorX<double> input;                // size 0 without an input column
+  VectorX<double> time;                 // grid time of each kept sample [s]
   std::vector<std::size_t> grid_index;  // index on the time grid of each kept sample
   double sample_time = 0, kept_sample_time = 0;
-  double cutoff_hz = 0;             // used (0: no filter)
+  double cutoff_hz = 0;  // used (0: no filter)
   std::string cutoff_reason;
   std::size_t edge_begin = 0, edge_end = 0;
-  TimeGridReport time_report;       // rows_in == 0 when dt was given
-  double acceleration_noise = 0;    // std of the filtered qdd's noise, from the noise floor (0: unknown)
-  RecordOptions options;            // as given
+  TimeGridReport time_report;     // rows_in == 0 when dt was given
+  double acceleration_noise = 0;  // std of the filtered qdd's noise, from the noise floor (0: unknown)
+  RecordOptions options;          // as given
   std::vector<std::string> warnings;
 
   bool has_input() const { return input.size() > 0; }
@@ -190,16 +190,15 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     if (n < b + 100 * std::size_t(dec))
       throw Error(src + ": too few samples for the idim-ls preset: " + std::to_string(n) + " rows, expected at least " +
                   std::to_string(b + 100 * std::size_t(dec)));
-    const auto inner = [&](const std::vector<double>& x) {
-      return std::vector<double>(x.begin() + std::ptrdiff_t(b), x.end());
-    };
+    const auto inner = [&](const std::vector<double>& x) { return std::vector<double>(x.begin() + std::ptrdiff_t(b), x.end()); };
     q = inner(q), qd = inner(qd), qdd = inner(qdd), time = inner(time);
     if (!u.empty()) u = inner(u);
     const auto kept = signal::matlab_decimate_rows(q.size(), dec);
     q = signal::matlab_decimate(q, dec), qd = signal::matlab_decimate(qd, dec), qdd = signal::matlab_decimate(qdd, dec);
     if (!u.empty()) u = signal::matlab_decimate(u, dec);
     std::vector<double> tk;
-    for (std::size_t i = 0; i < kept.size(); i += std::size_t(o.pick_every)) rows.push_back(b + kept[i]), tk.push_back(time[kept[i]]);
+    for (std::size_t i = 0; i < kept.size(); i += std::size_t(o.pick_every))
+      rows.push_back(b + kept[i]), tk.push_back(time[kept[i]]);
     r.motion = Motion<double>{detail::pick(q, 0, q.size(), std::size_t(o.pick_every)),
                               detail::pick(qd, 0, qd.size(), std::size_t(o.pick_every)),
                               detail::pick(qdd, 0, qdd.size(), std::size_t(o.pick_every))};
@@ -225,11 +224,11 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     const std::size_t min_kept = 10;
     if (n < b + e + min_kept * step)
       throw Error(src + ": too few samples: " + std::to_string(n) + " data rows, expected at least " +
-                  std::to_string(b + e + min_kept * step) + " (" + std::to_string(b) +
-                  " dropped at each end" + (o.edge_samples >= 0 ? " (--edge-samples)" : " (the filters' settling time)") +
-                  ", and at least " + std::to_string(min_kept) + " kept after taking every " + std::to_string(step) +
-                  "-th sample)");
-    r.motion = Motion<double>{detail::pick(q, b, n - e, step), detail::pick(qd, b, n - e, step), detail::pick(qdd, b, n - e, step)};
+                  std::to_string(b + e + min_kept * step) + " (" + std::to_string(b) + " dropped at each end" +
+                  (o.edge_samples >= 0 ? " (--edge-samples)" : " (the filters' settling time)") + ", and at least " +
+                  std::to_string(min_kept) + " kept after taking every " + std::to_string(step) + "-th sample)");
+    r.motion =
+        Motion<double>{detail::pick(q, b, n - e, step), detail::pick(qd, b, n - e, step), detail::pick(qdd, b, n - e, step)};
     if (!u.empty()) r.input = detail::pick(u, b, n - e, step);
     r.time = detail::pick(time, b, n - e, step);
     for (std::size_t k = b; k < n - e; k += step) rows.push_back(k);
@@ -245,9 +244,8 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     for (Index k = 0; k < sig[s]->size(); ++k)
       if (!std::isfinite((*sig[s])(k)))
         throw Error(src + ": column '" + (s == 3 ? raw.input_column : raw.position_column) + "': the " +
-                    (s == 3 ? std::string("scaled input") : "estimated " + std::string(what[s])) +
-                    " is not finite near sample " + std::to_string(rows[std::size_t(k)] + 1) +
-                    " (absurdly large values or scale?)");
+                    (s == 3 ? std::string("scaled input") : "estimated " + std::string(what[s])) + " is not finite near sample " +
+                    std::to_string(rows[std::size_t(k)] + 1) + " (absurdly large values or scale?)");
   return r;
 }
 
@@ -362,10 +360,9 @@ inline json::Value PreparedRecord::describe() const {
     t["resampled"] = time_report.resampled;
     j["time_grid"] = t;
   }
-  j["filter"] = options.filter_order > 0
-                    ? json::Value("Butterworth low-pass, order " + std::to_string(options.filter_order) + ", cut-off " +
-                                  json::detail::format_number(cutoff_hz) + " Hz, zero-phase")
-                    : json::Value("none");
+  j["filter"] = options.filter_order > 0 ? json::Value("Butterworth low-pass, order " + std::to_string(options.filter_order) +
+                                                       ", cut-off " + json::detail::format_number(cutoff_hz) + " Hz, zero-phase")
+                                         : json::Value("none");
   j["cutoff_hz"] = cutoff_hz;
   j["cutoff_reason"] = cutoff_reason;
   j["derivatives"] = options.preset == "idim-ls" ? "diffcent (qd = diffcent(q), qdd = diffcent(qd))"

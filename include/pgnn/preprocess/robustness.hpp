@@ -30,15 +30,15 @@ namespace pgnn::preprocess::robustness {
 constexpr double kPi = 3.14159265358979323846;
 
 struct Scenario {
-  std::string axis = "linear";   // linear | roll
-  std::string loop = "open";     // open | closed
-  std::string traj = "sines";    // sines | p2p | multisine
+  std::string axis = "linear";  // linear | roll
+  std::string loop = "open";    // open | closed
+  std::string traj = "sines";   // sines | p2p | multisine
   double fs = 1000;
-  double duration = 20;          // s
-  double resolution = 1e-6;      // encoder quantum (m or rad)
-  double pos_noise = 0;          // std before quantisation
-  double u_noise = 0.02;         // input noise std
-  bool reference = false;        // fit on the reference column (features reference)
+  double duration = 20;      // s
+  double resolution = 1e-6;  // encoder quantum (m or rad)
+  double pos_noise = 0;      // std before quantisation
+  double u_noise = 0.02;     // input noise std
+  bool reference = false;    // fit on the reference column (features reference)
   std::uint64_t seed = 1;
   std::string name() const {
     char b[200];
@@ -271,7 +271,7 @@ inline std::vector<Scenario> scenarios(bool quick, std::uint64_t seed) {
               Scenario s;
               s.axis = axis, s.loop = loop, s.fs = fs, s.traj = traj;
               if (s.axis == "roll" && s.loop == "closed") continue;  // closed loop: the linear axis
-              const double unit = s.axis == "roll" ? 1.0 : 0.05;   // rad or m of travel
+              const double unit = s.axis == "roll" ? 1.0 : 0.05;     // rad or m of travel
               s.resolution = unit * (enc ? 2e-4 : 2e-7);
               s.pos_noise = noise ? unit * 2e-5 : 0.0;
               s.duration = std::clamp(10000.0 / fs * (1 + (enc + noise + int(fs) / 1000) % 3), 10.0, 60.0);
@@ -286,7 +286,6 @@ inline std::vector<Scenario> scenarios(bool quick, std::uint64_t seed) {
   add(ref);
   return out;
 }
-
 
 // One scenario end to end, with the model the log was made with.
 inline Result evaluate_scenario(const Scenario& s, const RecordOptions& base = {}, const SearchSettings& ss = {}) {

@@ -28,14 +28,14 @@ struct TimeGridOptions {
 };
 
 struct TimeGridReport {
-  double sample_time = 0;           // Ts of the grid [s]
-  double median_step = 0;           // of the log [s]
-  double largest_step_deviation = 0;  // max |step / Ts - m| over steps of m grid intervals (relative)
-  std::size_t largest_step_row = 0;   // data row (0-based) ending that step
-  double largest_grid_deviation = 0;  // max |t_i - grid_i| / Ts
-  std::size_t doubled = 0, dropped = 0;  // samples removed as doubled, inserted where missing
+  double sample_time = 0;                                    // Ts of the grid [s]
+  double median_step = 0;                                    // of the log [s]
+  double largest_step_deviation = 0;                         // max |step / Ts - m| over steps of m grid intervals (relative)
+  std::size_t largest_step_row = 0;                          // data row (0-based) ending that step
+  double largest_grid_deviation = 0;                         // max |t_i - grid_i| / Ts
+  std::size_t doubled = 0, dropped = 0;                      // samples removed as doubled, inserted where missing
   std::size_t first_doubled_row = 0, first_dropped_row = 0;  // data rows (0-based), valid if counts > 0
-  bool resampled = false;           // columns were interpolated onto the grid
+  bool resampled = false;                                    // columns were interpolated onto the grid
   std::size_t rows_in = 0, rows_out = 0;
 
   std::string summary() const;
@@ -43,10 +43,10 @@ struct TimeGridReport {
 
 // The grid and how to map each column onto it.
 struct TimeGrid {
-  std::vector<double> time;                 // uniform grid times
-  std::vector<std::size_t> row;             // without resampling: the data row of every grid sample
-  std::vector<double> kept_time;            // with resampling: times of the kept (non-doubled) rows
-  std::vector<std::size_t> kept_row;        // and their data rows
+  std::vector<double> time;           // uniform grid times
+  std::vector<std::size_t> row;       // without resampling: the data row of every grid sample
+  std::vector<double> kept_time;      // with resampling: times of the kept (non-doubled) rows
+  std::vector<std::size_t> kept_row;  // and their data rows
   TimeGridReport report;
 
   // A column of the log (one value per data row) on the grid.
@@ -69,9 +69,8 @@ inline std::string at_row(std::size_t row) {
 
 inline std::string TimeGridReport::summary() const {
   std::string s = "sample time " + detail::fmt(sample_time) + " s (least squares over the grid; median step " +
-                  detail::fmt(median_step) + " s); largest step deviation " +
-                  detail::fmt(100 * largest_step_deviation, "%.3g") + " % at data row " +
-                  std::to_string(largest_step_row + 1);
+                  detail::fmt(median_step) + " s); largest step deviation " + detail::fmt(100 * largest_step_deviation, "%.3g") +
+                  " % at data row " + std::to_string(largest_step_row + 1);
   if (doubled > 0)
     s += "; " + std::to_string(doubled) + " doubled sample(s) removed (first at data row " +
          std::to_string(first_doubled_row + 1) + ")";
@@ -91,11 +90,13 @@ inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& 
   if (!(o.on_grid_tolerance >= 0) || o.max_gap_samples < 1)
     throw Error("make_time_grid: on_grid_tolerance must be >= 0 and max_gap_samples >= 1");
   const std::size_t n = t.size();
-  if (n < 2) throw Error(source + ":" + col + "expected at least 2 samples to determine the sample time, got " + std::to_string(n));
+  if (n < 2)
+    throw Error(source + ":" + col + "expected at least 2 samples to determine the sample time, got " + std::to_string(n));
   std::vector<double> steps;
   steps.reserve(n - 1);
   for (std::size_t i = 0; i < n; ++i) {
-    if (!std::isfinite(t[i])) throw Error(source + ":" + col + "expected a finite time at " + detail::at_row(i) + ", got " + detail::fmt(t[i]));
+    if (!std::isfinite(t[i]))
+      throw Error(source + ":" + col + "expected a finite time at " + detail::at_row(i) + ", got " + detail::fmt(t[i]));
     if (i == 0) continue;
     if (t[i] < t[i - 1])
       throw Error(source + ":" + col + "time goes backwards at " + detail::at_row(i) + ": t = " + detail::fmt(t[i]) +
@@ -117,10 +118,9 @@ inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& 
   for (std::size_t i = 1; i < n; ++i) {
     const double m = std::round((t[i] - t[i - 1]) / med);
     if (m > double(o.max_gap_samples))
-      throw Error(source + ":" + col + "a gap of " + detail::fmt(t[i] - t[i - 1]) + " s (" +
-                  detail::fmt(m, "%.0f") + " sample times of " + detail::fmt(med) + " s) before " + detail::at_row(i) + ", t = " +
-                  detail::fmt(t[i]) + " s; at most " + std::to_string(o.max_gap_samples) +
-                  " are filled by interpolation (split the log there)");
+      throw Error(source + ":" + col + "a gap of " + detail::fmt(t[i] - t[i - 1]) + " s (" + detail::fmt(m, "%.0f") +
+                  " sample times of " + detail::fmt(med) + " s) before " + detail::at_row(i) + ", t = " + detail::fmt(t[i]) +
+                  " s; at most " + std::to_string(o.max_gap_samples) + " are filled by interpolation (split the log there)");
     k[i] = k[i - 1] + long(m);
     if (m == 0) {
       if (r.doubled++ == 0) r.first_doubled_row = i;
@@ -199,8 +199,8 @@ inline void check_same_sample_time(const std::vector<double>& sample_times, cons
     if (!same_sample_time(sample_times[0], sample_times[i], rel_tol))
       throw Error(names.at(i) + ": sample time " + detail::fmt(sample_times[i]) + " s differs from " +
                   detail::fmt(sample_times[0]) + " s of " + names.at(0) + " by " +
-                  detail::fmt(100 * std::abs(sample_times[i] / sample_times[0] - 1), "%.3g") +
-                  " %, more than the tolerance " + detail::fmt(100 * rel_tol, "%.3g") +
+                  detail::fmt(100 * std::abs(sample_times[i] / sample_times[0] - 1), "%.3g") + " %, more than the tolerance " +
+                  detail::fmt(100 * rel_tol, "%.3g") +
                   " % (--sample-time-tolerance); resample one of them or use records of the same loop");
 }
 

@@ -57,9 +57,9 @@ struct RealtimeOptions {
 template <class S>
 struct RealtimeStatus {
   bool outside_envelope = false;
-  bool fault = false;           // this sample was rejected; the output is the last valid one
-  unsigned long faults = 0;     // rejected samples since reset()
-  S nn_weight = S(1);           // share of the network in the output
+  bool fault = false;        // this sample was rejected; the output is the last valid one
+  unsigned long faults = 0;  // rejected samples since reset()
+  S nn_weight = S(1);        // share of the network in the output
   S f = S(0), f_M = S(0), f_C = S(0);
   bool saturated = false;
 };
@@ -70,8 +70,8 @@ public:
   using S = typename Base::Scalar;
 
   explicit RealtimeFeedforward(const PgnnFeedforward<Base>& ff, const RealtimeOptions<S>& opt = {})
-      : model_(ff.model), state_(ff.model.make_state()), opt_(opt), Ts_(checked_sample_time(ff.sample_time)),
-        diff_(Ts_), buf_(make_params(ff)), has_net_(ff.has_network()) {
+      : model_(ff.model), state_(ff.model.make_state()), opt_(opt), Ts_(checked_sample_time(ff.sample_time)), diff_(Ts_),
+        buf_(make_params(ff)), has_net_(ff.has_network()) {
     const Envelope<S>& e = ff.envelope;
     auto big = [](S a, S b) { return S(100) * std::max(std::abs(a), std::abs(b)); };
     vmax_ = opt.max_velocity > S(0) ? opt.max_velocity : big(e.lo[1], e.hi[1]);

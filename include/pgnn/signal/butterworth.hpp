@@ -60,13 +60,12 @@ void check_scalar() {
 /// As with any direct-form design, rounding of the coefficients shifts the DC gain by about
 /// eps / (fc/fs)^2 (1e-12 at fc/fs = 0.002): resample first if fc/fs is far below 1e-3.
 inline SosFilter butter_lowpass(int order, double fc, double fs) {
-  if (order < 1 || order > 8)
-    throw Error("butter_lowpass: order = " + std::to_string(order) + " is out of range, expected 1..8");
+  if (order < 1 || order > 8) throw Error("butter_lowpass: order = " + std::to_string(order) + " is out of range, expected 1..8");
   if (!std::isfinite(fs) || !(fs > 0.0))
     throw Error("butter_lowpass: sample rate fs = " + detail::num(fs) + " Hz must be finite and > 0");
   if (!std::isfinite(fc) || !(fc > 0.0) || !(fc < 0.5 * fs))
-    throw Error("butter_lowpass: cut-off fc = " + detail::num(fc) + " Hz must satisfy 0 < fc < fs/2 = " +
-                detail::num(0.5 * fs) + " Hz");
+    throw Error("butter_lowpass: cut-off fc = " + detail::num(fc) + " Hz must satisfy 0 < fc < fs/2 = " + detail::num(0.5 * fs) +
+                " Hz");
   const double pi = 3.14159265358979323846;
   // Prewarped analog cut-off for s = (z-1)/(z+1); analog poles wa*exp(i*theta_k) in the left half
   // plane. A conjugate pair gives s^2 + c*s + wa^2 with c = 2*wa*sin((2k+1)*pi/(2n)).
@@ -122,8 +121,7 @@ inline std::complex<double> frequency_response(const SosFilter& flt, double f, d
   const double w = 2.0 * 3.14159265358979323846 * f / fs;
   const std::complex<double> z1 = std::polar(1.0, -w), z2 = z1 * z1;
   std::complex<double> h = 1.0;
-  for (const Section& s : flt.sections)
-    h *= (s.b[0] + s.b[1] * z1 + s.b[2] * z2) / (s.a[0] + s.a[1] * z1 + s.a[2] * z2);
+  for (const Section& s : flt.sections) h *= (s.b[0] + s.b[1] * z1 + s.b[2] * z2) / (s.a[0] + s.a[1] * z1 + s.a[2] * z2);
   return h;
 }
 
@@ -199,9 +197,9 @@ std::vector<Scalar> filtfilt(const SosFilter& f, const std::vector<Scalar>& x, l
   const std::size_t pad = padlen < 0 ? default_padlen(f) : static_cast<std::size_t>(padlen);
   const std::size_t n = x.size();
   if (n <= pad)
-    throw Error("filtfilt: the input has " + std::to_string(n) + " samples but at least " +
-                std::to_string(pad + 1) + " are needed (padding of " + std::to_string(pad) +
-                " samples at each end for a filter of order " + std::to_string(f.order) + ")");
+    throw Error("filtfilt: the input has " + std::to_string(n) + " samples but at least " + std::to_string(pad + 1) +
+                " are needed (padding of " + std::to_string(pad) + " samples at each end for a filter of order " +
+                std::to_string(f.order) + ")");
   std::vector<Scalar> ext;
   ext.reserve(n + 2 * pad);
   for (std::size_t i = pad; i >= 1; --i) ext.push_back(Scalar(2) * x[0] - x[i]);
@@ -212,8 +210,7 @@ std::vector<Scalar> filtfilt(const SosFilter& f, const std::vector<Scalar>& x, l
   std::reverse(ext.begin(), ext.end());
   detail::sosfilt_inplace(f, ext, detail::sosfilt_zi(f, ext.front()));
   std::reverse(ext.begin(), ext.end());
-  return std::vector<Scalar>(ext.begin() + static_cast<std::ptrdiff_t>(pad),
-                             ext.begin() + static_cast<std::ptrdiff_t>(pad + n));
+  return std::vector<Scalar>(ext.begin() + static_cast<std::ptrdiff_t>(pad), ext.begin() + static_cast<std::ptrdiff_t>(pad + n));
 }
 
 namespace detail {
@@ -224,8 +221,8 @@ void check_difference_args(const char* what, std::size_t n, std::size_t need, do
   if (!std::isfinite(dt) || !(dt > 0.0))
     throw Error(std::string(what) + ": sample time dt = " + num(dt) + " must be finite and > 0");
   if (n < need)
-    throw Error(std::string(what) + ": the input has " + std::to_string(n) + " samples but at least " +
-                std::to_string(need) + " are needed");
+    throw Error(std::string(what) + ": the input has " + std::to_string(n) + " samples but at least " + std::to_string(need) +
+                " are needed");
 }
 
 }  // namespace detail
@@ -265,7 +262,8 @@ std::vector<Scalar> second_difference(const std::vector<Scalar>& x, double dt) {
 template <class S>
 std::vector<S> diffcent(const std::vector<S>& y, double h) {
   const std::size_t n = y.size();
-  if (n < 3 || !(h > 0)) throw Error("diffcent: need at least 3 samples and h > 0, got " + std::to_string(n) + " samples and h = " + detail::num(h));
+  if (n < 3 || !(h > 0))
+    throw Error("diffcent: need at least 3 samples and h > 0, got " + std::to_string(n) + " samples and h = " + detail::num(h));
   std::vector<S> d(n);
   d[0] = (y[1] - y[0]) / S(h);
   for (std::size_t i = 1; i + 1 < n; ++i) d[i] = (y[i + 1] - y[i - 1]) / S(2 * h);

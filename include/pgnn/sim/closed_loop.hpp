@@ -35,10 +35,10 @@ namespace pgnn::sim {
 // encoder count (0.0119 deg in 2 ms) from kicking the input by more than ~0.7 V.
 template <class Scalar = double>
 struct PdGains {
-  Scalar kp = 600.0;                 // V / rad
-  Scalar kd = 30.0;                  // V s / rad
+  Scalar kp = 600.0;                   // V / rad
+  Scalar kd = 30.0;                    // V s / rad
   Scalar derivative_cutoff_hz = 15.0;  // <= 0: unfiltered backward difference
-  bool derivative_of_error = false;  // true: filtered derivative of e (C(s) on the error), see above
+  bool derivative_of_error = false;    // true: filtered derivative of e (C(s) on the error), see above
 };
 
 template <class Scalar = double>
@@ -122,10 +122,10 @@ struct TorquePulse {
 template <class Scalar = double>
 struct SimulationOptions {
   PdGains<Scalar> gains{};
-  bool feedback = true;                        // false: feedforward only (open loop)
-  std::uint64_t seed = 0;                      // measurement-noise stream
+  bool feedback = true;                           // false: feedforward only (open loop)
+  std::uint64_t seed = 0;                         // measurement-noise stream
   std::vector<TorquePulse<Scalar>> disturbances;  // summed, sampled at k Ts and held
-  Scalar initial_offset = 0;                   // rad, plant starts at theta_d(0) + offset, at rest
+  Scalar initial_offset = 0;                      // rad, plant starts at theta_d(0) + offset, at rest
 };
 
 template <class Scalar = double>
@@ -147,8 +147,8 @@ struct SimulationRecord {
   Scalar error_rms_deg() const noexcept { return rad2deg(error_rms()); }
 
   void reserve(std::size_t n) {
-    for (auto* v : {&time, &theta_d, &dtheta_d, &ddtheta_d, &theta_meas, &theta_true, &dtheta_true, &u, &u_fb,
-                    &u_ff, &tau_ext, &error})
+    for (auto* v :
+         {&time, &theta_d, &dtheta_d, &ddtheta_d, &theta_meas, &theta_true, &dtheta_true, &u, &u_fb, &u_ff, &tau_ext, &error})
       v->reserve(n);
   }
 };
@@ -156,8 +156,8 @@ struct SimulationRecord {
 // Runs the loop over the whole reference. The plant is copied (its parameters define the system;
 // its state is reset to the reference start), so a caller's plant object stays untouched.
 template <class Scalar, class Feedforward>
-SimulationRecord<Scalar> simulate(const RollAxisPlant<Scalar>& plant_model, const Trajectory<Scalar>& ref,
-                                  Feedforward&& ff, const SimulationOptions<Scalar>& opt = {}) {
+SimulationRecord<Scalar> simulate(const RollAxisPlant<Scalar>& plant_model, const Trajectory<Scalar>& ref, Feedforward&& ff,
+                                  const SimulationOptions<Scalar>& opt = {}) {
   if (ref.size() == 0) throw Error("simulate: empty trajectory");
   RollAxisPlant<Scalar> plant = plant_model;
   plant.reset(ref.theta[0] + opt.initial_offset, Scalar(0), opt.seed);

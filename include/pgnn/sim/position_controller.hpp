@@ -38,18 +38,18 @@ enum class DerivativeOn { error, measurement, velocity };
 
 struct PositionControllerSpec {
   ControllerForm form = ControllerForm::pid;
-  double kp = 0;   // pid: [u/pos]; cascade: position gain [1/s]
-  double ki = 0;   // pid: [u/(pos s)]
-  double kd = 0;   // pid: [u s/pos]
-  double kv = 0;   // cascade: velocity gain [u s/pos]
-  double ti = 0;   // cascade: velocity-loop integral time [s], 0 = no integral
-  double tf = 0;   // derivative / velocity filter time constant [s], 0 = unfiltered difference
+  double kp = 0;                          // pid: [u/pos]; cascade: position gain [1/s]
+  double ki = 0;                          // pid: [u/(pos s)]
+  double kd = 0;                          // pid: [u s/pos]
+  double kv = 0;                          // cascade: velocity gain [u s/pos]
+  double ti = 0;                          // cascade: velocity-loop integral time [s], 0 = no integral
+  double tf = 0;                          // derivative / velocity filter time constant [s], 0 = unfiltered difference
   DerivativeOn on = DerivativeOn::error;  // pid only
   double umax = std::numeric_limits<double>::infinity();  // output limit [u], inf = none
 
   bool operator==(const PositionControllerSpec& o) const {
-    return form == o.form && kp == o.kp && ki == o.ki && kd == o.kd && kv == o.kv && ti == o.ti && tf == o.tf &&
-           on == o.on && umax == o.umax;
+    return form == o.form && kp == o.kp && ki == o.ki && kd == o.kd && kv == o.kv && ti == o.ti && tf == o.tf && on == o.on &&
+           umax == o.umax;
   }
 };
 
@@ -139,8 +139,7 @@ inline std::string describe(const PositionControllerSpec& s) {
   std::string out;
   if (s.form == ControllerForm::pid) {
     const char* on = s.on == DerivativeOn::error ? "error" : (s.on == DerivativeOn::measurement ? "measurement" : "velocity");
-    out = "pid:kp=" + shortest(s.kp) + ",ki=" + shortest(s.ki) + ",kd=" + shortest(s.kd) + ",tf=" + shortest(s.tf) +
-          ",on=" + on;
+    out = "pid:kp=" + shortest(s.kp) + ",ki=" + shortest(s.ki) + ",kd=" + shortest(s.kd) + ",tf=" + shortest(s.tf) + ",on=" + on;
   } else {
     out = "cascade:kp=" + shortest(s.kp) + ",kv=" + shortest(s.kv) + ",ti=" + shortest(s.ti) + ",tf=" + shortest(s.tf);
   }
@@ -195,15 +194,22 @@ inline PositionControllerSpec parse_position_controller(const std::string& text)
       const double v = std::strtod(val.c_str(), &stop);
       const bool ok = !val.empty() && stop == val.c_str() + val.size() && std::isfinite(v);
       if (!ok) PGNN_THROW(where + "key '" + key + "'" + pos + ": expected a finite number, got '" + val + "'");
-      if ((key == "tf" || key == "ti") && v < 0) PGNN_THROW(where + "key '" + key + "'" + pos + ": expected a number >= 0, got '" + val + "'");
+      if ((key == "tf" || key == "ti") && v < 0)
+        PGNN_THROW(where + "key '" + key + "'" + pos + ": expected a number >= 0, got '" + val + "'");
       if (key == "umax" && !(v > 0)) PGNN_THROW(where + "key 'umax'" + pos + ": expected a number > 0, got '" + val + "'");
-      (key == "kp" ? s.kp : key == "ki" ? s.ki : key == "kd" ? s.kd : key == "kv" ? s.kv : key == "ti" ? s.ti : key == "tf" ? s.tf : s.umax) = v;
+      (key == "kp"   ? s.kp
+       : key == "ki" ? s.ki
+       : key == "kd" ? s.kd
+       : key == "kv" ? s.kv
+       : key == "ti" ? s.ti
+       : key == "tf" ? s.tf
+                     : s.umax) = v;
     }
     at = end + 1;
   }
   for (const auto& r : required)
-    if (std::find(seen.begin(), seen.end(), r) == seen.end()) PGNN_THROW(where + "missing key '" + r + "' (" + form + " needs " +
-                                                                         (required.size() > 1 ? "kp and kv" : "kp") + ")");
+    if (std::find(seen.begin(), seen.end(), r) == seen.end())
+      PGNN_THROW(where + "missing key '" + r + "' (" + form + " needs " + (required.size() > 1 ? "kp and kv" : "kp") + ")");
   return s;
 }
 

@@ -38,51 +38,50 @@ namespace pgnn::sim {
 template <class Scalar = double>
 struct RollAxisParameters {
   // Rigid body (paper's model). Mass in "V s^2 / m^2" so that m g times metres is V.
-  Scalar m = 10.0;          // scaled mass
-  Scalar y = 0.022;         // m, centre-of-mass offset
-  Scalar z = -0.013;        // m, centre-of-mass offset
-  Scalar J = 2.0;           // V s^2 / rad, inertia about the centre of mass (dominates M)
-  Scalar d = 2.5;           // V s / rad, viscous friction
-  Scalar g = 9.81;          // m / s^2
+  Scalar m = 10.0;                   // scaled mass
+  Scalar y = 0.022;                  // m, centre-of-mass offset
+  Scalar z = -0.013;                 // m, centre-of-mass offset
+  Scalar J = 2.0;                    // V s^2 / rad, inertia about the centre of mass (dominates M)
+  Scalar d = 2.5;                    // V s / rad, viscous friction
+  Scalar g = 9.81;                   // m / s^2
   Scalar phi = deg2rad(Scalar(20));  // rad, known angulation of the other axis
 
   // Cable.
-  Scalar cable_onset = deg2rad(Scalar(-35));       // rad, theta0
-  Scalar cable_stiffness = 2.5;                    // V / rad, k
-  Scalar cable_smoothing = deg2rad(Scalar(2));     // rad, s
-  Scalar cable_mass = 0.25;                        // V s^2 / rad, max extra inertia
-  Scalar cable_mass_center = deg2rad(Scalar(-30)); // rad, midpoint of the logistic step
-  Scalar cable_mass_width = deg2rad(Scalar(10));   // rad, width of the logistic step
+  Scalar cable_onset = deg2rad(Scalar(-35));        // rad, theta0
+  Scalar cable_stiffness = 2.5;                     // V / rad, k
+  Scalar cable_smoothing = deg2rad(Scalar(2));      // rad, s
+  Scalar cable_mass = 0.25;                         // V s^2 / rad, max extra inertia
+  Scalar cable_mass_center = deg2rad(Scalar(-30));  // rad, midpoint of the logistic step
+  Scalar cable_mass_width = deg2rad(Scalar(10));    // rad, width of the logistic step
 
   // Friction.
-  Scalar fc0 = 0.20;                               // V, load-independent Coulomb level
-  Scalar fc1 = 0.25;                               // V, load-dependent Coulomb level
-  Scalar static_ratio = 1.5;                       // Fs / Fc
-  Scalar v_stribeck = deg2rad(Scalar(0.5));        // rad/s
-  Scalar v_eps = deg2rad(Scalar(0.02));            // rad/s, tanh regularisation
+  Scalar fc0 = 0.20;                         // V, load-independent Coulomb level
+  Scalar fc1 = 0.25;                         // V, load-dependent Coulomb level
+  Scalar static_ratio = 1.5;                 // Fs / Fc
+  Scalar v_stribeck = deg2rad(Scalar(0.5));  // rad/s
+  Scalar v_eps = deg2rad(Scalar(0.02));      // rad/s, tanh regularisation
 
   // Actuator and sensor.
-  Scalar u_max = 5.0;                              // V
+  Scalar u_max = 5.0;                                   // V
   Scalar encoder_resolution = deg2rad(Scalar(0.0119));  // rad per count
-  Scalar noise_std = deg2rad(Scalar(0.001));       // rad, additive before quantisation
-  int substeps = 10;                               // RK4 sub-steps per sample
+  Scalar noise_std = deg2rad(Scalar(0.001));            // rad, additive before quantisation
+  int substeps = 10;                                    // RK4 sub-steps per sample
 
   Scalar inertia() const noexcept { return m * (y * y + z * z) + J; }
 
   std::string describe() const {
     std::ostringstream os;
     os << "C-arc roll-axis plant (u in V, angles in rad unless noted)\n"
-       << "  rigid body: m=" << m << " y=" << y << " m z=" << z << " m J=" << J << " -> M=" << inertia()
-       << "  d=" << d << " g=" << g << " phi=" << rad2deg(phi) << " deg\n"
-       << "  gravity amplitude m g sqrt(y^2+z^2) cos(phi) = "
-       << m * g * std::sqrt(y * y + z * z) * std::cos(phi) << " V\n"
+       << "  rigid body: m=" << m << " y=" << y << " m z=" << z << " m J=" << J << " -> M=" << inertia() << "  d=" << d
+       << " g=" << g << " phi=" << rad2deg(phi) << " deg\n"
+       << "  gravity amplitude m g sqrt(y^2+z^2) cos(phi) = " << m * g * std::sqrt(y * y + z * z) * std::cos(phi) << " V\n"
        << "  cable: onset=" << rad2deg(cable_onset) << " deg k=" << cable_stiffness
-       << " V/rad smoothing=" << rad2deg(cable_smoothing) << " deg; moving mass " << cable_mass
-       << " centred at " << rad2deg(cable_mass_center) << " deg width " << rad2deg(cable_mass_width) << " deg\n"
+       << " V/rad smoothing=" << rad2deg(cable_smoothing) << " deg; moving mass " << cable_mass << " centred at "
+       << rad2deg(cable_mass_center) << " deg width " << rad2deg(cable_mass_width) << " deg\n"
        << "  friction (regularised Stribeck): Fc = " << fc0 << " + " << fc1 << " |cos theta| V, Fs/Fc=" << static_ratio
        << " v_s=" << rad2deg(v_stribeck) << " deg/s v_eps=" << rad2deg(v_eps) << " deg/s\n"
-       << "  actuator: +-" << u_max << " V; encoder " << rad2deg(encoder_resolution)
-       << " deg/count, noise std " << rad2deg(noise_std) << " deg; RK4 sub-steps " << substeps << "\n";
+       << "  actuator: +-" << u_max << " V; encoder " << rad2deg(encoder_resolution) << " deg/count, noise std "
+       << rad2deg(noise_std) << " deg; RK4 sub-steps " << substeps << "\n";
     return os.str();
   }
 };
@@ -100,9 +99,8 @@ public:
   using State = RollAxisState<Scalar>;
 
   explicit RollAxisPlant(const Parameters& p = Parameters{}) : p_(p) {
-    if (!(p.J > 0) || !(p.u_max > 0) || !(p.encoder_resolution >= 0) || !(p.noise_std >= 0) ||
-        !(p.v_eps > 0) || !(p.v_stribeck > 0) || !(p.cable_smoothing > 0) || !(p.cable_mass_width > 0) ||
-        p.substeps < 1 || !(p.cable_mass >= 0))
+    if (!(p.J > 0) || !(p.u_max > 0) || !(p.encoder_resolution >= 0) || !(p.noise_std >= 0) || !(p.v_eps > 0) ||
+        !(p.v_stribeck > 0) || !(p.cable_smoothing > 0) || !(p.cable_mass_width > 0) || p.substeps < 1 || !(p.cable_mass >= 0))
       throw Error("RollAxisPlant: invalid parameters");
     M_ = p.inertia();
     gcos_ = p.m * p.g * std::cos(p.phi);
@@ -156,8 +154,8 @@ public:
   }
   // What the physical model misses.
   Scalar parasitic_input(Scalar theta, Scalar dtheta, Scalar ddtheta) const noexcept {
-    return cable_inertia(theta) * ddtheta + cable_inertia_slope(theta) * dtheta * dtheta / 2 +
-           friction(theta, dtheta) + cable_input(theta);
+    return cable_inertia(theta) * ddtheta + cable_inertia_slope(theta) * dtheta * dtheta / 2 + friction(theta, dtheta) +
+           cable_input(theta);
   }
   Scalar inverse_dynamics(Scalar theta, Scalar dtheta, Scalar ddtheta) const noexcept {
     return rigid_body_input(theta, dtheta, ddtheta) + parasitic_input(theta, dtheta, ddtheta);
@@ -169,9 +167,7 @@ public:
     return (f - rest) / (M_ + cable_inertia(theta));
   }
 
-  Scalar gravity(Scalar theta) const noexcept {
-    return gcos_ * (p_.y * std::cos(theta) - p_.z * std::sin(theta));
-  }
+  Scalar gravity(Scalar theta) const noexcept { return gcos_ * (p_.y * std::cos(theta) - p_.z * std::sin(theta)); }
   Scalar friction(Scalar theta, Scalar dtheta) const noexcept {
     const Scalar fc = p_.fc0 + p_.fc1 * std::abs(std::cos(theta));
     const Scalar fs = p_.static_ratio * fc;
@@ -192,9 +188,7 @@ public:
   }
 
 private:
-  static Scalar softplus(Scalar x) noexcept {
-    return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
-  }
+  static Scalar softplus(Scalar x) noexcept { return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x)); }
   static Scalar logistic(Scalar x) noexcept {
     if (x >= 0) return 1 / (1 + std::exp(-x));
     const Scalar e = std::exp(x);

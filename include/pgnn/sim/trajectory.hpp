@@ -60,8 +60,7 @@ public:
     for (std::size_t i = 0; i < moves.size(); ++i) {
       const Move<Scalar>& mv = moves[i];
       if (!(mv.v_max > 0) || !(mv.a_max > 0) || !(mv.j_max > 0) || !(mv.dwell >= 0))
-        throw Error("PointToPointProfile: move " + std::to_string(i) +
-                    " needs v_max, a_max, j_max > 0 and dwell >= 0");
+        throw Error("PointToPointProfile: move " + std::to_string(i) + " needs v_max, a_max, j_max > 0 and dwell >= 0");
       Segment s;
       s.t0 = t;
       s.theta0 = theta;
@@ -83,8 +82,7 @@ public:
   ReferenceSample<Scalar> evaluate(Scalar t) const noexcept {
     if (segments_.empty() || t < segments_.front().t0) return {theta_start_, Scalar(0), Scalar(0)};
     // Last segment with t0 <= t.
-    auto it = std::upper_bound(segments_.begin(), segments_.end(), t,
-                               [](Scalar tt, const Segment& s) { return tt < s.t0; });
+    auto it = std::upper_bound(segments_.begin(), segments_.end(), t, [](Scalar tt, const Segment& s) { return tt < s.t0; });
     const Segment& s = *(it - 1);
     const Scalar p_end = s.distance;
     if (t >= s.t_stop) return {s.theta0 + s.dir * p_end, Scalar(0), Scalar(0)};
@@ -186,14 +184,14 @@ Trajectory<Scalar> sample(const PointToPointProfile<Scalar>& profile, Scalar Ts)
 
 // Limits shared by the generated training and evaluation trajectories.
 struct TrajectoryLimits {
-  static constexpr double range_deg = 60.0;       // |theta| <= 60 deg
-  static constexpr double v_min_deg = 10.0;       // per-move velocity limit drawn in [v_min, v_max]
+  static constexpr double range_deg = 60.0;  // |theta| <= 60 deg
+  static constexpr double v_min_deg = 10.0;  // per-move velocity limit drawn in [v_min, v_max]
   static constexpr double v_max_deg = 18.0;
-  static constexpr double a_min_deg = 20.0;       // per-move acceleration limit drawn in [a_min, a_max]
+  static constexpr double a_min_deg = 20.0;  // per-move acceleration limit drawn in [a_min, a_max]
   static constexpr double a_max_deg = 35.0;
-  static constexpr double j_max_deg = 150.0;      // deg/s^3, keeps small moves gentle
-  static constexpr double dwell_min = 0.2;        // s
-  static constexpr double dwell_max = 1.0;        // s
+  static constexpr double j_max_deg = 150.0;  // deg/s^3, keeps small moves gentle
+  static constexpr double dwell_min = 0.2;    // s
+  static constexpr double dwell_max = 1.0;    // s
 };
 
 namespace detail {

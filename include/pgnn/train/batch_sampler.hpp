@@ -16,7 +16,8 @@ namespace pgnn {
 class BatchSampler {
 public:
   BatchSampler(Index n, Index batch, std::uint64_t seed) : rng_(seed), taken_(std::size_t(n), 0) {
-    if (n < 1 || batch < 1 || batch > n) PGNN_THROW("BatchSampler: need 1 <= batch (" + std::to_string(batch) + ") <= samples (" + std::to_string(n) + ")");
+    if (n < 1 || batch < 1 || batch > n)
+      PGNN_THROW("BatchSampler: need 1 <= batch (" + std::to_string(batch) + ") <= samples (" + std::to_string(n) + ")");
     perm_.resize(std::size_t(n));
     for (Index k = 0; k < n; ++k) perm_[std::size_t(k)] = k;
     cursor_ = perm_.size();

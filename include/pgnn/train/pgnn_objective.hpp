@@ -37,8 +37,8 @@ public:
   // T: standardised physics-guided input of the whole record (4 x N_record); idx: the training
   // samples (record indices) in the row order of basis->U1.
   PgnnObjective(const AugmentedModel<Base>& model, const Motion<S>& m, const VectorX<S>& u, const MatrixX<S>& T,
-                const std::vector<Index>& idx, const Mlp<S>& net, const VectorX<S>& zeta0, const VectorX<S>& zscale,
-                S lambda, const OpBasis<S>* basis, bool train_zeta)
+                const std::vector<Index>& idx, const Mlp<S>& net, const VectorX<S>& zeta0, const VectorX<S>& zscale, S lambda,
+                const OpBasis<S>* basis, bool train_zeta)
       : model_(model), net_(net), zeta0_(zeta0), zscale_(zscale), lambda_(lambda), basis_(basis), train_zeta_(train_zeta) {
     const Index n = Index(idx.size());
     if (lambda_ > S(0) && (!basis_ || basis_->U1.rows() != n))
@@ -190,7 +190,8 @@ public:
         const S w = -S(2) * c * eps(b);
         gz.template head<kBL>() += w * model_.base.row(m_.q(k), m_.qd(k), m_.qdd(k), zn).transpose();
         if (nl > kBL) gz.segment(kBL, nl - kBL) += w * E_.row(k).transpose();
-        if (kNN > 0) gz.tail(kNN) += w * (zb.transpose() * model_.base.row_jacobian(m_.q(k), m_.qd(k), m_.qdd(k), zn)).transpose();
+        if (kNN > 0)
+          gz.tail(kNN) += w * (zb.transpose() * model_.base.row_jacobian(m_.q(k), m_.qd(k), m_.qdd(k), zn)).transpose();
       }
       grad.tail(p) = zscale_.cwiseProduct(gz);
     }

@@ -40,7 +40,7 @@ inline Split make_split(Index n, const SplitOptions& o) {
   const double sum = o.train + o.validation + o.test;
   if (!(o.train > 0) || !(o.validation >= 0) || !(o.test >= 0) || std::abs(sum - 1.0) > 1e-9)
     PGNN_THROW("split: the fractions train=" + std::to_string(o.train) + ", validation=" + std::to_string(o.validation) +
-                ", test=" + std::to_string(o.test) + " must be non-negative, with train > 0, and sum to 1");
+               ", test=" + std::to_string(o.test) + " must be non-negative, with train > 0, and sum to 1");
   if (o.method == SplitMethod::interleaved && o.segments < 1) PGNN_THROW("split: segments must be at least 1");
   const Index guard = o.guard >= 0 ? o.guard : std::max<Index>(1, Index(std::llround(0.001 * double(n))));
   Split s;
@@ -58,7 +58,9 @@ inline Split make_split(Index n, const SplitOptions& o) {
     if (o.test > 0) emit(std::min(e2, b), b, s.test);
   };
   switch (o.method) {
-    case SplitMethod::block: cut(0, n); break;
+    case SplitMethod::block:
+      cut(0, n);
+      break;
     case SplitMethod::interleaved: {
       for (int g = 0; g < o.segments; ++g) {
         const Index a = Index(double(n) * g / o.segments), b = Index(double(n) * (g + 1) / o.segments);
@@ -78,9 +80,9 @@ inline Split make_split(Index n, const SplitOptions& o) {
   }
   const Index need = 2;
   if (Index(s.train.size()) < need || (o.validation > 0 && s.validation.empty()) || (o.test > 0 && s.test.empty()))
-    PGNN_THROW("split: the record of " + std::to_string(n) + " samples is too short for the " +
-                split_method_name(o.method) + " split (train " + std::to_string(s.train.size()) + ", validation " +
-                std::to_string(s.validation.size()) + ", test " + std::to_string(s.test.size()) + " samples)");
+    PGNN_THROW("split: the record of " + std::to_string(n) + " samples is too short for the " + split_method_name(o.method) +
+               " split (train " + std::to_string(s.train.size()) + ", validation " + std::to_string(s.validation.size()) +
+               ", test " + std::to_string(s.test.size()) + " samples)");
   return s;
 }
 

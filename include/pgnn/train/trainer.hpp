@@ -51,19 +51,23 @@ enum class StopReason { max_iterations, early_stop, interrupted, diverged };
 
 inline const char* to_string(StopReason r) noexcept {
   switch (r) {
-    case StopReason::max_iterations: return "max_iterations";
-    case StopReason::early_stop: return "early_stop";
-    case StopReason::interrupted: return "interrupted";
-    case StopReason::diverged: return "diverged";
+    case StopReason::max_iterations:
+      return "max_iterations";
+    case StopReason::early_stop:
+      return "early_stop";
+    case StopReason::interrupted:
+      return "interrupted";
+    case StopReason::diverged:
+      return "diverged";
   }
   return "unknown";
 }
 
 template <class S>
 struct TrainOptions {
-  S lambda = S(0.1);                     // OP weight; 0: default PGNN
+  S lambda = S(0.1);  // OP weight; 0: default PGNN
   OpSubspace subspace = OpSubspace::regressor;
-  bool op_exact = false;                 // recompute the OP term over all samples each step
+  bool op_exact = false;  // recompute the OP term over all samples each step
   // Cached OP estimator (op_exact = false): s = U1^T g from a per-sample cache of network outputs,
   // the batch's entries renewed each step, the others as old as their last draw. How the batch's
   // staleness d = U1[batch,:]^T (g_batch - cache_batch) enters the gradient's s:
@@ -86,7 +90,7 @@ struct TrainOptions {
   // Iterations between validation evaluations. 0 (default): automatic, max(one epoch, 100), so a
   // small record (an epoch of a few iterations) is not judged on a handful of steps.
   long eval_interval = 0;
-  int patience = 5;                      // evaluations without improvement
+  int patience = 5;  // evaluations without improvement
   // Warm-up: evaluations up to this iteration still record the best parameters but do not count
   // towards `patience`. 0 (default): automatic, max(2000, 10 eval intervals).
   long min_iterations = 0;
@@ -99,7 +103,7 @@ struct TrainOptions {
   std::uint64_t seed = 1;
   std::vector<int> hidden{30, 30};
   bool train_zeta = true;
-  std::vector<int> fixed_zeta;           // indices of zeta held fixed
+  std::vector<int> fixed_zeta;  // indices of zeta held fixed
   bool nonnegative = true;
   // Checked every iteration (e.g. set by a SIGINT handler): stop as interrupted, keep the best.
   const std::atomic<bool>* stop_flag = nullptr;
@@ -112,14 +116,14 @@ struct ProgressInfo {
 };
 
 struct TrainResult {
-  long iterations = 0;        // iterations run
-  long best_iteration = 0;    // 0: the starting point (the physical model) was best
-  double best_val = 0;        // best validation loss (mean squared error)
-  double physical_val = 0;    // validation loss of the starting physical model (f_C = 0)
+  long iterations = 0;      // iterations run
+  long best_iteration = 0;  // 0: the starting point (the physical model) was best
+  double best_val = 0;      // best validation loss (mean squared error)
+  double physical_val = 0;  // validation loss of the starting physical model (f_C = 0)
   double elapsed_s = 0;
   long eval_interval = 0, min_iterations = 0;  // the values used (automatic ones resolved)
   StopReason stop = StopReason::max_iterations;
-  std::string message;        // plain text: why training stopped, what was kept
+  std::string message;  // plain text: why training stopped, what was kept
   bool network_dropped = false;
   std::vector<ProgressInfo> history;
   int op_rank = 0;
@@ -187,9 +191,12 @@ void check_training_inputs(const PgnnFeedforward<Base>& ff, const Motion<typenam
                            const TrainOptions<typename Base::Scalar>& opt) {
   using S = typename Base::Scalar;
   const int p = ff.model.num_params();
-  if (ff.zeta.size() != p) PGNN_THROW("train_pgnn: zeta has " + std::to_string(ff.zeta.size()) + " entries, the model needs " + std::to_string(p));
+  if (ff.zeta.size() != p)
+    PGNN_THROW("train_pgnn: zeta has " + std::to_string(ff.zeta.size()) + " entries, the model needs " + std::to_string(p));
   if (!ff.zeta.allFinite()) PGNN_THROW("train_pgnn: the starting zeta has non-finite entries");
-  if (u.size() != m.size()) PGNN_THROW("train_pgnn: input (" + std::to_string(u.size()) + " samples) and motion (" + std::to_string(m.size()) + " samples) have different lengths");
+  if (u.size() != m.size())
+    PGNN_THROW("train_pgnn: input (" + std::to_string(u.size()) + " samples) and motion (" + std::to_string(m.size()) +
+               " samples) have different lengths");
   if (!u.allFinite() || !m.q.allFinite() || !m.qd.allFinite() || !m.qdd.allFinite())
     PGNN_THROW("train_pgnn: the data contain non-finite values");
   if (opt.batch_size < 1) PGNN_THROW("train_pgnn: batch size must be at least 1");
@@ -200,11 +207,13 @@ void check_training_inputs(const PgnnFeedforward<Base>& ff, const Motion<typenam
   if (!(opt.weight_decay >= S(0))) PGNN_THROW("train_pgnn: weight_decay must be >= 0");
   if (!(opt.physical_margin >= 0.0 && opt.physical_margin < 1.0)) PGNN_THROW("train_pgnn: physical_margin must be in [0, 1)");
   if (Index(split.train.size()) < std::max<Index>(2, p))
-    PGNN_THROW("train_pgnn: too few training samples (" + std::to_string(split.train.size()) + "; need at least " + std::to_string(std::max(2, p)) + ")");
+    PGNN_THROW("train_pgnn: too few training samples (" + std::to_string(split.train.size()) + "; need at least " +
+               std::to_string(std::max(2, p)) + ")");
   for (const auto* part : {&split.train, &split.validation})
     for (Index k : *part)
       if (k < 0 || k >= m.size())
-        PGNN_THROW("train_pgnn: split index " + std::to_string(k) + " is outside the record of " + std::to_string(m.size()) + " samples");
+        PGNN_THROW("train_pgnn: split index " + std::to_string(k) + " is outside the record of " + std::to_string(m.size()) +
+                   " samples");
   for (int i : opt.fixed_zeta)
     if (i < 0 || i >= p) PGNN_THROW("train_pgnn: fixed parameter index " + std::to_string(i) + " out of range");
 }
@@ -251,9 +260,9 @@ private:
 }  // namespace detail
 
 template <class Base>
-TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Scalar>& m,
-                       const VectorX<typename Base::Scalar>& u, const Split& split,
-                       const TrainOptions<typename Base::Scalar>& opt, const ProgressCallback& callback = {}) {
+TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Scalar>& m, const VectorX<typename Base::Scalar>& u,
+                       const Split& split, const TrainOptions<typename Base::Scalar>& opt,
+                       const ProgressCallback& callback = {}) {
   using S = typename Base::Scalar;
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
@@ -343,8 +352,9 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
     }
     const std::vector<Index>& batch = sampler.next();
     if (cached_correction) {
-      const detail::StaleWeight w = opt.op_correction == OpStaleCorrection::sample ? detail::StaleWeight{double(ntr) / double(B), 0}
-                                                                                    : detail::pass_stale_weight(sampler, ntr, B);
+      const detail::StaleWeight w = opt.op_correction == OpStaleCorrection::sample
+                                        ? detail::StaleWeight{double(ntr) / double(B), 0}
+                                        : detail::pass_stale_weight(sampler, ntr, B);
       obj.set_stale_weight(S(w.weight), w.from);
     }
     const S Jb = obj.gradient(theta, batch, grad, opt.op_exact);
@@ -430,15 +440,18 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
     ff.method = "physical";
     res.network_dropped = true;
     char buf[160];
-    std::snprintf(buf, sizeof buf, "; the network did not beat the physical model on validation (best %.4g vs physical %.4g, margin %.0f %%): kept the physical model",
+    std::snprintf(buf, sizeof buf,
+                  "; the network did not beat the physical model on validation (best %.4g vs physical %.4g, margin %.0f %%): "
+                  "kept the physical model",
                   best_val, res.physical_val, 100.0 * opt.physical_margin);
     res.message += buf;
   } else if (val_loss.empty()) {
     res.message += "; no validation samples: the last parameters were kept unchecked";
   } else if (res.best_iteration == 0) {
     // keep_physical off and nothing beat the start: the network written has a zero output layer.
-    res.message += "; no iteration improved on the physical model on validation: the network kept is the untrained "
-                   "start (zero output), the PGNN equals the physical model";
+    res.message +=
+        "; no iteration improved on the physical model on validation: the network kept is the untrained "
+        "start (zero output), the PGNN equals the physical model";
   }
   res.elapsed_s = std::chrono::duration<double>(Clock::now() - t0).count();
   return res;
