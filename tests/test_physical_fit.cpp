@@ -72,8 +72,7 @@ TEST_CASE("With a known mass the roll-axis fit is full rank and recovers every p
   VectorX<double> u = model.evaluate(m, tr.zeta());
   SplitMix64 r(5);
   for (Index k = 0; k < u.size(); ++k) u(k) += 0.01 * r.normal();
-  VectorX<double> z0(5);
-  z0 << 10, 1, 1, 0.05, 0.05;  // m = 10 known
+  const VectorX<double> z0 = RollAxisModel<double>::initial_guess();  // m = 10 known
   PhysicalFitOptions<double> o;
   o.fixed = {0};
   const auto fit = fit_physical(model, m, u, z0, o);

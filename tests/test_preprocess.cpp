@@ -78,8 +78,7 @@ struct HeldOut {
 HeldOut roll_fit(const PreparedRecord& r) {
   AugmentedModel<RollAxisModel<double>> model;
   model.base.set_phi(20 * kPi / 180);
-  VectorX<double> z0(5);
-  z0 << 10, 1, 1, 0.05, 0.05;
+  const VectorX<double> z0 = RollAxisModel<double>::initial_guess();
   PhysicalFitOptions<double> fo;
   for (double y : {-0.05, 0.05})
     for (double z : {-0.05, 0.05}) fo.zn_candidates.push_back((VectorX<double>(2) << y, z).finished());
@@ -182,8 +181,7 @@ TEST_CASE("the default cut-off and edges fit a slow, coarse roll-axis log (fs/10
   // The model-based choice lands in the same place.
   AugmentedModel<RollAxisModel<double>> model;
   model.base.set_phi(20 * kPi / 180);
-  VectorX<double> z0(5);
-  z0 << 10, 1, 1, 0.05, 0.05;
+  const VectorX<double> z0 = RollAxisModel<double>::initial_guess();
   PhysicalFitOptions<double> fo;
   for (double y : {-0.05, 0.05})
     for (double z : {-0.05, 0.05}) fo.zn_candidates.push_back((VectorX<double>(2) << y, z).finished());

@@ -293,8 +293,7 @@ inline Result evaluate_scenario(const Scenario& s, const RecordOptions& base = {
   if (s.axis == "roll") {
     AugmentedModel<RollAxisModel<double>> model;
     model.base.set_phi(20 * kPi / 180);
-    VectorX<double> z0(5);
-    z0 << 10, 1, 1, 0.05, 0.05;
+    const VectorX<double> z0 = RollAxisModel<double>::initial_guess();
     PhysicalFitOptions<double> fo;
     for (double y : {-0.05, 0.05})
       for (double z : {-0.05, 0.05}) fo.zn_candidates.push_back((VectorX<double>(2) << y, z).finished());
