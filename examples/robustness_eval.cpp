@@ -6,7 +6,8 @@
 // below the lowest cut-off either rule may choose).
 //
 //   robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X]
-//                   [--per-octave N] [--settling-fraction X] [--no-refine] [--tolerance X] [--blocks N] [--folds N]
+//                   [--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine]
+//                   [--tolerance X] [--blocks N] [--folds N]
 //     --quick  a CI-sized subset (seconds); --tune: the tuning seed 1 (default: report seeds
 //     101..102, never used for a choice); --seeds A B: seeds A..B; --only TEXT: scenarios whose
 //     name contains TEXT; the rest set the model-free criterion, the model-based search and score.
@@ -43,6 +44,8 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--per-octave") && i + 1 < argc) ss.search.per_octave = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--settling-fraction") && i + 1 < argc) ss.search.settling_fraction = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--no-refine")) ss.search.refine = false;
+    else if (!std::strcmp(argv[i], "--extended-fraction") && i + 1 < argc) ss.search.extended_fraction = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--extension-gain") && i + 1 < argc) ss.search.extension_gain = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--tolerance") && i + 1 < argc) ss.search.tolerance = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--blocks") && i + 1 < argc) ss.blocks = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--folds") && i + 1 < argc) ss.folds = std::atoi(argv[++i]);
@@ -51,7 +54,8 @@ int main(int argc, char** argv) {
     else {
       std::fprintf(stderr,
                    "usage: robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X] "
-                   "[--per-octave N] [--settling-fraction X] [--no-refine] [--tolerance X] [--blocks N] [--folds N]\n");
+                   "[--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine] "
+                   "[--tolerance X] [--blocks N] [--folds N]\n");
       return 2;
     }
   }
@@ -62,15 +66,18 @@ int main(int argc, char** argv) {
   }
   std::printf(
       "# seeds %llu..%llu%s (tuning seed 1, report seeds 101..102); model-free criterion margin %g, scale %g; "
-      "model-based search %d per octave, settling <= %g of the record, refine %s, tolerance %g, %d blocks in %d folds\n",
+      "model-based search %d per octave, settling <= %g of the record (%g for a gain over %g), refine %s, tolerance %g, "
+      "%d blocks in %d folds\n",
       (unsigned long long)seeds.front(), (unsigned long long)seeds.back(), quick ? ", first only (--quick)" : "",
-      base.criterion.margin, base.criterion.scale, ss.search.per_octave, ss.search.settling_fraction,
-      ss.search.refine ? "on" : "off", ss.search.tolerance, ss.blocks, ss.folds);
+      base.criterion.margin, base.criterion.scale, ss.search.per_octave, ss.search.settling_fraction, ss.search.extended_fraction,
+      ss.search.extension_gain, ss.search.refine ? "on" : "off", ss.search.tolerance, ss.blocks, ss.folds);
   std::printf(
       "# held-out RMS / input noise: default (what pgnn fit and discover do without --cutoff: the model-based "
-      "choice, the model-free rule where it fails, marked F) | model-free rule alone | best fixed cut-off in "
+      "choice, the model-free rule where it fails, marked F; E: below the grid's floor, for a clear gain; L: the choice says the "
+      "record's length limited it) | model-free "
+      "rule alone | best fixed cut-off in "
       "hindsight; then the cut-offs [Hz] and default / best\n");
-  int total = 0, within = 0, within2 = 0, within_free = 0;
+  int total = 0, within = 0, within2 = 0, within_free = 0, limited = 0, missed_limited = 0, extended = 0;
   double worst = 0, worst_free = 0;
   std::vector<std::string> misses;
   const auto t0 = std::chrono::steady_clock::now();
@@ -81,11 +88,16 @@ int main(int argc, char** argv) {
       const double q = R.dflt / R.best, qf = R.free / R.best;
       ++total;
       within += q <= 1.2, within2 += q <= 2, within_free += qf <= 1.2;
+      limited += R.limited, missed_limited += R.limited && q > 1.2, extended += R.extended;
       worst = std::max(worst, q), worst_free = std::max(worst_free, qf);
       char line[400];
-      std::snprintf(line, sizeof line, "%s seed %-3llu | %7.3f%s %7.3f %7.3f | %8.4g %8.4g %8.4g | %5.2fx%s", s.name().c_str(),
-                    (unsigned long long)seed, R.dflt, R.fallback ? "F" : " ", R.free, R.best, R.fc_default, R.fc_free, R.fc_best,
-                    q, q > 1.2 ? "  <- default > 1.2x best" : "");
+      std::snprintf(line, sizeof line, "%s seed %-3llu | %7.3f%s%s %7.3f %7.3f | %8.4g %8.4g %8.4g | %5.2fx%s", s.name().c_str(),
+                    (unsigned long long)seed, R.dflt,
+                    R.fallback   ? "F"
+                    : R.extended ? "E"
+                                 : " ",
+                    R.limited ? "L" : " ", R.free, R.best, R.fc_default, R.fc_free, R.fc_best, q,
+                    q > 1.2 ? "  <- default > 1.2x best" : "");
       std::printf("%s\n", line);
       if (q > 1.2) misses.push_back(line);
       std::fflush(stdout);
@@ -95,9 +107,10 @@ int main(int argc, char** argv) {
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf(
       "# %d scenarios; default: within 1.2x of the best in hindsight %d (%.1f %%), within 2x %d (%.1f %%), "
-      "worst %.2fx; model-free rule alone: within 1.2x %d (%.1f %%), worst %.2fx; %.0f s\n",
-      total, within, 100.0 * within / total, within2, 100.0 * within2 / total, worst, within_free, 100.0 * within_free / total,
-      worst_free, secs);
+      "worst %.2fx; below the floor (E) %d; flagged as limited by the record's length (L) %d, of them beyond 1.2x %d; "
+      "model-free rule alone: within 1.2x %d (%.1f %%), worst %.2fx; %.0f s\n",
+      total, within, 100.0 * within / total, within2, 100.0 * within2 / total, worst, extended, limited, missed_limited,
+      within_free, 100.0 * within_free / total, worst_free, secs);
   for (const std::string& m : misses) std::printf("# miss: %s\n", m.c_str());
   return 0;
 }

@@ -400,3 +400,59 @@ TEST_CASE("model-chosen cut-off: the highest cut-off within the tolerance of the
           return o;
         }())) <= 1.02 * smallest);
 }
+
+TEST_CASE("model-chosen cut-off: below the grid's floor only for a clear gain, and a note where the length limits it",
+          "[preprocess][cutoff][model]") {
+  // 20,000 samples at 1 kHz: the floor (settling a twentieth of the record) is 2.5 Hz, the extended
+  // floor (an eighth) 1 Hz. A score with its minimum at 1.3 Hz, below the floor.
+  RawRecord raw;
+  for (int k = 0; k < 20000; ++k) raw.time.push_back(k / 1000.0), raw.position.push_back(std::sin(k / 1000.0));
+  const double floor_hz = cutoff_grid(1000, 20000).front();
+  REQUIRE(floor_hz > 2.4);
+  const auto bowl = [](double depth) {
+    return [depth](const PreparedRecord& r) { return 1 + depth * std::pow(std::log2(r.cutoff_hz / 1.3), 2); };
+  };
+  SECTION("a clear gain below the floor: the cut-off goes there, with the longer edges it costs") {
+    const ModelCutoffChoice c = choose_cutoff_by_model(raw, RecordOptions{}, bowl(1.0));
+    INFO(c.reason);
+    CHECK(c.cutoff_hz < 1.6);
+    CHECK(c.cutoff_hz > 1.0);
+    CHECK(c.edge_samples > 1000);  // more than a twentieth of the record
+    CHECK(c.limit.empty());        // the minimum lies inside the extended grid
+  }
+  SECTION("a small gain below the floor: the cut-off stays at the grid, and the reason says lower was tried") {
+    const ModelCutoffChoice c = choose_cutoff_by_model(raw, RecordOptions{}, bowl(0.05));
+    INFO(c.reason);
+    CHECK(c.cutoff_hz >= floor_hz);
+    CHECK(c.reason.find("lower cut-offs") != std::string::npos);
+    CHECK(c.limit.empty());
+  }
+  SECTION("no extension allowed and the residual still falling at the floor: the choice says so") {
+    ModelCutoffOptions mo;
+    mo.extended_fraction = mo.settling_fraction;
+    const ModelCutoffChoice c = choose_cutoff_by_model(raw, RecordOptions{}, bowl(1.0), {}, mo);
+    INFO(c.reason);
+    CHECK(c.cutoff_hz < 1.2 * floor_hz);
+    CHECK(c.limit.find("longer record") != std::string::npos);
+  }
+}
+
+TEST_CASE("derivative noise check: warns where inertia x acceleration noise dominates the residual, not elsewhere",
+          "[preprocess][cutoff][model]") {
+  // An exact linear-axis log (point-to-point moves, 1 kHz) on a coarse encoder: at 0.45 fs the
+  // second difference of the quantised position swamps the input noise; at 20 Hz it does not.
+  const robustness::Scenario s = linear_scenario("p2p", 1000, 20, 1e-5, 0);
+  const robustness::Log L = robustness::make_log(s);
+  AugmentedModel<LinearAxisModel<double>> model;
+  model.base.v_eps = 1e-3;
+  const auto at = [&](double fc) {
+    RecordOptions o;
+    o.dt = 1 / s.fs;
+    o.cutoff_hz = fc;
+    return check_derivative_noise(model, VectorX<double>::Zero(4), L.train, o);
+  };
+  const std::string high = at(450), low = at(20);
+  INFO("450 Hz: " << high << "\n20 Hz: " << low);
+  CHECK(high.find("derivative noise dominates") != std::string::npos);
+  CHECK(low.empty());
+}

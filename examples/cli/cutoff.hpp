@@ -4,10 +4,14 @@
 // cut-offs on the first training record, the highest within a tolerance of the best
 // (preprocess/cutoff_search.hpp); every record then uses that cut-off. Where no cut-off gives a
 // finite residual, the model-free noise-floor rule chooses. A given --cutoff, --filter-order 0 or a
-// preset leave the options alone. See docs/preprocessing.md.
+// preset leave the options alone. Below the grid's usual floor (longer edges) only for a clear
+// gain, which the note says; a warning where the record's length limits the smoothing.
+// See docs/preprocessing.md.
 #include <pgnn/preprocess/cutoff_search.hpp>
 
+#include <cstdio>
 #include <string>
+#include <vector>
 
 #include "common.hpp"
 #include "data.hpp"
@@ -15,27 +19,63 @@
 
 namespace pgnn::cli {
 
-// Sets d.cutoff_hz and returns why (empty when the cut-off was not automatic).
+struct CutoffOutcome {
+  std::string reason;                 // why this cut-off (empty when it was not automatic)
+  std::vector<std::string> warnings;  // for the report's preprocessing warnings (also printed)
+};
+
+// Sets d.cutoff_hz when it is automatic, and says why; a given cut-off is checked: does derivative
+// noise dominate the physical fit's residual on `file` at it?
 template <class Entry>
-std::string choose_cutoff_for_model(DataOptions& d, const std::string& file, const ModelOptions& mo, bool fix_mass, bool quiet,
-                                    const char* command) {
-  if (d.cutoff_hz > 0 || d.filter_order <= 0 || d.preset != "none") return {};
+CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, const ModelOptions& mo, bool fix_mass, bool quiet,
+                                      const char* command) {
+  CutoffOutcome out;
+  if (d.filter_order <= 0 || d.preset != "none") return out;
   AugmentedModel<typename Entry::Base> model(Entry::make(mo));
   PhysicalFitOptions<double> po;
   if (fix_mass) po.fixed = Entry::structurally_free();
   const preprocess::RawRecord raw = read_record(d, file);
-  preprocess::ModelCutoffChoice choice;
-  try {
-    choice = preprocess::choose_cutoff_by_model(raw, record_options(d),
-                                                preprocess::physical_validation_score(model, Entry::initial_guess(), po));
-  } catch (const Error&) {
-    // No cut-off gave a finite residual (a short record, data that cannot identify the model):
-    // the model-free rule chooses, and the fit reports what is wrong with the data.
-    return {};
+  const std::string who = "pgnn " + std::string(command) + ": ";
+  const auto warn = [&](const std::string& w) {
+    out.warnings.push_back(file + ": " + w);
+    print_note(quiet, who + "warning: " + file + ": " + w);
+  };
+  if (!(d.cutoff_hz > 0)) {
+    preprocess::ModelCutoffChoice choice;
+    try {
+      choice = preprocess::choose_cutoff_by_model(raw, record_options(d),
+                                                  preprocess::physical_validation_score(model, Entry::initial_guess(), po));
+    } catch (const Error&) {
+      // No cut-off gave a finite residual (a short record, data that cannot identify the model):
+      // the model-free rule chooses, and the fit reports what is wrong with the data.
+      return out;
+    }
+    d.cutoff_hz = choice.cutoff_hz;
+    out.reason = choice.reason;
+    if (20 * choice.edge_samples > raw.position.size()) {
+      // Below the usual floor: the model then needs longer records in pgnn eval too.
+      const std::string e = std::to_string(choice.edge_samples);
+      out.reason += "; it drops " + e + " samples at each end, so records need more than 2 x " + e + " + 10 samples";
+      char fc[32];
+      std::snprintf(fc, sizeof fc, "%.4g", choice.cutoff_hz);
+      print_note(quiet, who + "note: the cut-off " + fc + " Hz drops " + e +
+                            " samples at each end of every record (pgnn eval included)");
+    }
+    if (!choice.limit.empty()) warn(choice.limit);
   }
-  d.cutoff_hz = choice.cutoff_hz;
-  if (!choice.warning.empty()) print_note(quiet, "pgnn " + std::string(command) + ": warning: " + choice.warning);
-  return choice.reason;
+  if (out.reason.empty()) {
+    // A given cut-off: is it too high? (The automatic one minimises the residual over cut-offs; its
+    // limit is the record's length, which choice.limit reports.)
+    try {
+      const std::string w = preprocess::check_derivative_noise(model, Entry::initial_guess(), raw, record_options(d), po);
+      char fc[32];
+      std::snprintf(fc, sizeof fc, "%.4g", d.cutoff_hz);
+      if (!w.empty()) warn(w + " (at the given cut-off " + fc + " Hz)");
+    } catch (const Error&) {
+      // The fit itself reports what is wrong with the data.
+    }
+  }
+  return out;
 }
 
 }  // namespace pgnn::cli

@@ -453,14 +453,15 @@ inline int run_discover(int argc, char** argv) {
   if (!o.report.empty()) prepare_output(p, "--report", o.report);
   if (!o.out.empty()) prepare_output(p, "--out", o.out);
   // The automatic cut-off is chosen by the model, as in pgnn fit (--idim-ls has its own).
-  std::string cutoff_reason;
+  CutoffOutcome cutoff;
   if (!o.idim_ls)
     with_model(o.model, [&](auto entry) {
-      cutoff_reason = choose_cutoff_for_model<decltype(entry)>(o.data, o.data.file, o.model_options, false, false, "discover");
+      cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, o.data.file, o.model_options, false, false, "discover");
       return 0;
     });
   LoadedData d = load_data(o.data);
-  if (!cutoff_reason.empty()) d.prepared.cutoff_reason = cutoff_reason;
+  if (!cutoff.reason.empty()) d.prepared.cutoff_reason = cutoff.reason;
+  for (const std::string& w : cutoff.warnings) d.prepared.warnings.push_back(w);
   return with_model(o.model, [&](auto entry) { return discover_detail::discover_with<decltype(entry)>(p, o, d); });
 }
 

@@ -62,7 +62,7 @@ struct FitOptions {
   bool quiet = false;
   double progress_every = 2.0;
   std::string command_line;
-  std::string cutoff_reason;  // set when the cut-off was chosen by the model (choose_cutoff_for_model)
+  CutoffOutcome cutoff;  // the model's choice of the cut-off, and warnings (choose_cutoff_for_model)
 };
 
 inline std::string fit_notes() {
@@ -244,7 +244,9 @@ inline FitData load_records(const FitOptions& o) {
   preprocess::check_same_sample_time(times, names, o.data.sample_time_tolerance);
   Index n = 0;
   for (FitRecord& r : fd.records) {
-    if (!o.cutoff_reason.empty()) r.data.prepared.cutoff_reason = o.cutoff_reason;
+    if (!o.cutoff.reason.empty()) r.data.prepared.cutoff_reason = o.cutoff.reason;
+    if (&r == &fd.records.front())
+      for (const std::string& w : o.cutoff.warnings) r.data.prepared.warnings.push_back(w);
     r.begin = n;
     n += r.size();
     motions.push_back(r.data.motion);
@@ -700,7 +702,7 @@ inline int run_fit(int argc, char** argv) {
   finish_fit_options(p, o);
   o.command_line = join_args(argc, argv);
   with_model(o.model, [&](auto entry) {
-    o.cutoff_reason =
+    o.cutoff =
         choose_cutoff_for_model<decltype(entry)>(o.data, o.data_files.front(), o.model_options, o.fix_mass, o.quiet, "fit");
     return 0;
   });

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "../fit/starting_fit.hpp"
@@ -29,6 +30,10 @@ struct ModelCutoffChoice {
   std::vector<CutoffScore> table;
   std::string reason;
   std::string warning;  // set when derivative noise, not the model, dominates the residual
+  // Set when the residual still falls at the lowest cut-off the record's length allows: a longer
+  // record (or an explicit --cutoff with --edge-samples) may give a better fit.
+  std::string limit;
+  std::size_t edge_samples = 0;  // dropped at each end at the chosen cut-off (pgnn eval needs more rows)
 };
 
 // How the model-based search spans and samples the cut-offs.
@@ -37,15 +42,19 @@ struct ModelCutoffOptions {
   double settling_fraction = 0.05;  // lowest cut-off: settling time at most this part of the record
   bool refine = true;               // also try the geometric midpoints next to the best grid point
   double tolerance = 0.02;          // relative: the highest cut-off within it of the best is chosen
+  // Where the residual is smallest at that floor, the search goes on down to settling times of
+  // `extended_fraction` of the record, and keeps a lower cut-off only if its residual is at least
+  // `extension_gain` smaller: a record then needs more samples in pgnn eval, which is worth it only
+  // for a clear gain (0 or extended_fraction <= settling_fraction: no extension).
+  double extended_fraction = 0.125;
+  double extension_gain = 0.1;
 };
 
 // Log-spaced cut-offs up to 0.45 fs, `per_octave` per octave. The lowest keeps the filter's settling
 // time (about 2.5 / fc for order 4 at 1e-3) at most `settling_fraction` of the record at each end
 // (a twentieth): the validation residual does not see the samples the edges cost, and a shorter
-// record evaluated later (pgnn eval reuses the cut-off) must not be eaten by them. Short records
-// with a coarse encoder would be better filtered lower (an eighth of the record: see
-// docs/preprocessing.md), but then a 500-sample trajectory is refused by pgnn eval after a fit on
-// 3,000 samples.
+// record evaluated later (pgnn eval reuses the cut-off and its edges) must not be eaten by them.
+// choose_cutoff_by_model goes lower only for a clear gain (ModelCutoffOptions::extended_fraction).
 inline std::vector<double> cutoff_grid(double fs, std::size_t n, int per_octave = 4, double settling_fraction = 0.05) {
   std::vector<double> g;
   const double lo = std::max(2.5 * fs / (settling_fraction * double(n)), 1e-4 * fs), hi = 0.45 * fs;
@@ -54,12 +63,55 @@ inline std::vector<double> cutoff_grid(double fs, std::size_t n, int per_octave 
   return g;
 }
 
+namespace detail {
+
+// Below the floor: cut-offs down to the extended floor; the lowest grid point moves there only for
+// a gain of at least mo.extension_gain. grid and sc stay sorted by cut-off, j indexes the best.
+// True when lower cut-offs were evaluated and gave no clear gain.
+template <class Evaluate>
+bool extend_below_floor(std::vector<double>& grid, std::vector<double>& sc, std::size_t& j, double& best,
+                        const ModelCutoffOptions& mo, double Ts, std::size_t n, Evaluate& evaluate) {
+  if (!(mo.extended_fraction > mo.settling_fraction) || !(mo.extension_gain > 0)) return false;
+  std::vector<double> lower;
+  for (double f : cutoff_grid(1 / Ts, n, mo.per_octave, mo.extended_fraction))
+    if (f < grid.front() * (1 - 1e-9)) lower.push_back(f);
+  if (lower.empty()) return false;
+  std::vector<double> ls;
+  for (double f : lower) ls.push_back(evaluate(f));
+  std::size_t k = 0;
+  for (std::size_t i = 1; i < ls.size(); ++i)
+    if (ls[i] < ls[k]) k = i;
+  if (!(ls[k] < (1 - mo.extension_gain) * best)) return true;  // no clear gain: stay at the floor
+  grid.insert(grid.begin(), lower.begin(), lower.end());
+  sc.insert(sc.begin(), ls.begin(), ls.end());
+  j = k, best = ls[k];
+  return false;
+}
+
+// The edges the chosen cut-off costs, and a note when the residual still falls at the lowest
+// cut-off evaluated (the record's length, not the data, set the smoothing).
+inline void note_limits(ModelCutoffChoice& c, const std::vector<double>& grid, const std::vector<double>& sc, std::size_t j,
+                        bool lower_tried, const ModelCutoffOptions& mo, int order, double Ts) {
+  c.edge_samples = settling_samples(signal::butter_lowpass(order, c.cutoff_hz, 1 / Ts), 1e-3) + 2;
+  if (lower_tried || j != 0 || grid.size() < 2 || !(sc[0] < (1 - mo.tolerance) * sc[1])) return;
+  char b[400];
+  std::snprintf(b, sizeof b,
+                "the cross-validated residual still falls at the lowest cut-off this record's length allows "
+                "(%.4g Hz: %.4g at it, %.4g at %.4g Hz); a longer record would allow more smoothing and may fit "
+                "better (or give --cutoff with --edge-samples)",
+                grid[0], sc[0], sc[1], grid[1]);
+  c.limit = b;
+}
+
+}  // namespace detail
+
 template <class Score>
 ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptions& o, Score&& score,
                                          std::vector<double> grid = {}, const ModelCutoffOptions& mo = {}) {
   if (o.filter_order <= 0) throw Error(raw.source + ": choose_cutoff_by_model: needs a filter (filter order > 0)");
   const double Ts = o.dt > 0 ? o.dt : make_time_grid(raw.time, raw.source, raw.time_column, o.time).report.sample_time;
-  if (grid.empty()) grid = cutoff_grid(1 / Ts, raw.position.size(), mo.per_octave, mo.settling_fraction);
+  const bool default_grid = grid.empty();
+  if (default_grid) grid = cutoff_grid(1 / Ts, raw.position.size(), mo.per_octave, mo.settling_fraction);
   ModelCutoffChoice c;
   const auto evaluate = [&](double fc) {
     RecordOptions oo = o;
@@ -80,9 +132,11 @@ ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptio
   for (std::size_t i = 1; i < sc.size(); ++i)
     if (sc[i] < sc[j]) j = i;
   double best = sc[j];
-  c.cutoff_hz = grid[j];
   if (!std::isfinite(best))
     throw Error(raw.source + ": no cut-off of the grid gave a finite validation residual (record too short?)");
+  const bool lower_tried = j < std::size_t(std::max(1, mo.per_octave)) && default_grid &&
+                           detail::extend_below_floor(grid, sc, j, best, mo, Ts, raw.position.size(), evaluate);
+  c.cutoff_hz = grid[j];
   // Between grid points: the residual can change by tens of percent over a grid step where the
   // derivative noise dominates (coarse encoders); the midpoints halve the step near the optimum.
   if (mo.refine) {
@@ -112,6 +166,9 @@ ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptio
                 "%.4g at %.4g Hz, over %zu cut-offs from %.4g to %.4g Hz",
                 c.cutoff_hz, 100 * mo.tolerance, best, chosen_best, c.table.size(), grid.front(), grid.back());
   c.reason = b;
+  if (lower_tried)
+    c.reason += "; lower cut-offs (longer edges) gave less than " + std::to_string(int(100 * mo.extension_gain)) + " % gain";
+  detail::note_limits(c, grid, sc, j, lower_tried, mo, o.filter_order, Ts);
   return c;
 }
 
@@ -177,6 +234,48 @@ inline std::string derivative_noise_warning(double inertia, double acceleration_
                 "of %.3g; a lower cut-off, a finer encoder or decimation would help more than a richer model",
                 part, residual_rms);
   return b;
+}
+
+// derivative_noise_warning() for a record prepared with options `o` (its cut-off given or chosen):
+// the physical fit's residual; the model's inertia (df/dqdd, RMS over the record), the larger of
+// its values fitted at this cut-off and at the noise-floor rule's (noise in qdd biases the
+// fitted inertia towards 0, which would hide the very noise it multiplies); the acceleration
+// noise of the position's noise floor (choose_cutoff()'s estimate, taken as white) through the
+// filter and the second difference. Empty without a filter, an input or a measurable noise floor.
+template <class Base>
+std::string check_derivative_noise(const AugmentedModel<Base>& model, const VectorX<double>& zeta0, const RawRecord& raw,
+                                   const RecordOptions& o, const PhysicalFitOptions<double>& fo = {}) {
+  const PreparedRecord r = prepare_record(raw, o);
+  if (!r.has_input() || !(r.cutoff_hz > 0) || raw.position.size() < 64 || r.size() < 2) return {};
+  std::vector<double> q = raw.position;
+  for (double& x : q) x *= o.position_scale;
+  const double fs = 1 / r.sample_time;
+  const CutoffChoice floor_rule = choose_cutoff(q, fs);
+  const double density = 2 * floor_rule.noise_variance / fs;
+  if (!(density > 0)) return {};
+  const double acc = detail::acceleration_noise_std(signal::butter_lowpass(o.filter_order, r.cutoff_hz, fs), density, fs);
+  // Fit on a prepared record; its residual RMS and the model's inertia there.
+  const auto fit_at = [&](const PreparedRecord& p) {
+    const PhysicalFit<double> f = starting_fit(model, p.motion, p.input, zeta0, fo);
+    const VectorX<double> f0 = model.evaluate(p.motion, f.zeta);
+    Motion<double> m1 = p.motion;
+    m1.qdd.array() += 1;
+    const double n = double(p.size());
+    return std::pair<double, double>{std::sqrt((f0 - p.input).squaredNorm() / n),
+                                     std::sqrt((model.evaluate(m1, f.zeta) - f0).squaredNorm() / n)};
+  };
+  const auto [rms, inertia_here] = fit_at(r);
+  double inertia = inertia_here;
+  if (floor_rule.cutoff_hz < r.cutoff_hz) {
+    RecordOptions lower = o;
+    lower.cutoff_hz = floor_rule.cutoff_hz;
+    try {
+      inertia = std::max(inertia, fit_at(prepare_record(raw, lower)).second);
+    } catch (const Error&) {
+      // The record is too short for that cut-off's edges: the inertia at this cut-off stands.
+    }
+  }
+  return derivative_noise_warning(inertia, acc, rms);
 }
 
 }  // namespace pgnn::preprocess

@@ -196,6 +196,8 @@ double heldout_ratio(const Log& L, const RecordOptions& o, std::size_t edge, con
 struct Result {
   double dflt = 0, free = 0, best = 0, fc_default = 0, fc_free = 0, fc_best = 0;
   bool fallback = false;  // the model-based choice failed; the default is the model-free rule
+  bool limited = false;   // the choice says the record's length limited the smoothing (ModelCutoffChoice::limit)
+  bool extended = false;  // the choice lies below the floor of the search's grid (a clear gain there)
 };
 
 struct SearchSettings {
@@ -236,7 +238,11 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
   auto score = physical_validation_score(model, z0, fo);
   score.blocks = ss.blocks, score.folds = ss.folds;
   try {
-    R.fc_default = choose_cutoff_by_model(L.train, o, score, {}, ss.search).cutoff_hz;
+    const ModelCutoffChoice c = choose_cutoff_by_model(L.train, o, score, {}, ss.search);
+    R.fc_default = c.cutoff_hz;
+    R.limited = !c.limit.empty();
+    R.extended =
+        c.cutoff_hz < cutoff_grid(s.fs, L.train.position.size(), ss.search.per_octave, ss.search.settling_fraction).front();
     R.dflt = at(R.fc_default);
   } catch (const Error&) {
     R.fallback = true;
