@@ -225,21 +225,27 @@ void add_variants(std::vector<Variant>& out, std::size_t calls, int reps, double
   const std::size_t nq = q.size();
   pgnn::RealtimeFeedforward<Model, pgnn::FixedMlp<S, 4, 30, 30>> rt_fixed(ff);
   pgnn::RealtimeFeedforward<Model, pgnn::MlpEvaluator<S>> rt_dyn(ff);
+  pgnn::RealtimeOptions<S> no_fade;  // same-run baseline for the default fade outside the envelope
+  no_fade.fade_outside_envelope = false;
+  pgnn::RealtimeFeedforward<Model, pgnn::FixedMlp<S, 4, 30, 30>> rt_fixed_no_fade(ff, no_fade);
   pgnn::FixedMlp<S, 4, 30, 30> fixed(ff.net);
   pgnn::MlpEvaluator<S> dyn(ff.net);
   HandWritten<S> hand(ff.net);
   const std::size_t first = out.size();
   out.push_back({"feedforward_fixed", scalar, "whole feedforward, FixedMlp<S,4,30,30> (RealtimeFeedforward2x30)", {}});
   out.push_back({"feedforward_dynamic", scalar, "whole feedforward, MlpEvaluator (run-time sized)", {}});
+  out.push_back({"feedforward_fixed_no_fade", scalar, "whole feedforward, FixedMlp, fade_outside_envelope off", {}});
   out.push_back({"net_fixed", scalar, "network alone, pgnn FixedMlp", {}});
   out.push_back({"net_dynamic", scalar, "network alone, pgnn MlpEvaluator", {}});
   out.push_back({"net_handwritten", scalar, "network alone, hand-written fixed-size Eigen (.tanh())", {}});
   for (int r = 0; r < reps; ++r) {
     out[first + 0].runs.push_back(measure([&](std::size_t k) { return rt_fixed.step_position(q[k % nq]); }, calls, npt, ovh));
     out[first + 1].runs.push_back(measure([&](std::size_t k) { return rt_dyn.step_position(q[k % nq]); }, calls, npt, ovh));
-    out[first + 2].runs.push_back(measure([&](std::size_t k) { return fixed(&x[4 * (k % nq)]); }, calls, npt, ovh));
-    out[first + 3].runs.push_back(measure([&](std::size_t k) { return dyn(&x[4 * (k % nq)]); }, calls, npt, ovh));
-    out[first + 4].runs.push_back(measure([&](std::size_t k) { return hand(&x[4 * (k % nq)]); }, calls, npt, ovh));
+    out[first + 2].runs.push_back(
+        measure([&](std::size_t k) { return rt_fixed_no_fade.step_position(q[k % nq]); }, calls, npt, ovh));
+    out[first + 3].runs.push_back(measure([&](std::size_t k) { return fixed(&x[4 * (k % nq)]); }, calls, npt, ovh));
+    out[first + 4].runs.push_back(measure([&](std::size_t k) { return dyn(&x[4 * (k % nq)]); }, calls, npt, ovh));
+    out[first + 5].runs.push_back(measure([&](std::size_t k) { return hand(&x[4 * (k % nq)]); }, calls, npt, ovh));
   }
 }
 
@@ -285,6 +291,21 @@ int main(int argc, char** argv) {
     else
       std::printf("%-7s %-72s %6.1f ns %6.1f ns %6.1f ns %7.0f ns %7.1f ns\n", var.scalar.c_str(), var.what.c_str(), a, b, c, d,
                   e);
+  }
+  if (!json) {
+    // The default fade against the same evaluator without it, same run.
+    const auto median_named = [&](const char* name, const char* scalar) {
+      for (const auto& var : v)
+        if (var.name == name && var.scalar == scalar) {
+          std::vector<double> md;
+          for (const auto& s : var.runs) md.push_back(s.median);
+          return median_of(md);
+        }
+      return 0.0;
+    };
+    for (const char* sc : {"double", "float"})
+      std::printf("%-7s whole feedforward, fade on / off (FixedMlp): %.2f\n", sc,
+                  median_named("feedforward_fixed", sc) / median_named("feedforward_fixed_no_fade", sc));
   }
   return 0;
 }
