@@ -214,6 +214,60 @@ TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a linear s
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
 }
 
+TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a one-sided spring and a cubic") {
+  // The same family, seed 1000: a one-sided spring stands in for the hardening first; the cubic
+  // named after it (its centre refined against the model without the stand-in) is the same
+  // physical term (effect_same_term), and the one-sided spring is dropped.
+  SyntheticOptions so;
+  so.seed = 1000;
+  SplitMix64 rng(so.seed * 7919 + 3);
+  const double q0 = 0.6 + 0.3 * rng.uniform();
+  SyntheticRecord rec = make_synthetic(so, {});
+  VectorX<double> x = (rec.m.q.array() / q0).cube().matrix();
+  x.array() -= x.mean();
+  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  REQUIRE(rep.effects.size() == 1);
+  CHECK(rep.effects[0].name == "cubic_stiffness");
+  bool said = false;
+  for (const auto& e : rep.rejected)
+    said |= e.name == "one_sided_spring" && e.rejected_because.find("made redundant by cubic_stiffness") != std::string::npos;
+  CHECK(said);
+  CHECK(effect_same_term(EffectKind::one_sided_spring, EffectKind::cubic_stiffness));
+  CHECK_FALSE(effect_same_term(EffectKind::offset, EffectKind::asymmetric_friction));
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+}
+
+TEST_CASE("simulation view: an addition that makes the simulated motion clearly worse is not named") {
+  // A time shift the equation error confirms; a loop simulator (here a stand-in that reports a
+  // simulation error ten times larger once the model holds a time shift, as EMPS's loop does
+  // after one) vetoes it, and the loop names nothing else.
+  SyntheticOptions so;
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::time_shift, {so.Ts, 0, 0}, {1.0}, 0.15, so)});
+  const Rep free_rep = run(rec);
+  INFO(names(free_rep));
+  REQUIRE(free_rep.effects.size() == 1);
+  CHECK(free_rep.effects[0].name == "time_shift");
+  const SimulationError<LinearAxisModeld> sim = [](const AugmentedModel<LinearAxisModeld>& md, const VectorX<double>&) {
+    double e = 1e-3;
+    for (const auto& ef : md.effects) e *= ef.kind == EffectKind::time_shift ? 10.0 : 1.0;
+    return e;
+  };
+  const Rep rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u,
+                           interleaved_split(rec.m.size()), DiscoveryOptions<double>{}, sim);
+  INFO(names(rep));
+  CHECK(rep.effects.empty());
+  bool said = false;
+  for (const auto& e : rep.rejected)
+    said |= e.name == "time_shift" && e.rejected_because.find("makes the simulation error worse") != std::string::npos &&
+            e.sim_error_after > 5 * e.sim_error_before;
+  CHECK(said);
+  CHECK(rep.sim_error_after == Approx(1e-3));
+}
+
 TEST_CASE("stateful terms on the training rows: a time shift is named on an interleaved split") {
   // The training rows skip the held-out blocks; the jerk (backward difference of qdd) across such
   // a skip is not the signal's, and a fit on rows that run across it finds no time shift.

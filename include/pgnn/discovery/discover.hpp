@@ -84,6 +84,7 @@ struct DiscoveryOptions {
   double min_share = 0.2;           // parsimony: share of the residual beyond noise an effect must remove
   double partial_share = 0.5;       // below this an effect is a partial match; two in a row end the loop
   double plausibility_se = 3;       // a physical bound is violated beyond this many standard errors
+  double simulation_worse = 0.25;   // with a loop simulator: an addition raising its error by more than this share is not named
   GapOptions gap{};                 // the "not in the library" analysis of the final residual
 };
 
@@ -373,7 +374,9 @@ std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, dou
         v.push_back({ej, 0, true, false, 0.004 * vmax, shi, n + "v_s"});
         v.push_back({ej, 1, true, true, slo, shi, n + "v_eps"});
         break;
-      case EffectKind::one_sided_spring: {
+      case EffectKind::one_sided_spring:
+      case EffectKind::cubic_stiffness: {
+        // The onset, or the cubic's centre: chosen on the grid against the model of its step.
         const double q0 = double(e.p[0]);
         v.push_back({ej, 0, false, false, q0 - 0.05 * qrange, q0 + 0.05 * qrange, n + "q0"});
         break;
@@ -533,7 +536,9 @@ double nonlinear_std_error(const LoopContext<Base>& cx, const AugmentedModel<Bas
   return nrm(A.cols() - 1) > S(0) ? std::sqrt(sigma2 * v) / double(nrm(A.cols() - 1)) : INFINITY;
 }
 
-enum class AddOutcome { added, rejected, stop };
+// implausible: rejected by its physical bound, judged against a model that may still miss
+// another effect biasing its amplitudes; the loop tries it again after the next addition.
+enum class AddOutcome { added, rejected, implausible, stop };
 
 // Add the named winner, refit, and keep it when it is plausible, explains enough of the residual
 // outside the span (parsimony) and the held-out rows confirm it.
@@ -600,6 +605,20 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   pin.kind = cand.kind;
   for (int i = 0; i < 3; ++i) pin.p[std::size_t(i)] = double(sc.p[std::size_t(i)]);
   pin.amplitudes = fe.amplitudes;
+  // An effect it contains (effect_contains: its columns are the container's first ones) is part of
+  // the same physical term: a cubic stiffness's k1 next to a linear spring is judged as k1 + k.
+  {
+    int c = Base::kLinear;
+    for (const auto& e : st.model.effects) {
+      if (!e.is_user() && cand.kind && effect_contains(*cand.kind, e.kind))
+        for (int j = 0; j < e.columns() && std::size_t(j) < pin.amplitudes.size(); ++j) {
+          auto& a = pin.amplitudes[std::size_t(j)];
+          a.value += double(nf.zeta(c + j));
+          a.std_error = std::hypot(a.std_error, double(nf.std_error(c + j)));
+        }
+      c += e.columns();
+    }
+  }
   for (int i = 0; i < nm.num_params(); ++i)
     if (i < nl_old || i >= nl_old + cols)
       pin.model.push_back({nm.parameter_name(i), double(nf.zeta(i)), double(nf.std_error(i))});
@@ -607,6 +626,7 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   pin.q_hi = double(cx.m.q.maxCoeff());
   pin.tolerance_se = cx.opt.plausibility_se;
   fe.rejected_because = implausible(pin);
+  const bool bound_violated = !fe.rejected_because.empty();
   if (fe.rejected_because.empty() && fe.share < cx.opt.min_share)
     fe.rejected_because =
         "explains only " + std::to_string(int(std::lround(100 * fe.share))) +
@@ -615,11 +635,21 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
     fe.rejected_because = "a second partial match in a row (" + std::to_string(int(std::lround(100 * fe.share))) +
                           " % of the residual beyond noise): the residual is not one of the library's kinds";
   if (fe.rejected_because.empty() && !cx.confirmed(c)) fe.rejected_because = "not confirmed on held-out data";
+  // The simulation view, when a loop simulator is given: a correct addition brings the simulated
+  // motion closer to the measured one; one that fits the equation error at the cost of the
+  // simulation (a term that only patches the input, or destabilises the loop) is not named.
+  const double sim_new = cx.simulation ? cx.simulation_error(nm, nf.zeta) : double(NAN);
+  fe.sim_error_after = sim_new;
+  if (fe.rejected_because.empty() && std::isfinite(st.sim) && !(sim_new <= st.sim * (1 + cx.opt.simulation_worse)))
+    fe.rejected_because = "makes the simulation error worse (" + std::to_string(st.sim) + " -> " + std::to_string(sim_new) +
+                          ", more than " + std::to_string(int(std::lround(100 * cx.opt.simulation_worse))) + " %)";
   if (!fe.rejected_because.empty()) {
     rep.rejected.push_back(fe);
     // A pick that fails on parsimony ends the loop: nothing left explains enough.
-    return fe.share < cx.opt.min_share || (fe.share < cx.opt.partial_share && partial_in_a_row >= 1) ? AddOutcome::stop
-                                                                                                     : AddOutcome::rejected;
+    // (Not one rejected by its bound: the share of a fit with the wrong sign says nothing of the rest.)
+    if (bound_violated) return AddOutcome::implausible;
+    if (fe.share < cx.opt.min_share || (fe.share < cx.opt.partial_share && partial_in_a_row >= 1)) return AddOutcome::stop;
+    return AddOutcome::rejected;
   }
   partial_in_a_row = fe.share < cx.opt.partial_share ? partial_in_a_row + 1 : 0;
   st.model = nm;
@@ -627,8 +657,7 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   st.fixed = nfixed;
   st.se = nf.std_error;
   st.r_all = r_new;
-  st.sim = cx.simulation_error(st.model, st.zeta);
-  fe.sim_error_after = st.sim;
+  st.sim = sim_new;
   fe.base_after = LoopContext<Base>::base_values(st.model, st.zeta, st.se);
   fe.relative_error_after = double(st.r_all.norm() / cx.u.norm());
   rep.effects.push_back(fe);
@@ -654,7 +683,7 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
     bool contained = false;
     for (std::size_t j = e + 1; j < st.model.effects.size(); ++j)
       contained |= !st.model.effects[j].is_user() && !st.model.effects[e].is_user() &&
-                   effect_contains(st.model.effects[j].kind, st.model.effects[e].kind);
+                   effect_same_term(st.model.effects[j].kind, st.model.effects[e].kind);
     if (!contained) {
       ++i;
       continue;
@@ -676,7 +705,7 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
       for (std::size_t j = 0; j < st.model.effects.size(); ++j) {
         const auto& ej = st.model.effects[j];
         const bool contains =
-            j > e && !ej.is_user() && !st.model.effects[e].is_user() && effect_contains(ej.kind, st.model.effects[e].kind);
+            j > e && !ej.is_user() && !st.model.effects[e].is_user() && effect_same_term(ej.kind, st.model.effects[e].kind);
         for (int k = 0; k < ej.columns(); ++k) frees[std::size_t(c + k)] = contains;
         c += ej.columns();
       }
@@ -762,12 +791,16 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   rep.before = localise<S>(select_rows(st.r_all, tr), cx.mtr, opt.localisation);
   rep.sim_error_before = st.sim = cx.simulation_error(st.model, st.zeta);
 
-  std::vector<std::string> excluded;
+  std::vector<std::string> excluded, retry;  // retry: excluded for a violated physical bound (tried again after an addition)
   const std::vector<Candidate<S>> all = cx.library();
   int partial_in_a_row = 0;
   rep.stop = "at most " + std::to_string(opt.max_effects) + " effects";
   for (int step = 0; step < opt.max_effects + 4 && int(rep.effects.size()) < opt.max_effects; ++step) {
-    if (opt.refine_shapes) detail::refine_shapes(cx, st, rep);
+    if (opt.refine_shapes) {
+      detail::refine_shapes(cx, st, rep);
+      // A refined shape (a cubic's centre) can make an earlier spring of the same term redundant.
+      if (!rep.effects.empty()) detail::drop_redundant(cx, st, rep, model0.effects.size());
+    }
     std::vector<Candidate<S>> cands;
     for (const auto& c : all)
       if (std::find(excluded.begin(), excluded.end(), c.name) == excluded.end()) cands.push_back(c);
@@ -789,7 +822,13 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
     excluded.push_back(cand.name);
     const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_in_a_row);
-    if (outcome == detail::AddOutcome::added) detail::drop_redundant(cx, st, rep, model0.effects.size());
+    if (outcome == detail::AddOutcome::implausible) retry.push_back(cand.name);
+    if (outcome == detail::AddOutcome::added) {
+      detail::drop_redundant(cx, st, rep, model0.effects.size());
+      // The model changed: a pick rejected by its physical bound before is a candidate again.
+      for (const auto& n : retry) excluded.erase(std::find(excluded.begin(), excluded.end(), n));
+      retry.clear();
+    }
     if (outcome == detail::AddOutcome::stop) {
       rep.stop = rep.rejected.empty() || !cand.addable() ? "a report-only candidate" : rep.rejected.back().rejected_because;
       break;

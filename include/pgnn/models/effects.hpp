@@ -850,6 +850,16 @@ inline bool effect_contains(EffectKind outer, EffectKind inner) noexcept {
   return outer == EffectKind::cubic_stiffness && inner == EffectKind::linear_spring;
 }
 
+// Whether two kinds describe the same physical term, so that a model holds at most one of them:
+// the springs (linear, one-sided, cubic) are each a form of the one position-dependent
+// conservative force. Discovery drops an earlier one when a later one takes its part.
+inline bool effect_same_term(EffectKind a, EffectKind b) noexcept {
+  const auto spring = [](EffectKind k) {
+    return k == EffectKind::linear_spring || k == EffectKind::one_sided_spring || k == EffectKind::cubic_stiffness;
+  };
+  return effect_contains(a, b) || (spring(a) && spring(b));
+}
+
 inline int effect_columns(EffectKind k) noexcept {
   return k == EffectKind::user ? 0 : kBuiltinEffects<double>[static_cast<std::size_t>(k)].num_columns;
 }
