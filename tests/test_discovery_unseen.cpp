@@ -241,6 +241,57 @@ TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a one-side
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
 }
 
+TEST_CASE("combinations: a one-sided spring standing in for part of a cubic is dropped when the cubic is named") {
+  // Stribeck friction, asymmetric friction and a cubic stiffness of similar size (seeds 4 and 10):
+  // a one-sided spring picks up the cubic's stiff end before the cubic is named; both are forms of
+  // the one spring term, and the model keeps the cubic alone.
+  for (std::uint64_t seed : {4u, 10u}) {
+    SyntheticOptions so;
+    so.seed = seed;
+    const double vmax = multisine_motion(so).qd.cwiseAbs().maxCoeff();
+    const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::asymmetric_friction, {0, 0, 0}, {0.5, 0.2}, 0.15, so),
+                                                    scaled(EffectKind::stribeck_friction, {0.05 * vmax, 0, 0}, {1.0}, 0.15, so),
+                                                    scaled(EffectKind::cubic_stiffness, {-0.1, 0, 0}, {0.5, 1.0}, 0.15, so)});
+    DiscoveryOptions<double> opt;
+    opt.naming.replicates = 99;
+    const Rep rep = run(rec, opt);
+    INFO("seed " << seed << ": " << names(rep));
+    std::vector<std::string> got;
+    for (const auto& e : rep.effects) got.push_back(e.name);
+    std::sort(got.begin(), got.end());
+    CHECK(got == std::vector<std::string>{"asymmetric_friction", "cubic_stiffness", "stribeck_friction"});
+    CHECK(rep.heldout_rms_after < 1.15 * so.noise_std);
+  }
+}
+
+TEST_CASE("parsimony: a run of partial matches is judged on what it removes together") {
+  // Hysteresis, a smooth Coulomb friction (the model's Fc fixed at 0) and a cubic stiffness of
+  // similar size (seed 30): after hysteresis, the Coulomb friction and the cubic each remove less
+  // than half of their step's residual beyond noise; together they remove most of it. Ending the
+  // loop at the second partial match left a linear spring for the cubic.
+  SyntheticOptions so;
+  so.seed = 30;
+  so.Fc = 0;
+  const double vmax = multisine_motion(so).qd.cwiseAbs().maxCoeff();
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::hysteresis, {0.05, 0, 0}, {1.0}, 0.15, so),
+                                                  scaled(EffectKind::coulomb_friction, {0.03 * vmax, 0, 0}, {1.0}, 0.15, so),
+                                                  scaled(EffectKind::cubic_stiffness, {0.1, 0, 0}, {0.5, 1.0}, 0.15, so)});
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  opt.fit.fixed = {2};
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  std::vector<std::string> got;
+  int partial = 0;
+  for (const auto& e : rep.effects) {
+    got.push_back(e.name);
+    partial += e.share < opt.partial_share;
+  }
+  std::sort(got.begin(), got.end());
+  CHECK(got == std::vector<std::string>{"coulomb_friction", "cubic_stiffness", "hysteresis"});
+  CHECK(partial >= 2);
+}
+
 TEST_CASE("simulation view: an addition that makes the simulated motion clearly worse is not named") {
   // A time shift the equation error confirms; a loop simulator (here a stand-in that reports a
   // simulation error ten times larger once the model holds a time shift, as EMPS's loop does

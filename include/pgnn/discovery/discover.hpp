@@ -82,10 +82,11 @@ struct DiscoveryOptions {
   ObservationMap<S> observation{};  // parallel filtering of model and candidate columns (optional)
   bool refine_shapes = true;        // refine shape parameters (sign smoothing, v_s, onsets) before each search
   double min_share = 0.2;           // parsimony: share of the residual beyond noise an effect must remove
-  double partial_share = 0.5;       // below this an effect is a partial match; two in a row end the loop
-  double plausibility_se = 3;       // a physical bound is violated beyond this many standard errors
-  double simulation_worse = 0.25;   // with a loop simulator: an addition raising its error by more than this share is not named
-  GapOptions gap{};                 // the "not in the library" analysis of the final residual
+  double partial_share =
+      0.5;  // below this a partial match; a run of them must together remove this share of the excess at its start
+  double plausibility_se = 3;      // a physical bound is violated beyond this many standard errors
+  double simulation_worse = 0.25;  // with a loop simulator: an addition raising its error by more than this share is not named
+  GapOptions gap{};                // the "not in the library" analysis of the final residual
 };
 
 // The simulation view: RMS of (simulated - measured) position for a model and its parameters.
@@ -538,6 +539,13 @@ double nonlinear_std_error(const LoopContext<Base>& cx, const AugmentedModel<Bas
 
 // implausible: rejected by its physical bound, judged against a model that may still miss
 // another effect biasing its amplitudes; the loop tries it again after the next addition.
+// Consecutive partial matches: how many, the excess residual at the first one's step, and the
+// training error they have removed together.
+struct PartialRun {
+  int length = 0;
+  double excess0 = 0, gain = 0;
+};
+
 enum class AddOutcome { added, rejected, implausible, stop };
 
 // Add the named winner, refit, and keep it when it is plausible, explains enough of the residual
@@ -545,7 +553,7 @@ enum class AddOutcome { added, rejected, implausible, stop };
 template <class Base>
 AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep,
                       const NamingResult<typename Base::Scalar>& nr, const Candidate<typename Base::Scalar>& cand,
-                      int& partial_in_a_row) {
+                      PartialRun& run) {
   using S = typename Base::Scalar;
   const auto& tr = cx.split.train;
   const auto& ho = cx.split.test;
@@ -631,9 +639,16 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
     fe.rejected_because =
         "explains only " + std::to_string(int(std::lround(100 * fe.share))) +
         " % of the residual beyond noise (parsimony: " + std::to_string(int(std::lround(100 * cx.opt.min_share))) + " % needed)";
-  if (fe.rejected_because.empty() && fe.share < cx.opt.partial_share && partial_in_a_row >= 1)
-    fe.rejected_because = "a second partial match in a row (" + std::to_string(int(std::lround(100 * fe.share))) +
-                          " % of the residual beyond noise): the residual is not one of the library's kinds";
+  // A run of partial matches is judged on what it removes together, against the excess at its start.
+  const bool run_fails =
+      fe.share < cx.opt.partial_share && run.length >= 1 && run.gain + gain < cx.opt.partial_share * run.excess0;
+  if (fe.rejected_because.empty() && run_fails)
+    fe.rejected_because = "a run of partial matches (this one " + std::to_string(int(std::lround(100 * fe.share))) +
+                          " % of the residual beyond noise; together " +
+                          std::to_string(int(std::lround(100 * (run.gain + gain) / std::max(run.excess0, 1e-300)))) +
+                          " % of the excess where the run began, " +
+                          std::to_string(int(std::lround(100 * cx.opt.partial_share))) +
+                          " % needed): the residual is not one of the library's kinds";
   if (fe.rejected_because.empty() && !cx.confirmed(c)) fe.rejected_because = "not confirmed on held-out data";
   // The simulation view, when a loop simulator is given: a correct addition brings the simulated
   // motion closer to the measured one; one that fits the equation error at the cost of the
@@ -641,17 +656,24 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   const double sim_new = cx.simulation ? cx.simulation_error(nm, nf.zeta) : double(NAN);
   fe.sim_error_after = sim_new;
   if (fe.rejected_because.empty() && std::isfinite(st.sim) && !(sim_new <= st.sim * (1 + cx.opt.simulation_worse)))
-    fe.rejected_because = "makes the simulation error worse (" + std::to_string(st.sim) + " -> " + std::to_string(sim_new) +
-                          ", more than " + std::to_string(int(std::lround(100 * cx.opt.simulation_worse))) + " %)";
+    fe.rejected_because = "makes the simulation error worse (x " +
+                          (std::isfinite(sim_new) ? std::to_string(sim_new / st.sim).substr(0, 4) : std::string("inf")) +
+                          ", more than " + std::to_string(int(std::lround(100 * cx.opt.simulation_worse))) + " % worse)";
   if (!fe.rejected_because.empty()) {
     rep.rejected.push_back(fe);
     // A pick that fails on parsimony ends the loop: nothing left explains enough.
     // (Not one rejected by its bound: the share of a fit with the wrong sign says nothing of the rest.)
     if (bound_violated) return AddOutcome::implausible;
-    if (fe.share < cx.opt.min_share || (fe.share < cx.opt.partial_share && partial_in_a_row >= 1)) return AddOutcome::stop;
+    if (fe.share < cx.opt.min_share || run_fails) return AddOutcome::stop;
     return AddOutcome::rejected;
   }
-  partial_in_a_row = fe.share < cx.opt.partial_share ? partial_in_a_row + 1 : 0;
+  if (fe.share < cx.opt.partial_share) {
+    if (run.length == 0) run.excess0 = nr.excess(), run.gain = 0;
+    ++run.length;
+    run.gain += gain;
+  } else {
+    run = PartialRun{};
+  }
   st.model = nm;
   st.zeta = nf.zeta;
   st.fixed = nfixed;
@@ -793,7 +815,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
 
   std::vector<std::string> excluded, retry;  // retry: excluded for a violated physical bound (tried again after an addition)
   const std::vector<Candidate<S>> all = cx.library();
-  int partial_in_a_row = 0;
+  detail::PartialRun partial_run;
   rep.stop = "at most " + std::to_string(opt.max_effects) + " effects";
   for (int step = 0; step < opt.max_effects + 4 && int(rep.effects.size()) < opt.max_effects; ++step) {
     if (opt.refine_shapes) {
@@ -821,7 +843,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     }
     const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
     excluded.push_back(cand.name);
-    const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_in_a_row);
+    const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_run);
     if (outcome == detail::AddOutcome::implausible) retry.push_back(cand.name);
     if (outcome == detail::AddOutcome::added) {
       detail::drop_redundant(cx, st, rep, model0.effects.size());
