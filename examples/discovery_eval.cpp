@@ -175,6 +175,11 @@ std::string real_records(const std::string& emps) {
         md << "| " << k++ << " | " << e.name << " | " << e.p_value << " | " << e.heldout_gain << " | " << e.relative_error_after
            << " | " << e.heldout_rms_after << " | " << e.sim_error_after * 1e6 << " | " << e.base_after[0].value << " | "
            << e.base_after[1].value << " |\n";
+      md << "\nNot named:";
+      for (const auto& e : rep.rejected)
+        md << " " << e.name << " (" << e.rejected_because << "; simulation RMS " << e.sim_error_before * 1e6 << " -> "
+           << e.sim_error_after * 1e6 << " um);";
+      md << " stop: " << rep.stop << ".\n";
       std::printf("EMPS (%s): rel %.4f -> %.4f\n", published ? "published" : "every 10th row", rep.relative_error_before,
                   rep.relative_error_after);
     }
@@ -193,7 +198,7 @@ std::string real_records(const std::string& emps) {
     for (const auto& e : rep.effects) {
       md << " " << e.name;
       if (e.name == "one_sided_spring") md << " (q0 = " << sim::rad2deg(e.parameters[0].value) << " deg)";
-      md << ";";
+      md << " (simulation " << e.sim_error_before * 1e3 << " -> " << e.sim_error_after * 1e3 << ");";
     }
     md << " | " << rep.heldout_rms_before << " -> " << rep.heldout_rms_after << " | " << rep.sim_error_before * 1e3 << " -> "
        << rep.sim_error_after * 1e3 << " |\n";
