@@ -13,7 +13,8 @@
 // Stribeck velocity, spring onset) are refined, so a second effect never patches the shape of the
 // first. A localised residual left at the end is reported as "not in the library" (library_gap.hpp).
 // The loop stops at the first step where nothing is significant. Both gap views are reported:
-// the equation error u - f_M and, when a loop simulator is given, the simulation error.
+// the equation error u - f_M and, when a loop simulator is given, the simulation error, which then
+// also vetoes an addition that makes it clearly worse (DiscoveryOptions::simulation_worse).
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -82,11 +83,10 @@ struct DiscoveryOptions {
   ObservationMap<S> observation{};  // parallel filtering of model and candidate columns (optional)
   bool refine_shapes = true;        // refine shape parameters (sign smoothing, v_s, onsets) before each search
   double min_share = 0.2;           // parsimony: share of the residual beyond noise an effect must remove
-  double partial_share =
-      0.5;  // below this a partial match; a run of them must together remove this share of the excess at its start
-  double plausibility_se = 3;      // a physical bound is violated beyond this many standard errors
-  double simulation_worse = 0.25;  // with a loop simulator: an addition raising its error by more than this share is not named
-  GapOptions gap{};                // the "not in the library" analysis of the final residual
+  double partial_share = 0.5;       // below: a partial match; a run of them must remove this share of its start's excess
+  double plausibility_se = 3;       // a physical bound is violated beyond this many standard errors
+  double simulation_worse = 0.25;   // with a loop simulator: an addition raising its error by more than this share is not named
+  GapOptions gap{};                 // the "not in the library" analysis of the final residual
 };
 
 // The simulation view: RMS of (simulated - measured) position for a model and its parameters.
@@ -537,8 +537,6 @@ double nonlinear_std_error(const LoopContext<Base>& cx, const AugmentedModel<Bas
   return nrm(A.cols() - 1) > S(0) ? std::sqrt(sigma2 * v) / double(nrm(A.cols() - 1)) : INFINITY;
 }
 
-// implausible: rejected by its physical bound, judged against a model that may still miss
-// another effect biasing its amplitudes; the loop tries it again after the next addition.
 // Consecutive partial matches: how many, the excess residual at the first one's step, and the
 // training error they have removed together.
 struct PartialRun {
@@ -546,6 +544,8 @@ struct PartialRun {
   double excess0 = 0, gain = 0;
 };
 
+// implausible: rejected by its physical bound, judged against a model that may still miss
+// another effect biasing its amplitudes; the loop tries it again after the next addition.
 enum class AddOutcome { added, rejected, implausible, stop };
 
 // Add the named winner, refit, and keep it when it is plausible, explains enough of the residual
@@ -686,13 +686,14 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   return AddOutcome::added;
 }
 
-// Backward check after an addition: an effect named earlier that a later one contains
-// (effect_contains: a linear spring once a cubic stiffness is in) is dropped when the model no
-// longer needs it, i.e. taking it out, with the rest refitted and the container's absorbed columns
-// freed, loses less than min_share of the training error it removed when it was added, or the
-// held-out rows do not confirm it against the model without it. Only contained kinds: two nearly
-// collinear effects of different kinds (an offset and the |sgn| column of asymmetric friction
-// under an exact sign) can each stand in for the other, and the one named first stays.
+// Backward check after an addition (and after a step's shape refinement): an effect named earlier
+// that is the same physical term as a later one (effect_same_term: a linear or one-sided spring
+// once a cubic stiffness is in) is dropped when the model no longer needs it, i.e. taking it out,
+// with the rest refitted and the later effect's absorbed columns freed, loses less than min_share
+// of the training error it removed when it was added, or the held-out rows do not confirm it
+// against the model without it. Only declared kinds: two nearly collinear effects of different
+// terms (an offset and the |sgn| column of asymmetric friction under an exact sign) can each stand
+// in for the other, and the one named first stays.
 // first_found: index in st.model.effects of the first named effect (the initial model's own
 // effects are never dropped).
 template <class Base>
@@ -848,7 +849,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     if (outcome == detail::AddOutcome::added) {
       detail::drop_redundant(cx, st, rep, model0.effects.size());
       // The model changed: a pick rejected by its physical bound before is a candidate again.
-      for (const auto& n : retry) excluded.erase(std::find(excluded.begin(), excluded.end(), n));
+      for (const auto& n : retry) excluded.erase(std::remove(excluded.begin(), excluded.end(), n), excluded.end());
       retry.clear();
     }
     if (outcome == detail::AddOutcome::stop) {
