@@ -264,11 +264,11 @@ TEST_CASE("combinations: a one-sided spring standing in for part of a cubic is d
   }
 }
 
-TEST_CASE("parsimony: a run of partial matches is judged on what it removes together") {
+TEST_CASE("combinations: hysteresis, a smooth Coulomb friction and a cubic stiffness of similar size are named together") {
   // Hysteresis, a smooth Coulomb friction (the model's Fc fixed at 0) and a cubic stiffness of
-  // similar size (seed 30): after hysteresis, the Coulomb friction and the cubic each remove less
-  // than half of their step's residual beyond noise; together they remove most of it. Ending the
-  // loop at the second partial match left a linear spring for the cubic.
+  // similar size (seed 30). At the starting rules the loop ended at a second partial match and left
+  // a linear spring for the cubic; with the shares measured consistently after the hysteresis only
+  // one of them is partial.
   SyntheticOptions so;
   so.seed = 30;
   so.Fc = 0;
@@ -289,7 +289,32 @@ TEST_CASE("parsimony: a run of partial matches is judged on what it removes toge
   }
   std::sort(got.begin(), got.end());
   CHECK(got == std::vector<std::string>{"coulomb_friction", "cubic_stiffness", "hysteresis"});
-  CHECK(partial >= 2);
+  CHECK(partial >= 1);
+}
+
+TEST_CASE("parsimony after a stateful effect: the share is measured on the same evaluation before and after") {
+  // Hysteresis, configuration-dependent friction and a linear spring (seeds 23, 26). Once hysteresis
+  // is in the model, the fit's own training error (on the training rows as a motion with seams,
+  // where the hysteresis restarts at every skip) is larger than the training residual before it
+  // (evaluated on the whole record): compared with each other, the friction "explained -234 %" of
+  // the residual and ended the loop.
+  for (std::uint64_t seed : {23u, 26u}) {
+    SyntheticOptions so;
+    so.seed = seed;
+    const SyntheticRecord rec =
+        make_synthetic(so, {scaled(EffectKind::hysteresis, {0.05, 0, 0}, {1.0}, 0.15, so),
+                            scaled(EffectKind::configuration_dependent_friction, {0, 0, 0.2}, {1.0}, 0.15, so),
+                            scaled(EffectKind::linear_spring, {0, 0, 0}, {1.0}, 0.15, so)});
+    DiscoveryOptions<double> opt;
+    opt.naming.replicates = 99;
+    const Rep rep = run(rec, opt);
+    INFO("seed " << seed << ": " << names(rep));
+    std::vector<std::string> got;
+    for (const auto& e : rep.effects) got.push_back(e.name);
+    std::sort(got.begin(), got.end());
+    CHECK(got == std::vector<std::string>{"configuration_dependent_friction", "hysteresis", "linear_spring"});
+    for (const auto& e : rep.rejected) CHECK(e.share > -0.5);
+  }
 }
 
 TEST_CASE("simulation view: an addition that makes the simulated motion clearly worse is not named") {

@@ -606,7 +606,10 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
     fe.parameters.push_back({cand.parameter_names[std::size_t(pi)], double(sc.p[std::size_t(pi)]),
                              pi == cand.refine_index ? nonlinear_std_error(cx, nm, nf, nfixed, cand, sc.p, pi, nl_old) : 0.0});
   // Parsimony: the share of the excess (beyond noise) residual energy outside the span it removes.
-  const double gain = double(rtr.squaredNorm()) - double(nf.rss);
+  // Both sides evaluated on the whole record: the fit's own rss is on the training rows as a motion
+  // with seams, where a stateful effect already in the model (hysteresis) restarts at every skip,
+  // so it is not comparable with the residual before.
+  const double gain = double(rtr.squaredNorm()) - double(select_rows(r_new, tr).squaredNorm());
   fe.share = nr.excess() > 0 ? gain / nr.excess() : 0.0;
   // Plausibility, against the other parameters of the refitted model.
   PlausibilityInput pin;
