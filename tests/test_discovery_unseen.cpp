@@ -214,6 +214,136 @@ TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a linear s
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
 }
 
+TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a one-sided spring and a cubic") {
+  // The same family, seed 1000: a one-sided spring stands in for the hardening first; the cubic
+  // named after it (its centre refined against the model without the stand-in) is the same
+  // physical term (effect_same_term), and the one-sided spring is dropped.
+  SyntheticOptions so;
+  so.seed = 1000;
+  SplitMix64 rng(so.seed * 7919 + 3);
+  const double q0 = 0.6 + 0.3 * rng.uniform();
+  SyntheticRecord rec = make_synthetic(so, {});
+  VectorX<double> x = (rec.m.q.array() / q0).cube().matrix();
+  x.array() -= x.mean();
+  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  REQUIRE(rep.effects.size() == 1);
+  CHECK(rep.effects[0].name == "cubic_stiffness");
+  bool said = false;
+  for (const auto& e : rep.rejected)
+    said |= e.name == "one_sided_spring" && e.rejected_because.find("made redundant by cubic_stiffness") != std::string::npos;
+  CHECK(said);
+  CHECK(effect_same_term(EffectKind::one_sided_spring, EffectKind::cubic_stiffness));
+  CHECK_FALSE(effect_same_term(EffectKind::offset, EffectKind::asymmetric_friction));
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+}
+
+TEST_CASE("combinations: a one-sided spring standing in for part of a cubic is dropped when the cubic is named") {
+  // Stribeck friction, asymmetric friction and a cubic stiffness of similar size (seeds 4 and 10):
+  // a one-sided spring picks up the cubic's stiff end before the cubic is named; both are forms of
+  // the one spring term, and the model keeps the cubic alone.
+  for (std::uint64_t seed : {4u, 10u}) {
+    SyntheticOptions so;
+    so.seed = seed;
+    const double vmax = multisine_motion(so).qd.cwiseAbs().maxCoeff();
+    const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::asymmetric_friction, {0, 0, 0}, {0.5, 0.2}, 0.15, so),
+                                                    scaled(EffectKind::stribeck_friction, {0.05 * vmax, 0, 0}, {1.0}, 0.15, so),
+                                                    scaled(EffectKind::cubic_stiffness, {-0.1, 0, 0}, {0.5, 1.0}, 0.15, so)});
+    DiscoveryOptions<double> opt;
+    opt.naming.replicates = 99;
+    const Rep rep = run(rec, opt);
+    INFO("seed " << seed << ": " << names(rep));
+    std::vector<std::string> got;
+    for (const auto& e : rep.effects) got.push_back(e.name);
+    std::sort(got.begin(), got.end());
+    CHECK(got == std::vector<std::string>{"asymmetric_friction", "cubic_stiffness", "stribeck_friction"});
+    CHECK(rep.heldout_rms_after < 1.15 * so.noise_std);
+  }
+}
+
+TEST_CASE("combinations: hysteresis, a smooth Coulomb friction and a cubic stiffness of similar size are named together") {
+  // Hysteresis, a smooth Coulomb friction (the model's Fc fixed at 0) and a cubic stiffness of
+  // similar size (seed 30). At the starting rules the loop ended at a second partial match and left
+  // a linear spring for the cubic; with the shares measured consistently after the hysteresis only
+  // one of them is partial.
+  SyntheticOptions so;
+  so.seed = 30;
+  so.Fc = 0;
+  const double vmax = multisine_motion(so).qd.cwiseAbs().maxCoeff();
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::hysteresis, {0.05, 0, 0}, {1.0}, 0.15, so),
+                                                  scaled(EffectKind::coulomb_friction, {0.03 * vmax, 0, 0}, {1.0}, 0.15, so),
+                                                  scaled(EffectKind::cubic_stiffness, {0.1, 0, 0}, {0.5, 1.0}, 0.15, so)});
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  opt.fit.fixed = {2};
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  std::vector<std::string> got;
+  int partial = 0;
+  for (const auto& e : rep.effects) {
+    got.push_back(e.name);
+    partial += e.share < opt.partial_share;
+  }
+  std::sort(got.begin(), got.end());
+  CHECK(got == std::vector<std::string>{"coulomb_friction", "cubic_stiffness", "hysteresis"});
+  CHECK(partial >= 1);
+}
+
+TEST_CASE("parsimony after a stateful effect: the share is measured on the same evaluation before and after") {
+  // Hysteresis, configuration-dependent friction and a linear spring (seeds 23, 26). Once hysteresis
+  // is in the model, the fit's own training error (on the training rows as a motion with seams,
+  // where the hysteresis restarts at every skip) is larger than the training residual before it
+  // (evaluated on the whole record): compared with each other, the friction "explained -234 %" of
+  // the residual and ended the loop.
+  for (std::uint64_t seed : {23u, 26u}) {
+    SyntheticOptions so;
+    so.seed = seed;
+    const SyntheticRecord rec =
+        make_synthetic(so, {scaled(EffectKind::hysteresis, {0.05, 0, 0}, {1.0}, 0.15, so),
+                            scaled(EffectKind::configuration_dependent_friction, {0, 0, 0.2}, {1.0}, 0.15, so),
+                            scaled(EffectKind::linear_spring, {0, 0, 0}, {1.0}, 0.15, so)});
+    DiscoveryOptions<double> opt;
+    opt.naming.replicates = 99;
+    const Rep rep = run(rec, opt);
+    INFO("seed " << seed << ": " << names(rep));
+    std::vector<std::string> got;
+    for (const auto& e : rep.effects) got.push_back(e.name);
+    std::sort(got.begin(), got.end());
+    CHECK(got == std::vector<std::string>{"configuration_dependent_friction", "hysteresis", "linear_spring"});
+    for (const auto& e : rep.rejected) CHECK(e.share > -0.5);
+  }
+}
+
+TEST_CASE("simulation view: an addition that makes the simulated motion clearly worse is not named") {
+  // A time shift the equation error confirms; a loop simulator (here a stand-in that reports a
+  // simulation error ten times larger once the model holds a time shift, as EMPS's loop does
+  // after one) vetoes it, and the loop names nothing else.
+  SyntheticOptions so;
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::time_shift, {so.Ts, 0, 0}, {1.0}, 0.15, so)});
+  const Rep free_rep = run(rec);
+  INFO(names(free_rep));
+  REQUIRE(free_rep.effects.size() == 1);
+  CHECK(free_rep.effects[0].name == "time_shift");
+  const SimulationError<LinearAxisModeld> sim = [](const AugmentedModel<LinearAxisModeld>& md, const VectorX<double>&) {
+    double e = 1e-3;
+    for (const auto& ef : md.effects) e *= ef.kind == EffectKind::time_shift ? 10.0 : 1.0;
+    return e;
+  };
+  const Rep rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u,
+                           interleaved_split(rec.m.size()), DiscoveryOptions<double>{}, sim);
+  INFO(names(rep));
+  CHECK(rep.effects.empty());
+  bool said = false;
+  for (const auto& e : rep.rejected)
+    said |= e.name == "time_shift" && e.rejected_because.find("makes the simulation error worse") != std::string::npos &&
+            e.sim_error_after > 5 * e.sim_error_before;
+  CHECK(said);
+  CHECK(rep.sim_error_after == Approx(1e-3));
+}
+
 TEST_CASE("stateful terms on the training rows: a time shift is named on an interleaved split") {
   // The training rows skip the held-out blocks; the jerk (backward difference of qdd) across such
   // a skip is not the signal's, and a fit on rows that run across it finds no time shift.

@@ -13,7 +13,8 @@
 // Stribeck velocity, spring onset) are refined, so a second effect never patches the shape of the
 // first. A localised residual left at the end is reported as "not in the library" (library_gap.hpp).
 // The loop stops at the first step where nothing is significant. Both gap views are reported:
-// the equation error u - f_M and, when a loop simulator is given, the simulation error.
+// the equation error u - f_M and, when a loop simulator is given, the simulation error, which then
+// also vetoes an addition that makes it clearly worse (DiscoveryOptions::simulation_worse).
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -82,8 +83,9 @@ struct DiscoveryOptions {
   ObservationMap<S> observation{};  // parallel filtering of model and candidate columns (optional)
   bool refine_shapes = true;        // refine shape parameters (sign smoothing, v_s, onsets) before each search
   double min_share = 0.2;           // parsimony: share of the residual beyond noise an effect must remove
-  double partial_share = 0.5;       // below this an effect is a partial match; two in a row end the loop
+  double partial_share = 0.5;       // below: a partial match; a run of them must remove this share of its start's excess
   double plausibility_se = 3;       // a physical bound is violated beyond this many standard errors
+  double simulation_worse = 0.25;   // with a loop simulator: an addition raising its error by more than this share is not named
   GapOptions gap{};                 // the "not in the library" analysis of the final residual
 };
 
@@ -373,7 +375,9 @@ std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, dou
         v.push_back({ej, 0, true, false, 0.004 * vmax, shi, n + "v_s"});
         v.push_back({ej, 1, true, true, slo, shi, n + "v_eps"});
         break;
-      case EffectKind::one_sided_spring: {
+      case EffectKind::one_sided_spring:
+      case EffectKind::cubic_stiffness: {
+        // The onset, or the cubic's centre: chosen on the grid against the model of its step.
         const double q0 = double(e.p[0]);
         v.push_back({ej, 0, false, false, q0 - 0.05 * qrange, q0 + 0.05 * qrange, n + "q0"});
         break;
@@ -533,14 +537,23 @@ double nonlinear_std_error(const LoopContext<Base>& cx, const AugmentedModel<Bas
   return nrm(A.cols() - 1) > S(0) ? std::sqrt(sigma2 * v) / double(nrm(A.cols() - 1)) : INFINITY;
 }
 
-enum class AddOutcome { added, rejected, stop };
+// Consecutive partial matches: how many, the excess residual at the first one's step, and the
+// training error they have removed together.
+struct PartialRun {
+  int length = 0;
+  double excess0 = 0, gain = 0;
+};
+
+// implausible: rejected by its physical bound, judged against a model that may still miss
+// another effect biasing its amplitudes; the loop tries it again after the next addition.
+enum class AddOutcome { added, rejected, implausible, stop };
 
 // Add the named winner, refit, and keep it when it is plausible, explains enough of the residual
 // outside the span (parsimony) and the held-out rows confirm it.
 template <class Base>
 AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep,
                       const NamingResult<typename Base::Scalar>& nr, const Candidate<typename Base::Scalar>& cand,
-                      int& partial_in_a_row) {
+                      PartialRun& run) {
   using S = typename Base::Scalar;
   const auto& tr = cx.split.train;
   const auto& ho = cx.split.test;
@@ -593,13 +606,30 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
     fe.parameters.push_back({cand.parameter_names[std::size_t(pi)], double(sc.p[std::size_t(pi)]),
                              pi == cand.refine_index ? nonlinear_std_error(cx, nm, nf, nfixed, cand, sc.p, pi, nl_old) : 0.0});
   // Parsimony: the share of the excess (beyond noise) residual energy outside the span it removes.
-  const double gain = double(rtr.squaredNorm()) - double(nf.rss);
+  // Both sides evaluated on the whole record: the fit's own rss is on the training rows as a motion
+  // with seams, where a stateful effect already in the model (hysteresis) restarts at every skip,
+  // so it is not comparable with the residual before.
+  const double gain = double(rtr.squaredNorm()) - double(select_rows(r_new, tr).squaredNorm());
   fe.share = nr.excess() > 0 ? gain / nr.excess() : 0.0;
   // Plausibility, against the other parameters of the refitted model.
   PlausibilityInput pin;
   pin.kind = cand.kind;
   for (int i = 0; i < 3; ++i) pin.p[std::size_t(i)] = double(sc.p[std::size_t(i)]);
   pin.amplitudes = fe.amplitudes;
+  // An effect it contains (effect_contains: its columns are the container's first ones) is part of
+  // the same physical term: a cubic stiffness's k1 next to a linear spring is judged as k1 + k.
+  {
+    int c = Base::kLinear;
+    for (const auto& e : st.model.effects) {
+      if (!e.is_user() && cand.kind && effect_contains(*cand.kind, e.kind))
+        for (int j = 0; j < e.columns() && std::size_t(j) < pin.amplitudes.size(); ++j) {
+          auto& a = pin.amplitudes[std::size_t(j)];
+          a.value += double(nf.zeta(c + j));
+          a.std_error = std::hypot(a.std_error, double(nf.std_error(c + j)));
+        }
+      c += e.columns();
+    }
+  }
   for (int i = 0; i < nm.num_params(); ++i)
     if (i < nl_old || i >= nl_old + cols)
       pin.model.push_back({nm.parameter_name(i), double(nf.zeta(i)), double(nf.std_error(i))});
@@ -607,41 +637,66 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   pin.q_hi = double(cx.m.q.maxCoeff());
   pin.tolerance_se = cx.opt.plausibility_se;
   fe.rejected_because = implausible(pin);
+  const bool bound_violated = !fe.rejected_because.empty();
   if (fe.rejected_because.empty() && fe.share < cx.opt.min_share)
     fe.rejected_because =
         "explains only " + std::to_string(int(std::lround(100 * fe.share))) +
         " % of the residual beyond noise (parsimony: " + std::to_string(int(std::lround(100 * cx.opt.min_share))) + " % needed)";
-  if (fe.rejected_because.empty() && fe.share < cx.opt.partial_share && partial_in_a_row >= 1)
-    fe.rejected_because = "a second partial match in a row (" + std::to_string(int(std::lround(100 * fe.share))) +
-                          " % of the residual beyond noise): the residual is not one of the library's kinds";
+  // A run of partial matches is judged on what it removes together, against the excess at its start.
+  const bool run_fails =
+      fe.share < cx.opt.partial_share && run.length >= 1 && run.gain + gain < cx.opt.partial_share * run.excess0;
+  if (fe.rejected_because.empty() && run_fails)
+    fe.rejected_because = "a run of partial matches (this one " + std::to_string(int(std::lround(100 * fe.share))) +
+                          " % of the residual beyond noise; together " +
+                          std::to_string(int(std::lround(100 * (run.gain + gain) / std::max(run.excess0, 1e-300)))) +
+                          " % of the excess where the run began, " +
+                          std::to_string(int(std::lround(100 * cx.opt.partial_share))) +
+                          " % needed): the residual is not one of the library's kinds";
   if (fe.rejected_because.empty() && !cx.confirmed(c)) fe.rejected_because = "not confirmed on held-out data";
+  // The simulation view, when a loop simulator is given: a correct addition brings the simulated
+  // motion closer to the measured one; one that fits the equation error at the cost of the
+  // simulation (a term that only patches the input, or destabilises the loop) is not named.
+  const double sim_new = cx.simulation ? cx.simulation_error(nm, nf.zeta) : double(NAN);
+  fe.sim_error_after = sim_new;
+  if (fe.rejected_because.empty() && std::isfinite(st.sim) && !(sim_new <= st.sim * (1 + cx.opt.simulation_worse)))
+    fe.rejected_because = "makes the simulation error worse (x " +
+                          (std::isfinite(sim_new) ? std::to_string(sim_new / st.sim).substr(0, 4) : std::string("inf")) +
+                          ", more than " + std::to_string(int(std::lround(100 * cx.opt.simulation_worse))) + " % worse)";
   if (!fe.rejected_because.empty()) {
     rep.rejected.push_back(fe);
     // A pick that fails on parsimony ends the loop: nothing left explains enough.
-    return fe.share < cx.opt.min_share || (fe.share < cx.opt.partial_share && partial_in_a_row >= 1) ? AddOutcome::stop
-                                                                                                     : AddOutcome::rejected;
+    // (Not one rejected by its bound: the share of a fit with the wrong sign says nothing of the rest.)
+    if (bound_violated) return AddOutcome::implausible;
+    if (fe.share < cx.opt.min_share || run_fails) return AddOutcome::stop;
+    return AddOutcome::rejected;
   }
-  partial_in_a_row = fe.share < cx.opt.partial_share ? partial_in_a_row + 1 : 0;
+  if (fe.share < cx.opt.partial_share) {
+    if (run.length == 0) run.excess0 = nr.excess(), run.gain = 0;
+    ++run.length;
+    run.gain += gain;
+  } else {
+    run = PartialRun{};
+  }
   st.model = nm;
   st.zeta = nf.zeta;
   st.fixed = nfixed;
   st.se = nf.std_error;
   st.r_all = r_new;
-  st.sim = cx.simulation_error(st.model, st.zeta);
-  fe.sim_error_after = st.sim;
+  st.sim = sim_new;
   fe.base_after = LoopContext<Base>::base_values(st.model, st.zeta, st.se);
   fe.relative_error_after = double(st.r_all.norm() / cx.u.norm());
   rep.effects.push_back(fe);
   return AddOutcome::added;
 }
 
-// Backward check after an addition: an effect named earlier that a later one contains
-// (effect_contains: a linear spring once a cubic stiffness is in) is dropped when the model no
-// longer needs it, i.e. taking it out, with the rest refitted and the container's absorbed columns
-// freed, loses less than min_share of the training error it removed when it was added, or the
-// held-out rows do not confirm it against the model without it. Only contained kinds: two nearly
-// collinear effects of different kinds (an offset and the |sgn| column of asymmetric friction
-// under an exact sign) can each stand in for the other, and the one named first stays.
+// Backward check after an addition (and after a step's shape refinement): an effect named earlier
+// that is the same physical term as a later one (effect_same_term: a linear or one-sided spring
+// once a cubic stiffness is in) is dropped when the model no longer needs it, i.e. taking it out,
+// with the rest refitted and the later effect's absorbed columns freed, loses less than min_share
+// of the training error it removed when it was added, or the held-out rows do not confirm it
+// against the model without it. Only declared kinds: two nearly collinear effects of different
+// terms (an offset and the |sgn| column of asymmetric friction under an exact sign) can each stand
+// in for the other, and the one named first stays.
 // first_found: index in st.model.effects of the first named effect (the initial model's own
 // effects are never dropped).
 template <class Base>
@@ -654,7 +709,7 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
     bool contained = false;
     for (std::size_t j = e + 1; j < st.model.effects.size(); ++j)
       contained |= !st.model.effects[j].is_user() && !st.model.effects[e].is_user() &&
-                   effect_contains(st.model.effects[j].kind, st.model.effects[e].kind);
+                   effect_same_term(st.model.effects[j].kind, st.model.effects[e].kind);
     if (!contained) {
       ++i;
       continue;
@@ -676,7 +731,7 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
       for (std::size_t j = 0; j < st.model.effects.size(); ++j) {
         const auto& ej = st.model.effects[j];
         const bool contains =
-            j > e && !ej.is_user() && !st.model.effects[e].is_user() && effect_contains(ej.kind, st.model.effects[e].kind);
+            j > e && !ej.is_user() && !st.model.effects[e].is_user() && effect_same_term(ej.kind, st.model.effects[e].kind);
         for (int k = 0; k < ej.columns(); ++k) frees[std::size_t(c + k)] = contains;
         c += ej.columns();
       }
@@ -762,12 +817,16 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   rep.before = localise<S>(select_rows(st.r_all, tr), cx.mtr, opt.localisation);
   rep.sim_error_before = st.sim = cx.simulation_error(st.model, st.zeta);
 
-  std::vector<std::string> excluded;
+  std::vector<std::string> excluded, retry;  // retry: excluded for a violated physical bound (tried again after an addition)
   const std::vector<Candidate<S>> all = cx.library();
-  int partial_in_a_row = 0;
+  detail::PartialRun partial_run;
   rep.stop = "at most " + std::to_string(opt.max_effects) + " effects";
   for (int step = 0; step < opt.max_effects + 4 && int(rep.effects.size()) < opt.max_effects; ++step) {
-    if (opt.refine_shapes) detail::refine_shapes(cx, st, rep);
+    if (opt.refine_shapes) {
+      detail::refine_shapes(cx, st, rep);
+      // A refined shape (a cubic's centre) can make an earlier spring of the same term redundant.
+      if (!rep.effects.empty()) detail::drop_redundant(cx, st, rep, model0.effects.size());
+    }
     std::vector<Candidate<S>> cands;
     for (const auto& c : all)
       if (std::find(excluded.begin(), excluded.end(), c.name) == excluded.end()) cands.push_back(c);
@@ -788,8 +847,14 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     }
     const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
     excluded.push_back(cand.name);
-    const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_in_a_row);
-    if (outcome == detail::AddOutcome::added) detail::drop_redundant(cx, st, rep, model0.effects.size());
+    const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_run);
+    if (outcome == detail::AddOutcome::implausible) retry.push_back(cand.name);
+    if (outcome == detail::AddOutcome::added) {
+      detail::drop_redundant(cx, st, rep, model0.effects.size());
+      // The model changed: a pick rejected by its physical bound before is a candidate again.
+      for (const auto& n : retry) excluded.erase(std::remove(excluded.begin(), excluded.end(), n), excluded.end());
+      retry.clear();
+    }
     if (outcome == detail::AddOutcome::stop) {
       rep.stop = rep.rejected.empty() || !cand.addable() ? "a report-only candidate" : rep.rejected.back().rejected_because;
       break;
