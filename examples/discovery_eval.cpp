@@ -28,6 +28,7 @@
 
 #include <pgnn/discovery/controller_view.hpp>
 #include <pgnn/discovery/discovery.hpp>
+#include <pgnn/io/atomic_file.hpp>
 #include <pgnn/pgnn.hpp>
 #include <pgnn/preprocess/cutoff_search.hpp>
 #include <pgnn/preprocess/record.hpp>
@@ -590,14 +591,14 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
     std::printf("%s", buf);
     std::fflush(stdout);
   }
-  std::ofstream(doc) << md.str() << "\nMisses:\n\n```\n" << log.str() << "```\n";
+  pgnn::write_file_atomic(doc, md.str() + "\nMisses:\n\n```\n" + log.str() + "```\n");
   std::printf("%s", log.str().c_str());
   return 0;
 }
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int run(int argc, char** argv) {
   int n_null = 200, n_seeds = 20;
   std::string out = "docs/discovery", only;
   std::string emps = "examples/data/emps/emps_train.csv";
@@ -622,9 +623,11 @@ int main(int argc, char** argv) {
     else if (a == "--emps") emps = argv[i + 1];
     else if (a == "--only") only = argv[i + 1];
   }
+  // Before any long run: a directory that cannot be made is an error now, not a lost report later.
+  pgnn::make_directories(out);
   if (unseen) return run_unseen(out + "/unseen.md", base, quick, n_null, n_seeds, only);
   if (real_only) {
-    std::ofstream(out + "/real_records.md") << real_records(emps);
+    pgnn::write_file_atomic(out + "/real_records.md", real_records(emps));
     std::printf("wrote %s/real_records.md\n", out.c_str());
     return 0;
   }
@@ -664,7 +667,7 @@ int main(int argc, char** argv) {
       {EffectKind::hysteresis, {0.05, 0, 0}, {1.0}, {}},
   };
   const std::vector<double> sizes = {0.25, 0.5, 1.0, 1.5, 2.0, 3.0};
-  std::ofstream csvf(out + "/detection_rates.csv");
+  std::ostringstream csvf;
   csvf << "effect,size_over_noise,named_correctly,named_anything,seeds\n";
   md << "## Detection rate against effect size\n\nSize = RMS of the hidden effect's contribution / noise std. "
         "Cell: fraction of "
@@ -705,17 +708,17 @@ int main(int argc, char** argv) {
     }
     md << "\n";
   }
-  csvf.close();
+  pgnn::write_file_atomic(out + "/detection_rates.csv", csvf.str());
 
   // 3. EMPS and roll axis.
-  std::ofstream(out + "/real_records.md") << real_records(emps);
+  pgnn::write_file_atomic(out + "/real_records.md", real_records(emps));
   md << "\nReal and closed-loop records (EMPS, roll-axis simulator): see `real_records.md`.\n";
   md << "\nPlot: `power.png` (detection rate against size per effect; the dashed line is the null "
         "false-alarm rate).\n";
-  std::ofstream(out + "/detection_rates.md") << md.str();
+  pgnn::write_file_atomic(out + "/detection_rates.md", md.str());
   // gnuplot script.
   {
-    std::ofstream gp(out + "/power.gp");
+    std::ostringstream gp;
     gp << "set terminal pngcairo size 900,600\nset output '" << out << "/power.png'\nset datafile separator ','\n"
        << "set xlabel 'effect RMS / noise std'\nset ylabel 'named correctly'\nset yrange [0:1.05]\nset key outside right\n"
        << "set title 'Discovery power (false-alarm rate " << double(fa) / n_null << ", CP95 bound " << ub << ")'\nplot ";
@@ -723,9 +726,19 @@ int main(int argc, char** argv) {
       gp << "'" << out << "/detection_rates.csv' using (strcol(1) eq '" << effect_name(cases[i].k)
          << "' ? $2 : 1/0):3 with linespoints title '" << effect_name(cases[i].k) << "', ";
     gp << double(fa) / n_null << " with lines dashtype 2 lc 'black' title 'false alarms'\n";
+    pgnn::write_file_atomic(out + "/power.gp", gp.str());
   }
   if (std::system(("gnuplot '" + out + "/power.gp' 2>/dev/null").c_str()) != 0)
     std::printf("gnuplot failed or not found; see power.gp\n");
   std::printf("wrote %s/detection_rates.md\n", out.c_str());
   return ub <= 0.05 ? 0 : 1;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const pgnn::Error& e) {
+    std::fprintf(stderr, "discovery_eval: error: %s\n", e.what());
+    return 2;
+  }
 }
