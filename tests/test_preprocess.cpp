@@ -456,3 +456,18 @@ TEST_CASE("derivative noise check: warns where inertia x acceleration noise domi
   CHECK(high.find("derivative noise dominates") != std::string::npos);
   CHECK(low.empty());
 }
+
+TEST_CASE("model-chosen cut-off: a record on which most fits fail gets a warning; one on which they succeed none",
+          "[preprocess][cutoff][model]") {
+  RawRecord raw;
+  for (int k = 0; k < 20000; ++k) raw.time.push_back(k / 1000.0), raw.position.push_back(std::sin(k / 1000.0));
+  // Finite only on a narrow island of cut-offs, as when the physical fit fails on folds elsewhere.
+  const auto island = [](const PreparedRecord& r) { return r.cutoff_hz > 40 && r.cutoff_hz < 80 ? 1.0 : INFINITY; };
+  const ModelCutoffChoice bad = choose_cutoff_by_model(raw, RecordOptions{}, island);
+  INFO(bad.reason);
+  CHECK(bad.cutoff_hz > 40);
+  CHECK(bad.cutoff_hz < 80);
+  CHECK(bad.warning.find("barely identifies the model") != std::string::npos);
+  const auto smooth = [](const PreparedRecord& r) { return 1 + std::pow(std::log2(r.cutoff_hz / 20), 2); };
+  CHECK(choose_cutoff_by_model(raw, RecordOptions{}, smooth).warning.empty());
+}

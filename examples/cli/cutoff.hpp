@@ -62,6 +62,7 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, c
                             " samples at each end of every record (pgnn eval included)");
     }
     if (!choice.limit.empty()) warn(choice.limit);
+    if (!choice.warning.empty()) warn(choice.warning);
   }
   if (out.reason.empty()) {
     // A given cut-off: is it too high? (The automatic one minimises the residual over cut-offs; its

@@ -29,7 +29,9 @@ struct ModelCutoffChoice {
   double cutoff_hz = 0;
   std::vector<CutoffScore> table;
   std::string reason;
-  std::string warning;  // set when derivative noise, not the model, dominates the residual
+  // Set when fewer than half of the grid's cut-offs gave a finite residual (the physical fit
+  // failed on some fold): the record barely identifies the model, so the choice is unreliable.
+  std::string warning;
   // Set when the residual still falls at the lowest cut-off the record's length allows: a longer
   // record (or an explicit --cutoff with --edge-samples) may give a better fit.
   std::string limit;
@@ -42,10 +44,10 @@ struct ModelCutoffOptions {
   double settling_fraction = 0.05;  // lowest cut-off: settling time at most this part of the record
   bool refine = true;               // also try the geometric midpoints next to the best grid point
   double tolerance = 0.02;          // relative: the highest cut-off within it of the best is chosen
-  // Where the residual is smallest at that floor, the search goes on down to settling times of
-  // `extended_fraction` of the record, and keeps a lower cut-off only if its residual is at least
-  // `extension_gain` smaller: a record then needs more samples in pgnn eval, which is worth it only
-  // for a clear gain (0 or extended_fraction <= settling_fraction: no extension).
+  // Where the residual is smallest within an octave of that floor, the search goes on down to
+  // settling times of `extended_fraction` of the record, and keeps a lower cut-off only if its
+  // residual is at least `extension_gain` smaller: a record then needs more samples in pgnn eval,
+  // which is worth it only for a clear gain (0 or extended_fraction <= settling_fraction: none).
   double extended_fraction = 0.125;
   double extension_gain = 0.1;
 };
@@ -134,6 +136,16 @@ ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptio
   double best = sc[j];
   if (!std::isfinite(best))
     throw Error(raw.source + ": no cut-off of the grid gave a finite validation residual (record too short?)");
+  const std::size_t finite = std::size_t(std::count_if(sc.begin(), sc.end(), [](double x) { return std::isfinite(x); }));
+  if (2 * finite < sc.size()) {
+    char w[240];
+    std::snprintf(w, sizeof w,
+                  "the physical fit failed on some cross-validation fold at %zu of %zu cut-offs: the record barely "
+                  "identifies the model, so the chosen cut-off is unreliable (record longer or more varied motion)",
+                  sc.size() - finite, sc.size());
+    c.warning = w;
+  }
+  // Within an octave of the floor (not only at it): the score is noisy from one grid point to the next.
   const bool lower_tried = j < std::size_t(std::max(1, mo.per_octave)) && default_grid &&
                            detail::extend_below_floor(grid, sc, j, best, mo, Ts, raw.position.size(), evaluate);
   c.cutoff_hz = grid[j];
