@@ -39,6 +39,34 @@ HiddenEffect scaled(EffectKind k, std::array<double, 3> p, std::vector<double> s
   return scaled_effect(e, shape, rms, multisine_motion(so));
 }
 
+// The evaluation's "hardening spring" family: a pure cubic (q / q0)^3 at RMS 0.15, q0 drawn from
+// the seed as discovery_eval does.
+SyntheticOptions hardening_options(std::uint64_t seed) {
+  SyntheticOptions so;
+  so.seed = seed;
+  return so;
+}
+SyntheticRecord hardening_record(const SyntheticOptions& so) {
+  SplitMix64 rng(so.seed * 7919 + 3);
+  const double q0 = 0.6 + 0.3 * rng.uniform();
+  SyntheticRecord rec = make_synthetic(so, {});
+  VectorX<double> x = (rec.m.q.array() / q0).cube().matrix();
+  x.array() -= x.mean();
+  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+  return rec;
+}
+DiscoveryOptions<double> hardening_discovery() {
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  return opt;
+}
+// `name` was named and then dropped because `by` made it redundant.
+bool dropped_as_redundant(const Rep& rep, const std::string& name, const std::string& by) {
+  for (const auto& e : rep.rejected)
+    if (e.name == name && e.rejected_because.find("made redundant by " + by) != std::string::npos) return true;
+  return false;
+}
+
 }  // namespace
 
 TEMPLATE_TEST_CASE("identifiability: a column mostly in the span is testable when the data can estimate its outside part",
@@ -193,24 +221,12 @@ TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a linear s
   // A pure cubic (q / q0)^3 (the evaluation's "hardening spring" family, seed 1001 of its tuning
   // range): the one-column linear spring scores higher per amplitude and is named first; the cubic
   // stiffness named after it contains it, and it is dropped.
-  SyntheticOptions so;
-  so.seed = 1001;
-  SplitMix64 rng(so.seed * 7919 + 3);
-  const double q0 = 0.6 + 0.3 * rng.uniform();
-  SyntheticRecord rec = make_synthetic(so, {});
-  VectorX<double> x = (rec.m.q.array() / q0).cube().matrix();
-  x.array() -= x.mean();
-  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
-  DiscoveryOptions<double> opt;
-  opt.naming.replicates = 99;
-  const Rep rep = run(rec, opt);
+  const SyntheticOptions so = hardening_options(1001);
+  const Rep rep = run(hardening_record(so), hardening_discovery());
   INFO(names(rep));
   REQUIRE(rep.effects.size() == 1);
   CHECK(rep.effects[0].name == "cubic_stiffness");
-  bool said = false;
-  for (const auto& e : rep.rejected)
-    said |= e.name == "linear_spring" && e.rejected_because.find("made redundant by cubic_stiffness") != std::string::npos;
-  CHECK(said);
+  CHECK(dropped_as_redundant(rep, "linear_spring", "cubic_stiffness"));
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
 }
 
@@ -218,24 +234,12 @@ TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a one-side
   // The same family, seed 1000: a one-sided spring stands in for the hardening first; the cubic
   // named after it (its centre refined against the model without the stand-in) is the same
   // physical term (effect_same_term), and the one-sided spring is dropped.
-  SyntheticOptions so;
-  so.seed = 1000;
-  SplitMix64 rng(so.seed * 7919 + 3);
-  const double q0 = 0.6 + 0.3 * rng.uniform();
-  SyntheticRecord rec = make_synthetic(so, {});
-  VectorX<double> x = (rec.m.q.array() / q0).cube().matrix();
-  x.array() -= x.mean();
-  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
-  DiscoveryOptions<double> opt;
-  opt.naming.replicates = 99;
-  const Rep rep = run(rec, opt);
+  const SyntheticOptions so = hardening_options(1000);
+  const Rep rep = run(hardening_record(so), hardening_discovery());
   INFO(names(rep));
   REQUIRE(rep.effects.size() == 1);
   CHECK(rep.effects[0].name == "cubic_stiffness");
-  bool said = false;
-  for (const auto& e : rep.rejected)
-    said |= e.name == "one_sided_spring" && e.rejected_because.find("made redundant by cubic_stiffness") != std::string::npos;
-  CHECK(said);
+  CHECK(dropped_as_redundant(rep, "one_sided_spring", "cubic_stiffness"));
   CHECK(effect_same_term(EffectKind::one_sided_spring, EffectKind::cubic_stiffness));
   CHECK_FALSE(effect_same_term(EffectKind::offset, EffectKind::asymmetric_friction));
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
