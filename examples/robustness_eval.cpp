@@ -7,10 +7,12 @@
 //
 //   robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X]
 //                   [--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine]
+//                   [--keep-unreliable]
 //                   [--tolerance X] [--blocks N] [--folds N]
 //     --quick  a CI-sized subset (seconds); --tune: the tuning seed 1 (default: report seeds
 //     101..102, never used for a choice); --seeds A B: seeds A..B; --only TEXT: scenarios whose
-//     name contains TEXT; the rest set the model-free criterion, the model-based search and score.
+//     name contains TEXT; the rest set the model-free criterion, the model-based search and score
+//     (--keep-unreliable: the model-based choice even where it says it is unreliable).
 // Per scenario: the physical fit on a training record, its RMS on an independent test record (the
 // rows every cut-off compared keeps). "default" is what pgnn fit and discover do without --cutoff
 // (examples/cli/cutoff.hpp): the model-based choice (choose_cutoff_by_model with
@@ -44,6 +46,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--per-octave") && i + 1 < argc) ss.search.per_octave = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--settling-fraction") && i + 1 < argc) ss.search.settling_fraction = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--no-refine")) ss.search.refine = false;
+    else if (!std::strcmp(argv[i], "--keep-unreliable")) ss.unreliable_fallback = false;
     else if (!std::strcmp(argv[i], "--extended-fraction") && i + 1 < argc) ss.search.extended_fraction = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--extension-gain") && i + 1 < argc) ss.search.extension_gain = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--tolerance") && i + 1 < argc) ss.search.tolerance = std::atof(argv[++i]);
@@ -55,6 +58,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr,
                    "usage: robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X] "
                    "[--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine] "
+                   "[--keep-unreliable] "
                    "[--tolerance X] [--blocks N] [--folds N]\n");
       return 2;
     }
@@ -67,10 +71,11 @@ int main(int argc, char** argv) {
   std::printf(
       "# seeds %llu..%llu%s (tuning seed 1, report seeds 101..102); model-free criterion margin %g, scale %g; "
       "model-based search %d per octave, settling <= %g of the record (%g for a gain over %g), refine %s, tolerance %g, "
-      "%d blocks in %d folds\n",
+      "%d blocks in %d folds, unreliable choices %s\n",
       (unsigned long long)seeds.front(), (unsigned long long)seeds.back(), quick ? ", first only (--quick)" : "",
       base.criterion.margin, base.criterion.scale, ss.search.per_octave, ss.search.settling_fraction, ss.search.extended_fraction,
-      ss.search.extension_gain, ss.search.refine ? "on" : "off", ss.search.tolerance, ss.blocks, ss.folds);
+      ss.search.extension_gain, ss.search.refine ? "on" : "off", ss.search.tolerance, ss.blocks, ss.folds,
+      ss.unreliable_fallback ? "to the model-free rule" : "kept");
   std::printf(
       "# held-out RMS / input noise: default (what pgnn fit and discover do without --cutoff: the model-based "
       "choice, the model-free rule where it fails, marked F; E: below the grid's floor, for a clear gain; L: the choice says the "

@@ -347,6 +347,22 @@ TEST_CASE("model-chosen cut-off: a flat residual does not pull it down onto the 
   CHECK(ratio < 1.2);
 }
 
+TEST_CASE("robustness scenarios: a short multisine reverses its velocity, so friction and offset are separable",
+          "[preprocess][robustness]") {
+  // 2,000 samples at 5 kHz (0.4 s): with components from 0.1 Hz the motion was a drift of one sign,
+  // and the test record's error was the fit's arbitrary split of Coulomb friction and offset.
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    robustness::Scenario s = linear_scenario("multisine", 5000, 0.4, 1e-8, 0);
+    s.seed = seed;
+    std::mt19937_64 rng(seed);
+    const robustness::Motion1 m = robustness::trajectory(s, rng);
+    const double up = double(std::count_if(m.qd.begin(), m.qd.end(), [](double v) { return v > 0; })) / double(m.qd.size());
+    INFO("seed " << seed << ": velocity > 0 in " << 100 * up << " % of the samples");
+    CHECK(up > 0.2);
+    CHECK(up < 0.8);
+  }
+}
+
 TEST_CASE("robustness scenarios (CI subset): the default cut-off is within 1.2x of the best in hindsight",
           "[preprocess][cutoff][robustness]") {
   for (const robustness::Scenario& s : robustness::scenarios(true, 1)) {
@@ -457,8 +473,9 @@ TEST_CASE("derivative noise check: warns where inertia x acceleration noise domi
   CHECK(low.empty());
 }
 
-TEST_CASE("model-chosen cut-off: a record on which most fits fail gets a warning; one on which they succeed none",
-          "[preprocess][cutoff][model]") {
+TEST_CASE(
+    "model-chosen cut-off: a record on which most fits fail gets a warning and is unreliable; one on which they succeed neither",
+    "[preprocess][cutoff][model]") {
   RawRecord raw;
   for (int k = 0; k < 20000; ++k) raw.time.push_back(k / 1000.0), raw.position.push_back(std::sin(k / 1000.0));
   // Finite only on a narrow island of cut-offs, as when the physical fit fails on folds elsewhere.
@@ -468,6 +485,9 @@ TEST_CASE("model-chosen cut-off: a record on which most fits fail gets a warning
   CHECK(bad.cutoff_hz > 40);
   CHECK(bad.cutoff_hz < 80);
   CHECK(bad.warning.find("barely identifies the model") != std::string::npos);
+  CHECK_FALSE(bad.reliable);  // pgnn fit and discover then use the model-free rule
   const auto smooth = [](const PreparedRecord& r) { return 1 + std::pow(std::log2(r.cutoff_hz / 20), 2); };
-  CHECK(choose_cutoff_by_model(raw, RecordOptions{}, smooth).warning.empty());
+  const ModelCutoffChoice good = choose_cutoff_by_model(raw, RecordOptions{}, smooth);
+  CHECK(good.warning.empty());
+  CHECK(good.reliable);
 }

@@ -3,7 +3,8 @@
 // physical fit's cross-validated residual (contiguous blocks, each held out once) over a grid of
 // cut-offs on the first training record, the highest within a tolerance of the best
 // (preprocess/cutoff_search.hpp); every record then uses that cut-off. Where no cut-off gives a
-// finite residual, the model-free noise-floor rule chooses. A given --cutoff, --filter-order 0 or a
+// finite residual, or fewer than half of them do (the choice is then unreliable, which
+// a warning says), the model-free noise-floor rule chooses. A given --cutoff, --filter-order 0 or a
 // preset leave the options alone. Below the grid's usual floor (longer edges) only for a clear
 // gain, which the note says; a warning where the record's length limits the smoothing.
 // See docs/preprocessing.md.
@@ -50,6 +51,11 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, c
       // the model-free rule chooses, and the fit reports what is wrong with the data.
       return out;
     }
+    if (!choice.reliable) {
+      // The model-free rule chooses; prepare_record's description gives its reason.
+      warn(choice.warning + "; the model-free noise-floor rule chooses the cut-off instead");
+      return out;
+    }
     d.cutoff_hz = choice.cutoff_hz;
     out.reason = choice.reason;
     if (20 * choice.edge_samples > raw.position.size()) {
@@ -62,7 +68,6 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, c
                             " samples at each end of every record (pgnn eval included)");
     }
     if (!choice.limit.empty()) warn(choice.limit);
-    if (!choice.warning.empty()) warn(choice.warning);
   }
   if (out.reason.empty()) {
     // A given cut-off: is it too high? (The automatic one minimises the residual over cut-offs; its

@@ -82,9 +82,12 @@ inline Motion1 trajectory(const Scenario& s, std::mt19937_64& rng) {
     return m;
   }
   // Sums of sines: slow (0.05-0.6 Hz) or a multisine up to a third of Nyquist (fs / 6), position
-  // amplitude falling as 1/f^2 so that every component has the same acceleration.
+  // amplitude falling as 1/f^2 so that every component has the same acceleration. The multisine's
+  // lowest frequency fits twice into the record: from 0.1 Hz, a 0.4 s record was a slow drift
+  // (the velocity never reversed, so Coulomb friction and offset could not be told apart, and the
+  // test record's error was the fit's arbitrary split, whatever the cut-off).
   const int K = s.traj == "sines" ? 4 : 12;
-  const double f_lo = s.traj == "sines" ? 0.05 : 0.1, f_hi = s.traj == "sines" ? 0.6 : s.fs / 6;
+  const double f_lo = s.traj == "sines" ? 0.05 : std::max(0.1, 2 / s.duration), f_hi = s.traj == "sines" ? 0.6 : s.fs / 6;
   std::vector<double> f(K), a(K), ph(K);
   for (int i = 0; i < K; ++i) {
     f[i] = f_lo * std::pow(f_hi / f_lo, U(rng));
@@ -203,6 +206,7 @@ struct Result {
 struct SearchSettings {
   ModelCutoffOptions search;
   int blocks = 10, folds = 5;
+  bool unreliable_fallback = true;  // as the tool: the model-free rule where the choice is unreliable
 };
 
 template <class Base>
@@ -234,11 +238,12 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
     R.free = INFINITY;
   }
   // The tool's default (examples/cli/cutoff.hpp): the model-based choice on the training record,
-  // the model-free rule where it finds no finite residual.
+  // the model-free rule where it finds no finite residual or is unreliable.
   auto score = physical_validation_score(model, z0, fo);
   score.blocks = ss.blocks, score.folds = ss.folds;
   try {
     const ModelCutoffChoice c = choose_cutoff_by_model(L.train, o, score, {}, ss.search);
+    if (!c.reliable && ss.unreliable_fallback) throw Error(c.warning);
     R.fc_default = c.cutoff_hz;
     R.limited = !c.limit.empty();
     R.extended =
