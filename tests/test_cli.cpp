@@ -421,9 +421,13 @@ TEST_CASE("pgnn CLI: SIGINT during a fit saves the best model so far and says so
   TempDir dir;
   write(dir / "log.csv", synthetic_log(3000));
   const std::string o = dir / "stdout", e = dir / "stderr";
-  const pid_t pid = spawn({"fit", "--data", dir / "log.csv", "--out", dir / "model.json", "--max-iterations", "1000000000",
-                           "--patience", "1000000000", "--eval-interval", "20", "--progress-every", "0"},
-                          o, e);
+  // --keep-physical off: the network trained so far is written however little it has learnt (the
+  // guard would write the physical model instead when the interrupt comes early, as on a loaded
+  // machine under the sanitizers).
+  const pid_t pid =
+      spawn({"fit", "--data", dir / "log.csv", "--out", dir / "model.json", "--max-iterations", "1000000000", "--patience",
+             "1000000000", "--eval-interval", "20", "--progress-every", "0", "--keep-physical", "off"},
+            o, e);
   REQUIRE(pid > 0);
   // Wait until training has started (the first progress line), then interrupt.
   bool started = false;
