@@ -2,13 +2,14 @@
 // Synthetic logs with an exact physical model, to check a cut-off rule on logs it was not tuned
 // on: linear axis (M a + Fv v + Fc tanh(v / 1e-3) + offset) open loop and in a PD loop, roll axis
 // (the paper's model) open loop; 200 Hz to 5 kHz; fine and coarse encoders; with and without white
-// position noise; slow sines, minimum-jerk point-to-point moves with dwells, multisines up to fs/6;
-// 2e3 to 1e6 samples; one reference-column record. Each scenario has a training record and an
-// independent test record (another trajectory draw and noise). evaluate_scenario() gives the
-// held-out residual (fit on the training record, RMS on the test record's rows that every cut-off
-// compared keeps, in units of the input noise) of the default cut-off (the model-based choice on
-// the training record, the model-free rule where it fails: what pgnn fit and discover do), of the
-// model-free rule alone and of the best fixed cut-off in hindsight. examples/robustness_eval.cpp runs them all; tests run a few.
+// position noise; slow sines, minimum-jerk point-to-point moves with dwells, multisines from 2/T
+// (T the record's length) to fs/6; 2e3 to 1e6 samples; one reference-column record. Each scenario
+// has a training record and an independent test record (another trajectory draw and noise).
+// evaluate_scenario() gives the held-out residual (fit on the training record, RMS on the test
+// record's rows that every cut-off compared keeps, in units of the input noise) of the default
+// cut-off (the model-based choice on the training record, the model-free rule where it fails or
+// is unreliable: what pgnn fit and discover do), of the model-free rule alone and of the best
+// fixed cut-off in hindsight. examples/robustness_eval.cpp runs them all; tests run a few.
 //
 //   for (const auto& s : robustness::scenarios(false, seed)) auto r = robustness::evaluate_scenario(s);
 #include <algorithm>
