@@ -485,9 +485,9 @@ TEST_CASE(
   CHECK(bad.cutoff_hz > 40);
   CHECK(bad.cutoff_hz < 80);
   CHECK(bad.warning.find("barely identifies the model") != std::string::npos);
-  CHECK_FALSE(bad.reliable);  // pgnn fit and discover then use the model-free rule
+  CHECK_FALSE(bad.reliable());  // pgnn fit and discover then use the model-free rule
   const auto smooth = [](const PreparedRecord& r) { return 1 + std::pow(std::log2(r.cutoff_hz / 20), 2); };
   const ModelCutoffChoice good = choose_cutoff_by_model(raw, RecordOptions{}, smooth);
   CHECK(good.warning.empty());
-  CHECK(good.reliable);
+  CHECK(good.reliable());
 }

@@ -51,7 +51,7 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, c
       // the model-free rule chooses, and the fit reports what is wrong with the data.
       return out;
     }
-    if (!choice.reliable) {
+    if (!choice.reliable()) {
       // The model-free rule chooses; prepare_record's description gives its reason.
       warn(choice.warning + "; the model-free noise-floor rule chooses the cut-off instead");
       return out;

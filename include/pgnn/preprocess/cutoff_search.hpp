@@ -32,10 +32,10 @@ struct ModelCutoffChoice {
   // Set when fewer than half of the grid's cut-offs gave a finite residual (the physical fit
   // failed on some fold): the record barely identifies the model, so the choice is unreliable.
   std::string warning;
-  // False with that warning: pgnn fit and discover then use the model-free rule instead (a short
-  // 5 kHz roll-axis record: the one finite score of 17 at 2250 Hz, 14.3x the best cut-off on an
-  // independent record; the model-free rule 1.29x).
-  bool reliable = true;
+  // Without that warning. Where it is false, pgnn fit and discover use the model-free rule instead
+  // (a short 5 kHz roll-axis record: the one finite score of 17 at 2250 Hz, 14.3x the best cut-off
+  // on an independent record; the model-free rule 1.29x).
+  bool reliable() const { return warning.empty(); }
   // Set when the residual still falls at the lowest cut-off the record's length allows: a longer
   // record (or an explicit --cutoff with --edge-samples) may give a better fit.
   std::string limit;
@@ -148,7 +148,6 @@ ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptio
                   "identifies the model, so the chosen cut-off is unreliable (record longer or more varied motion)",
                   sc.size() - finite, sc.size());
     c.warning = w;
-    c.reliable = false;
   }
   // Within an octave of the floor (not only at it): the score is noisy from one grid point to the next.
   const bool lower_tried = j < std::size_t(std::max(1, mo.per_octave)) && default_grid &&

@@ -242,19 +242,23 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
   // the model-free rule where it finds no finite residual or is unreliable.
   auto score = physical_validation_score(model, z0, fo);
   score.blocks = ss.blocks, score.folds = ss.folds;
+  ModelCutoffChoice c;
   try {
-    const ModelCutoffChoice c = choose_cutoff_by_model(L.train, o, score, {}, ss.search);
-    if (!c.reliable && ss.unreliable_fallback) throw Error(c.warning);
-    R.fc_default = c.cutoff_hz;
-    R.limited = !c.limit.empty();
-    R.extended =
-        c.cutoff_hz < cutoff_grid(s.fs, L.train.position.size(), ss.search.per_octave, ss.search.settling_fraction).front();
-    R.dflt = at(R.fc_default);
+    c = choose_cutoff_by_model(L.train, o, score, {}, ss.search);
   } catch (const Error&) {
     R.fallback = true;
+  }
+  R.fallback = R.fallback || (!c.reliable() && ss.unreliable_fallback);
+  if (R.fallback) {
     R.fc_default = R.fc_free;
     R.dflt = R.free;
+    return R;
   }
+  R.fc_default = c.cutoff_hz;
+  R.limited = !c.limit.empty();
+  R.extended =
+      c.cutoff_hz < cutoff_grid(s.fs, L.train.position.size(), ss.search.per_octave, ss.search.settling_fraction).front();
+  R.dflt = at(R.fc_default);
   return R;
 }
 
