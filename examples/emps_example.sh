@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The EMPS example end to end, on the bundled real log (examples/data/emps/):
-#  1. the linear-axis physical model on the full record with the benchmark's preprocessing
-#     (reproduces the published IDIM-LS fit: M 95.11, Fv 203.5, Fc 20.39, offset -3.16, 4.08 %);
+#  1. the linear-axis physical model on the full record with the benchmark's preprocessing,
+#     --preset idim-ls (reproduces the published IDIM-LS fit: M 95.11, Fv 203.5, Fc 20.39, offset
+#     -3.16, 4.08 %);
 #  2. the physical model, PGNN-OP and the default PGNN (lambda = 0) trained on the first 70 % of
 #     the record, early-stopped on the next 15 %, and evaluated on the last 15 % held out as one
 #     contiguous block (--split block);
@@ -15,17 +16,17 @@ DATA="$HERE/data/emps/emps_train.csv"
 mkdir -p "$OUT"
 
 # The benchmark's preprocessing: force = gtau * u (gtau = 35.15065188248547 N/V); q_meas filtered by a
-# 4th-order Butterworth at 100 Hz forward and backward; central differences; 50 samples dropped at
-# each edge; every 10th row (the script's row picking, --pick-every: an anti-alias --decimate that does not
-# also decimate the sign column in parallel fits worse, see docs/preprocessing.md). Exact sign in the Coulomb term (--v-eps 0, the default).
+# 4th-order Butterworth at 100 Hz forward and backward; 50 samples dropped at each edge; decimation by
+# 10 through Matlab decimate()'s anti-alias filter, applied in parallel to the input and to the model's
+# columns, sign(qd) included (docs/preprocessing.md). Exact sign in the Coulomb term (--v-eps 0, the default).
 COMMON=(--data "$DATA" --time t --position q_meas --reference q_ref --input u --position-unit m
-        --input-scale 35.15065188248547 --filter-order 4 --cutoff 100 --edge-samples 50 --pick-every 10
+        --input-scale 35.15065188248547 --filter-order 4 --cutoff 100 --edge-samples 50 --decimate 10
         --features measured --model linear-axis)
 BLOCK=(--split block --train 0.7 --validation 0.15 --test 0.15)
 TRAIN=(--hidden 30,30 --learning-rate 1e-3 --batch-size 256 --patience 20 --max-iterations 30000 --seed 1)
 
 echo "== 1. physical model on the full record (IDIM-LS reproduction)"
-"$PGNN" fit "${COMMON[@]}" --method physical --train 1 --validation 0 --test 0 \
+"$PGNN" fit "${COMMON[@]}" --preset idim-ls --method physical --train 1 --validation 0 --test 0 \
   --out "$OUT/physical_full.json" --plot "$OUT/plots/physical_full"
 
 echo "== 2. held-out block: physical model, PGNN-OP (lambda 0.1), default PGNN (lambda 0)"

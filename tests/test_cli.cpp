@@ -593,6 +593,41 @@ TEST_CASE("pgnn CLI: eval reuses the model's preprocessing; options given overri
   CHECK(r.err.find("overridden on the command line: --cutoff") != std::string::npos);
 }
 
+TEST_CASE("pgnn CLI: --preset idim-ls fits the published EMPS IDIM-LS model; eval reuses the preset", "[cli][records][emps]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  const std::string log = PGNN_SOURCE_DIR "/examples/data/emps/emps_train.csv";
+  const std::vector<std::string> data{"--data",  log, "--time",          "t", "--position",    "q_meas",
+                                      "--input", "u", "--position-unit", "m", "--input-scale", "35.15065188248547"};
+  std::vector<std::string> fit{"fit"};
+  fit.insert(fit.end(), data.begin(), data.end());
+  for (const char* a : {"--features", "measured", "--preset", "idim-ls", "--model", "linear-axis", "--method", "physical",
+                        "--train", "1", "--validation", "0", "--test", "0", "--quiet"})
+    fit.push_back(a);
+  fit.insert(fit.end(), {"--out", dir / "m.json"});
+  Run r = run(dir, fit);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
+  // Janot, Gautier, Brunot 2019: the sign(qd) column is decimated like the force (parallel decimation).
+  const auto& z = rep.at("physical_fit").at("parameters");
+  CHECK(z.at("M").as_number() == Approx(95.1089).epsilon(1e-5));
+  CHECK(z.at("Fv").as_number() == Approx(203.5034).epsilon(1e-5));
+  CHECK(z.at("Fc").as_number() == Approx(20.3935).epsilon(1e-5));
+  CHECK(z.at("offset").as_number() == Approx(-3.1648).epsilon(1e-4));
+  const double rel = rep.at("physical_fit").at("residual").at("relative").as_number();
+  CHECK(100 * rel == Approx(4.0834).margin(5e-4));
+  CHECK(rep.at("physical_fit").at("parallel_decimation").as_bool());
+  // eval with nothing but the model and the log: the same rows and the same norm.
+  r = run(dir, {"eval", "--model", dir / "m.json", "--data", log, "--out", dir / "ff.csv", "--quiet"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const pgnn::json::Value ev = pgnn::json::parse_file(dir / "ff.report.json");
+  CHECK(contains(ev.at("preprocessing_source").at("from_model"), "--preset"));
+  CHECK(ev.at("samples").as_number() == rep.at("samples").as_number());
+  CHECK(ev.at("residual").at("relative").as_number() == Approx(rel).epsilon(1e-9));
+}
+
 TEST_CASE("pgnn CLI: eval --fade fades the network outside the training envelope", "[cli][records]") {
   if (!binary_present()) return;
   TempDir dir;

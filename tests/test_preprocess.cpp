@@ -7,6 +7,7 @@
 
 #include <pgnn/discovery/scenarios.hpp>
 #include <pgnn/fit/physical_fit.hpp>
+#include <pgnn/metrics.hpp>
 #include <pgnn/models/augmented_model.hpp>
 #include <pgnn/models/linear_axis_model.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
@@ -257,6 +258,54 @@ TEST_CASE("the idim-ls preset is the published IDIM-LS preprocessing of the disc
   CHECK((r.motion.qd - ref.m.qd).cwiseAbs().maxCoeff() < 1e-9);
   CHECK((r.motion.qdd - ref.m.qdd).cwiseAbs().maxCoeff() < 1e-6);
   CHECK((r.input - ref.u).cwiseAbs().maxCoeff() < 1e-9);
+}
+
+TEST_CASE("decimation: the model's columns are decimated like the input (parallel decimation)", "[preprocess][decimate]") {
+  // A linear axis with exact Coulomb friction at 1 kHz, decimated by 10. The anti-alias filter
+  // smooths the input's friction step; sign(qd) of the decimated qd keeps it sharp, so a fit on the
+  // rows alone is biased. Through the record's observation map the fit recovers the truth.
+  const double M = 2, Fv = 5, Fc = 1.5, off = 0.2;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> N(0, 1);
+  RawRecord raw;
+  for (int k = 0; k < 20000; ++k) {
+    const double t = k * 1e-3, w1 = 2 * kPi * 0.5, w2 = 2 * kPi * 1.3;
+    const double q = 0.1 * std::sin(w1 * t) + 0.05 * std::sin(w2 * t);
+    const double qd = 0.1 * w1 * std::cos(w1 * t) + 0.05 * w2 * std::cos(w2 * t);
+    const double qdd = -0.1 * w1 * w1 * std::sin(w1 * t) - 0.05 * w2 * w2 * std::sin(w2 * t);
+    raw.time.push_back(t);
+    raw.position.push_back(q + 1e-7 * N(rng));
+    raw.input.push_back(M * qdd + Fv * qd + Fc * (qd > 0 ? 1.0 : -1.0) + off + 0.01 * N(rng));
+  }
+  RecordOptions o;
+  o.cutoff_hz = 50;
+  o.decimate = 10;
+  const PreparedRecord r = prepare_record(raw, o);
+  REQUIRE(bool(r.observation));
+  REQUIRE(r.observation.apply(r.observation.full.q).size() == r.size());
+  // The map reproduces the rows' own motion: the same filter, edges and picking.
+  CHECK((r.observation.apply(r.observation.full.qd) - r.motion.qd).cwiseAbs().maxCoeff() < 1e-12);
+  AugmentedModel<LinearAxisModel<double>> model;  // exact sign
+  const VectorX<double> z0 = VectorX<double>::Zero(4);
+  const auto rows = fit_physical(model, r.motion, r.input, z0);
+  PhysicalFitOptions<double> fo;
+  fo.observation = r.observation;
+  const auto par = fit_physical(model, r.motion, r.input, z0, fo);
+  INFO("rows: Fv " << rows.zeta(1) << " Fc " << rows.zeta(2) << "; parallel: Fv " << par.zeta(1) << " Fc " << par.zeta(2));
+  CHECK(par.zeta(0) == Approx(M).epsilon(0.01));
+  CHECK(par.zeta(1) == Approx(Fv).epsilon(0.01));
+  CHECK(par.zeta(2) == Approx(Fc).epsilon(0.01));
+  CHECK(par.zeta(3) == Approx(off).margin(0.01));
+  CHECK(std::abs(rows.zeta(2) - Fc) > 3 * std::abs(par.zeta(2) - Fc));
+  // The correction leaves u - f_M(rows) equal to the observed residual: the noise, filtered.
+  VectorX<double> truth(4);
+  truth << M, Fv, Fc, off;
+  const VectorX<double> c = observation_correction(model, truth, r.observation, r.motion);
+  const VectorX<double> e = r.input - c - model.evaluate(r.motion, truth);
+  const VectorX<double> e_rows = r.input - model.evaluate(r.motion, truth);
+  INFO("rms with the correction " << rms(e) << ", without " << rms(e_rows));
+  CHECK(rms(e) < 0.01);
+  CHECK(rms(e_rows) > 3 * rms(e));
 }
 
 TEST_CASE("preprocessing options: JSON round trip, resolved choices reproduce the samples", "[preprocess][json]") {

@@ -84,6 +84,8 @@ inline std::string provenance_options(const std::string& command_line, const Loa
   pre["--cutoff"] = d.cutoff_hz;
   pre["--edge-samples"] = static_cast<double>(o.edge_samples);
   pre["--decimate"] = o.decimate;
+  pre["--pick-every"] = o.pick_every;
+  pre["--preset"] = o.preset;
   pre["--features"] = o.features;
   json::Value j = json::Value::object();
   j["command_line"] = command_line;
@@ -145,6 +147,8 @@ inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const 
   take("--cutoff", [&](const json::Value& v) { d.cutoff_hz = v.as_number(); });
   take("--edge-samples", [&](const json::Value& v) { d.edge_samples = static_cast<long>(v.as_number()); });
   take("--decimate", [&](const json::Value& v) { d.decimate = v.as_int(1, 100000); });
+  take("--pick-every", [&](const json::Value& v) { d.pick_every = v.as_int(1, 100000); });
+  take("--preset", [&](const json::Value& v) { d.preset = v.as_string(); });
   take("--features", [&](const json::Value& v) { d.features = v.as_string(); });
   return out;
 }

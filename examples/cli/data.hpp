@@ -75,6 +75,7 @@ struct LoadedData {
   double cutoff_hz = 0;         // the cut-off used (0: no filter)
   DataOptions options;
   preprocess::PreparedRecord prepared;  // what the library did (choices, time grid, warnings)
+  ObservationMap<double> observation;   // with decimation: how a full-rate column maps to the rows (else empty)
 
   bool has_input() const { return input.size() > 0; }
   Index size() const { return motion.size(); }
@@ -206,6 +207,7 @@ inline LoadedData loaded_from(const DataOptions& o, const std::string& file, pre
   d.features = o.features;
   d.position_column = o.features == "reference" ? o.reference_column : o.position_column;
   d.cutoff_hz = r.cutoff_hz;
+  d.observation = r.observation;
   d.prepared = std::move(r);
   return d;
 }
@@ -238,6 +240,10 @@ inline LoadedData load_records(const DataOptions& o, const std::vector<std::stri
   LoadedData d = loaded_from(o, files.front(), all.records.front());
   d.motion = all.motion;
   d.input = all.input;
+  std::vector<ObservationMap<double>> maps;
+  std::vector<Motion<double>> rows;
+  for (const auto& r : all.records) maps.push_back(r.observation), rows.push_back(r.motion);
+  d.observation = join_observations(maps, rows);
   std::vector<double> t;
   for (const auto& r : all.records) t.insert(t.end(), r.time.data(), r.time.data() + r.time.size());
   d.time = Eigen::Map<const VectorX<double>>(t.data(), Index(t.size()));

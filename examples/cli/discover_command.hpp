@@ -42,7 +42,7 @@ struct DiscoverOptions {
   std::string controller = "none";
   double kp = 160.18, kv = 243.45;
   std::string report, plot_dir, out;
-  bool idim_ls = false;  // the published IDIM-LS preprocessing with parallel decimation
+  bool idim_ls = false;  // the same as --preset idim-ls
 };
 
 inline const char* discover_summary() { return "name the effects missing from the physical model (model discrepancy)"; }
@@ -104,28 +104,19 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     }
   }
   if (!d.has_input()) throw Error(o.data.file + ": the log has no input column");
-  // --idim-ls: rebuild the rows the way the IDIM-LS scripts do (rows from --edge-samples on, Matlab
-  // filtfilt, diffcent, Matlab decimate() applied in parallel to the input and to every model and
-  // candidate column); the relative error is then the published one.
-  discovery::PreprocessedRecord idim;
-  const Motion<double>* motion = &d.motion;
-  const VectorX<double>* input = &d.input;
-  if (o.idim_ls) {
-    const csv::Table t = csv::read_file(o.data.file);
-    std::vector<double> q = t.column(d.position_column), u = t.column(o.data.input_column);
-    if (o.data.position_unit == "deg")
-      for (double& x : q) x *= 3.14159265358979323846 / 180.0;
-    discovery::PreprocessOptions po = discovery::idim_ls_preprocessing(o.data.input_scale);
-    po.order = o.data.filter_order > 0 ? o.data.filter_order : 4;
-    po.cutoff_hz = o.data.cutoff_hz > 0 ? o.data.cutoff_hz : 0.1 / d.sample_time;
-    po.edge = std::size_t(std::max<long>(0, (o.data.edge_samples < 0 ? 50 : o.data.edge_samples) - 1));
-    po.decimation = std::max(1, o.data.decimate);
-    idim = discovery::preprocess_position_log(q, u, d.sample_time, po);
-    opt.observation = idim.observation;
-    motion = &idim.m;
-    input = &idim.u;
+  if (d.observation) {
+    // --decimate N or --preset idim-ls: the model's and the candidates' columns are decimated like
+    // the input (parallel decimation, as pgnn fit does; with the preset the relative error is the
+    // published IDIM-LS one); the loop can do that for a model linear in its parameters.
+    if (model.num_nonlinear() == 0) opt.observation = d.observation;
+    else
+      std::fprintf(stderr,
+                   "pgnn discover: note: --decimate: the %s model is not linear in its parameters, so its columns are not "
+                   "decimated like the input (a nonlinear column such as a friction sign keeps a sharper step than the "
+                   "input's); --pick-every N avoids the mismatch\n",
+                   Base::kKind);
   }
-  const auto split = discovery::interleaved_split(motion->size(), o.heldout, o.segments);
+  const auto split = discovery::interleaved_split(d.motion.size(), o.heldout, o.segments);
 
   // Simulation view: the model in the known loop, driven by the logged reference.
   discovery::SimulationError<Base> simerr;
@@ -170,10 +161,10 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   // The same robust start as pgnn fit, on the training rows.
   {
     std::vector<Index> tr(split.train.begin(), split.train.end());
-    const Motion<double> mtr = select_rows(*motion, tr);
-    z0 = starting_point(model, mtr, VectorX<double>(select_rows(*input, tr)), z0, opt.fit.fixed);
+    const Motion<double> mtr = select_rows(d.motion, tr);
+    z0 = starting_point(model, mtr, VectorX<double>(select_rows(d.input, tr)), z0, opt.fit.fixed);
   }
-  const auto rep = discovery::discover(model, z0, *motion, *input, split, opt, simerr);
+  const auto rep = discovery::discover(model, z0, d.motion, d.input, split, opt, simerr);
 
   // JSON report (the schema, plus details).
   json::Value j = json::Value::object();
@@ -351,7 +342,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       f.xlabel = v == 0 ? "q" : "qd";
       f.ylabel = "residual";
       f.columns = {f.xlabel, "before", "after"};
-      f.data = {v == 0 ? motion->q : motion->qd, rep.residual_before, rep.residual_after};
+      f.data = {v == 0 ? d.motion.q : d.motion.qd, rep.residual_before, rep.residual_after};
       f.series = {{"before", "before (initial model)", "points"}, {"after", "after (with the named effects)", "points"}};
       write_figure(o.plot_dir, f);
     }
@@ -381,7 +372,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     ff.zeta = rep.zeta;
     ff.sample_time = d.kept_sample_time;
     ff.method = "physical";
-    ff.envelope = Envelope<double>::of(*motion, split.train);
+    ff.envelope = Envelope<double>::of(d.motion, split.train);
     save_model(ff, o.out);
   }
   return kExitOk;
@@ -422,10 +413,7 @@ inline int run_discover(int argc, char** argv) {
   p.add_double("--kp", "K", &o.kp, "position gain of the emps-* loops", 0.0, 1e12);
   p.add_double("--kv", "K", &o.kv, "velocity gain of the emps-* loops", 0.0, 1e12);
   p.section("Output");
-  p.add_flag("--idim-ls", &o.idim_ls,
-             "IDIM-LS preprocessing as in the published scripts: rows from --edge-samples on (none dropped at the end), "
-             "diffcent derivatives, and Matlab decimate() (8th-order Chebyshev I at 0.8 x the new Nyquist frequency, "
-             "zero-phase) applied in parallel to the input and to every model and candidate column; linear-axis only");
+  p.add_flag("--idim-ls", &o.idim_ls, "the same as --preset idim-ls (older command lines)");
   p.add_string("--report", "FILE", &o.report, "JSON report");
   p.add_string("--plot", "DIR", &o.plot_dir, "residual against q and qd, before and after (CSV + gnuplot, PNG with gnuplot)");
   p.add_string("--out", "FILE", &o.out, "write the augmented physical model as a model file");
@@ -435,6 +423,10 @@ inline int run_discover(int argc, char** argv) {
       "    --input-scale 35.15065188248547 --cutoff 100 --decimate 10 --fix Fc,offset --reference q_ref \\\n"
       "    --controller emps-cascade --report discover.json --plot plots");
   if (!p.parse(argc, argv, 2)) return kExitOk;
+  if (o.idim_ls) {
+    if (p.given("--preset") && o.data.preset != "idim-ls") p.bad("--idim-ls", "contradicts --preset " + o.data.preset);
+    o.data.preset = "idim-ls";
+  }
   finish_data_options(p, o.data);
   check_model_options(p, o.model);
   if (o.controller != "none" && o.controller != "emps-cascade" && o.controller != "emps-parallel" &&
@@ -449,16 +441,14 @@ inline int run_discover(int argc, char** argv) {
   }
   if (o.controller != "none" && o.data.reference_column.empty())
     p.bad("--controller", "needs --reference (the logged reference column)");
-  if (o.idim_ls && o.model != "linear-axis") p.bad("--idim-ls", "needs --model linear-axis (a model linear in its parameters)");
   if (!o.report.empty()) prepare_output(p, "--report", o.report);
   if (!o.out.empty()) prepare_output(p, "--out", o.out);
-  // The automatic cut-off is chosen by the model, as in pgnn fit (--idim-ls has its own).
+  // The automatic cut-off is chosen by the model, as in pgnn fit (the preset has its own).
   CutoffOutcome cutoff;
-  if (!o.idim_ls)
-    with_model(o.model, [&](auto entry) {
-      cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, o.data.file, o.model_options, false, false, "discover");
-      return 0;
-    });
+  with_model(o.model, [&](auto entry) {
+    cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, o.data.file, o.model_options, false, false, "discover");
+    return 0;
+  });
   LoadedData d = load_data(o.data);
   if (!cutoff.reason.empty()) d.prepared.cutoff_reason = cutoff.reason;
   for (const std::string& w : cutoff.warnings) d.prepared.warnings.push_back(w);

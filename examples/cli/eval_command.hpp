@@ -104,6 +104,11 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
   const VectorX<double> w = network_share(ff.envelope, d.motion, d.kept_sample_time, o);
   out.f_C = out.f_C.cwiseProduct(w);
   out.f = out.f_M + out.f_C;
+  // Under decimation the input was filtered, so the norms compare it with the filtered prediction:
+  // f plus what the model on the decimated rows misses of the filter (preprocess/observation.hpp),
+  // as pgnn fit does. The CSV holds the feedforward itself.
+  const VectorX<double> correction = observation_correction(ff.model, ff.zeta, d.observation, d.motion);
+  const VectorX<double> observed = out.f + correction;
 
   // With --fade, a column w: the network's share in f.
   std::string csv = o.fade ? "t,f,f_M,f_C,w\n" : "t,f,f_M,f_C\n";
@@ -126,9 +131,16 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
   for (const auto& kv : ff.parameters()) params[kv.first] = kv.second;
   r["parameters"] = params;
   r["norms_on"] = "all";
-  r["residual"] = d.has_input() ? residual_json(d.input, out.f) : json::Value();
+  r["residual"] = d.has_input() ? residual_json(d.input, observed) : json::Value();
   r["rms_fc"] = rms(out.f_C);
   r["rms_f"] = rms(out.f);
+  if (d.observation && d.has_input()) {
+    json::Value pd = json::Value::object();
+    pd["note"] =
+        "norms against f plus the part of the anti-alias filter that the model on the decimated rows misses (the CSV holds f)";
+    pd["correction_rms"] = rms(correction);
+    r["parallel_decimation"] = pd;
+  }
   r["samples_outside_training_envelope"] = static_cast<double>(outside);
   json::Value fade = json::Value::object();
   fade["enabled"] = o.fade;
@@ -150,7 +162,7 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
     fig.ylabel = "input";
     if (d.has_input()) {
       fig.columns = {"t", "u", "f", "f_M", "f_C", "residual"};
-      fig.data = {d.time, d.input, out.f, out.f_M, out.f_C, d.input - out.f};
+      fig.data = {d.time, d.input, out.f, out.f_M, out.f_C, d.input - observed};
       fig.series = {{"u", "u (logged)"}, {"f", "f"}, {"f_M", "f_M"}, {"f_C", "f_C"}};
     } else {
       fig.columns = {"t", "f", "f_M", "f_C"};
@@ -165,7 +177,7 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
       res.xlabel = "time [s]";
       res.ylabel = "residual";
       res.columns = {"t", "residual"};
-      res.data = {d.time, d.input - out.f};
+      res.data = {d.time, d.input - observed};
       res.series = {{"residual", "u - f"}};
       for (const std::string& f : write_figure(o.plot_dir, res)) files.push_back(f);
     }

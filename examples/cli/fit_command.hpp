@@ -214,6 +214,7 @@ struct FitData {
   VectorX<double> input;
   VectorX<double> time;  // each record's own time, shifted to follow the previous record (plots)
   double sample_time = 0;
+  ObservationMap<double> observation;  // with decimation: the records' full-rate motion and its map to the rows
   Index size() const { return motion.size(); }
   const LoadedData& first() const { return records.front().data; }
 };
@@ -252,6 +253,9 @@ inline FitData load_records(const FitOptions& o) {
     motions.push_back(r.data.motion);
   }
   fd.motion = concatenate(motions);
+  std::vector<ObservationMap<double>> maps;
+  for (const FitRecord& r : fd.records) maps.push_back(r.data.observation);
+  fd.observation = join_observations(maps, motions);
   fd.input.resize(n);
   fd.time.resize(n);
   double shift = 0;
@@ -323,10 +327,18 @@ inline std::string files_of(const FitData& fd) {
   return s;
 }
 
+// The data with the input less the observation correction (per record too).
+inline FitData with_input_corrected(FitData fd, const VectorX<double>& correction) {
+  fd.input -= correction;
+  for (FitRecord& r : fd.records) r.data.input = fd.input.segment(r.begin, r.size());
+  return fd;
+}
+
 }  // namespace detail
 
 // Step 3: the physical fit on the training samples, from the entry's initial guess (with
-// --initial) through the robust start of fit/starting_fit.hpp.
+// --initial) through the robust start of fit/starting_fit.hpp. With decimation the model's columns
+// go through the same anti-alias filter as the input (parallel decimation, IDIM-LS practice).
 template <class Entry>
 PhysicalFit<double> fit_physical_model(const ArgParser& p, const FitOptions& o, const FitData& fd, const Split& split,
                                        const AugmentedModel<typename Entry::Base>& model) {
@@ -336,6 +348,7 @@ PhysicalFit<double> fit_physical_model(const ArgParser& p, const FitOptions& o, 
   parse_initial(p, "--initial", o.initial, model.parameter_names(), nonneg, z0);
   PhysicalFitOptions<double> po;
   if (o.fix_mass) po.fixed = Entry::structurally_free();
+  po.observation = select_observed_rows(fd.observation, split.train);
   const Motion<double> mtr = select_rows(fd.motion, split.train);
   const VectorX<double> utr = select_rows(fd.input, split.train);
   try {
@@ -440,6 +453,7 @@ struct FitResult {
   VectorX<double> share;                                 // the network's share in out (faded outside the training envelope)
   bool trained = false;
   TrainOutcome training;
+  VectorX<double> observation_correction;  // added to f_M on the rows under decimation (preprocess/observation.hpp)
 };
 
 // Step 5: the JSON report.
@@ -524,7 +538,17 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   pf["free_parameters"] = R.fit.identifiability.num_free;
   pf["identifiability"] = R.fit.identifiability.report();
   pf["iterations"] = R.fit.iterations;
+  pf["parallel_decimation"] = bool(fd.observation);
   r["physical_fit"] = pf;
+  if (fd.observation) {
+    json::Value pd = json::Value::object();
+    pd["note"] =
+        "the physical model's full-rate columns are filtered and decimated like the input: in the fit, in every norm and "
+        "in f_M on the rows (the model on the decimated rows plus the correction); the network trains on the input less "
+        "the correction";
+    pd["correction_rms"] = rms(R.observation_correction);
+    r["parallel_decimation"] = pd;
+  }
 
   if (R.trained) {
     json::Value ch = json::Value::object();
@@ -678,7 +702,15 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   ff.envelope = Envelope<double>::of(fd.motion, split.train);
   R.phys = ff;
   R.trained = o.method != "physical";
-  if (R.trained) R.training = train_network(ff, o, fd, split, o.fix_mass ? Entry::structurally_free() : std::vector<int>{});
+  if (R.trained) {
+    // Under decimation the network trains on the input less what the physical model on the rows
+    // misses of the anti-alias filter (preprocess/observation.hpp), i.e. on what the filtered
+    // physical model leaves.
+    const VectorX<double> c = observation_correction(ff.model, R.fit.zeta, fd.observation, fd.motion);
+    const FitData corrected = fd.observation ? detail::with_input_corrected(fd, c) : FitData{};
+    R.training = train_network(ff, o, fd.observation ? corrected : fd, split,
+                               o.fix_mass ? Entry::structurally_free() : std::vector<int>{});
+  }
   // Held-out samples are judged as `pgnn eval` and the real-time path with fading compute f: the
   // network faded outside the training envelope (envelope.hpp, FadeOptions' defaults).
   R.out = ff.evaluate(fd.motion);
@@ -686,6 +718,13 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   R.out.f_C = R.out.f_C.cwiseProduct(R.share);
   R.out.f = R.out.f_M + R.out.f_C;
   R.out_phys = R.phys.evaluate(fd.motion);
+  // Under decimation f_M on a row is the filtered full-rate prediction, as the input was filtered.
+  R.observation_correction = observation_correction(ff.model, ff.zeta, fd.observation, fd.motion);
+  if (fd.observation) {
+    R.out.f_M += R.observation_correction, R.out.f += R.observation_correction;
+    const VectorX<double> cp = observation_correction(R.phys.model, R.phys.zeta, fd.observation, fd.motion);
+    R.out_phys.f_M += cp, R.out_phys.f += cp;
+  }
   json::Value r = fit_report(o, fd, split, R);
   write_fit_outputs(o, fd, split, R, r);
   return fit_summary(o, fd, R, r);

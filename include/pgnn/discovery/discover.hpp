@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "../preprocess/observation.hpp"
 #include "../fit/physical_fit.hpp"
 #include "../metrics.hpp"
 #include "../rows.hpp"
@@ -47,29 +48,11 @@ inline Split interleaved_split(Index n, double heldout = 0.3, int segments = 10,
   return make_split(n, o);
 }
 
-// Parallel filtering of the observations (IDIM-LS practice, see decimation.hpp): the rows of the
-// record are a linear operator applied to full-rate columns, e.g. low-pass + decimation. When set,
-// the model and every candidate are evaluated on `full` (the full-rate, time-ordered motion) and
-// each column goes through `apply` before it is compared with u, so the regressors see exactly the
-// filtering that the measured input saw. `apply` maps a full-rate column to the rows of the record
-// (u.size() rows); the record's own motion m is then the filtered motion, used for localisation
-// and for the candidates' parameter ranges. Only for models linear in their free parameters.
-template <class S>
-struct ObservationMap {
-  Motion<S> full;
-  std::function<VectorX<S>(const VectorX<S>&)> apply;
-  explicit operator bool() const { return bool(apply); }
-  MatrixX<S> columns(const MatrixX<S>& C) const {
-    MatrixX<S> R;
-    for (Index c = 0; c < C.cols(); ++c) {
-      const VectorX<S> y = apply(C.col(c));
-      if (c == 0) R.resize(y.size(), C.cols());
-      R.col(c) = y;
-    }
-    return R;
-  }
-};
-
+// Parallel filtering of the observations (preprocess/observation.hpp): when DiscoveryOptions::observation
+// is set, the model and every candidate are evaluated on its full-rate motion and each column goes
+// through its map before it is compared with u; the record's own motion m is then the filtered
+// motion, used for localisation and for the candidates' parameter ranges. Only for models linear in
+// their free parameters.
 template <class S>
 struct DiscoveryOptions {
   NamingOptions naming{};

@@ -13,6 +13,9 @@
 //     gets no standard error (0, at_bound set) and is left out of the others' covariance.
 // A rank deficiency beyond the model's structural one (e.g. a record without motion) is an error
 // that names the parameters and directions.
+// With an observation map (preprocess/observation.hpp) the model is evaluated on the map's full-rate motion
+// and every column goes through the map before it is compared with u: the least squares of the
+// filtered model to the filtered input (IDIM-LS's parallel decimation), for any model.
 #include <cmath>
 #include <limits>
 #include <string>
@@ -24,6 +27,7 @@
 #include "../error.hpp"
 #include "../models/augmented_model.hpp"
 #include "identifiability.hpp"
+#include "../preprocess/observation.hpp"
 
 namespace pgnn {
 
@@ -36,6 +40,7 @@ struct PhysicalFitOptions {
   S rank_rtol = default_rank_tolerance<S>();
   std::vector<VectorX<S>> zn_candidates;  // extra starting points for zeta_n
   bool allow_structural_nullity = true;   // the model's known free directions are not an error
+  ObservationMap<S> observation;          // parallel filtering: u is compared with observation.apply(f_M(full))
 };
 
 template <class S>
@@ -96,6 +101,23 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
     fixed[static_cast<std::size_t>(i)] = true;
   }
   auto bounded = [&](int i) { return opt.nonnegative && model.nonnegative(i); };
+  // The model's columns on the rows of u: on m, or through the observation map.
+  const ObservationMap<S>& ob = opt.observation;
+  auto evaluate = [&](const VectorX<S>& z) -> VectorX<S> {
+    return ob ? ob.apply(model.evaluate(ob.full, z)) : model.evaluate(m, z);
+  };
+  auto jacobian = [&](const VectorX<S>& z) -> MatrixX<S> {
+    return ob ? ob.columns(model.jacobian(ob.full, z)) : model.jacobian(m, z);
+  };
+  auto regressor = [&](const VectorX<S>& zn) -> MatrixX<S> {
+    return ob ? ob.columns(model.regressor(ob.full, zn)) : model.regressor(m, zn);
+  };
+  if (ob) {
+    if (!ob.full.q.allFinite() || !ob.full.qd.allFinite() || !ob.full.qdd.allFinite())
+      PGNN_THROW("fit_physical: the observation map's full-rate motion contains non-finite values");
+    if (ob.apply(VectorX<S>::Zero(ob.full.size())).size() != u.size())
+      PGNN_THROW("fit_physical: the observation map gives a different number of rows than the input");
+  }
 
   // 1. Variable projection over the zeta_n candidates (plain linear least squares in zeta_l).
   VectorX<S> zeta = zeta_init;
@@ -109,7 +131,7 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
     for (const auto& zn : cands) {
       VectorX<S> z = zeta_init;
       z.tail(nn) = zn;
-      const MatrixX<S> X = model.regressor(m, zn);
+      const MatrixX<S> X = regressor(zn);
       VectorX<S> r = u;
       std::vector<Index> freel;
       for (int i = 0; i < nl; ++i) {
@@ -124,7 +146,7 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
       }
       for (int i = 0; i < nl; ++i)
         if (bounded(i) && z(i) < S(0)) z(i) = S(0);
-      const S rss = (u - model.evaluate(m, z)).squaredNorm();
+      const S rss = (u - evaluate(z)).squaredNorm();
       if (rss < best) {
         best = rss;
         zeta = z;
@@ -134,12 +156,12 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
 
   // 2. Projected Levenberg-Marquardt on all free parameters.
   PhysicalFit<S> out;
-  VectorX<S> r = u - model.evaluate(m, zeta);
+  VectorX<S> r = u - evaluate(zeta);
   S rss = r.squaredNorm();
   S mu = S(0);
   int it = 0;
   for (; it < opt.max_iterations; ++it) {
-    const MatrixX<S> J = model.jacobian(m, zeta);
+    const MatrixX<S> J = jacobian(zeta);
     const VectorX<S> grad = J.transpose() * r;  // descent direction of rss is +grad
     std::vector<Index> act;
     for (int i = 0; i < p; ++i) {
@@ -157,7 +179,7 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
       for (std::size_t c = 0; c < act.size(); ++c) z(act[c]) += d(Index(c));
       for (int i = 0; i < p; ++i)
         if (bounded(i) && z(i) < S(0)) z(i) = S(0);
-      const VectorX<S> rn = u - model.evaluate(m, z);
+      const VectorX<S> rn = u - evaluate(z);
       const S rssn = rn.squaredNorm();
       if (std::isfinite(static_cast<double>(rssn)) && rssn <= rss) {
         const S drop = rss - rssn;
@@ -176,7 +198,7 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
   out.iterations = it > opt.max_iterations ? opt.max_iterations : it;
 
   // 3. Identifiability and standard errors.
-  const MatrixX<S> J = model.jacobian(m, zeta);
+  const MatrixX<S> J = jacobian(zeta);
   out.identifiability = analyze_identifiability<S>(J, model.parameter_names(), fixed, opt.rank_rtol);
   const int allowed = opt.allow_structural_nullity ? Base::kStructuralNullity : 0;
   if (out.identifiability.nullity() > allowed)

@@ -10,6 +10,8 @@
 //     (8th-order Chebyshev I at 0.8 x the new Nyquist frequency, zero-phase), then every N-th
 //     sample; pick_every takes every N-th sample without a filter;
 //  6. edges dropped: the settling time of the filters used (or a given count).
+// With decimation the record also holds its observation map (observation.hpp): the full-rate motion
+// of step 4 and the map of step 5/6, so that a model's columns can be filtered exactly like the input.
 // Preset idim-ls is the published EMPS IDIM-LS preprocessing (Janot et al. 2019): Butterworth at
 // fs/10 unless given, Matlab padding, diffcent derivatives, rows from edge_samples on (q_f(50:end)),
 // Matlab decimate(., N) of q, qd, qdd and the input (N: decimate, default 10).
@@ -26,6 +28,7 @@
 #include "../signal/decimate.hpp"
 #include "../types.hpp"
 #include "derivative_filter.hpp"
+#include "observation.hpp"
 #include "time_grid.hpp"
 
 namespace pgnn::preprocess {
@@ -67,6 +70,7 @@ struct PreparedRecord {
   double acceleration_noise = 0;  // std of the filtered qdd's noise, from the noise floor (0: unknown)
   RecordOptions options;          // as given
   std::vector<std::string> warnings;
+  ObservationMap<double> observation;  // with decimation: full-rate motion and its map to the rows (else empty)
 
   bool has_input() const { return input.size() > 0; }
   Index size() const { return motion.size(); }
@@ -82,6 +86,15 @@ inline VectorX<double> pick(const std::vector<double>& x, std::size_t begin, std
   VectorX<double> v(Index(end > begin ? (end - begin + step - 1) / step : 0));
   for (Index k = 0; k < v.size(); ++k) v(k) = x[begin + std::size_t(k) * step];
   return v;
+}
+
+// Matlab decimate's anti-alias filter, scaled to unit DC gain (an even-order Chebyshev I starts at
+// the bottom of its ripple, which would shrink q, qd, qdd and u by 1.2 % after two passes).
+inline signal::SosFilter anti_alias_filter(int factor) {
+  signal::SosFilter aa = signal::cheby1_lowpass(8, 0.05, 0.8 / factor);
+  const double dc = std::real(signal::frequency_response(aa, 0.0, 1.0));
+  for (double& c : aa.sections.front().b) c /= dc;
+  return aa;
 }
 
 // Noise std of qdd after zero-phase filtering (|H|^2) and second differences, for white position
@@ -194,6 +207,15 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     q = inner(q), qd = inner(qd), qdd = inner(qdd), time = inner(time);
     if (!u.empty()) u = inner(u);
     const auto kept = signal::matlab_decimate_rows(q.size(), dec);
+    if (dec > 1) {
+      r.observation.full =
+          Motion<double>{detail::pick(q, 0, q.size(), 1), detail::pick(qd, 0, qd.size(), 1), detail::pick(qdd, 0, qdd.size(), 1)};
+      const std::size_t every = std::size_t(o.pick_every);
+      r.observation.apply = [dec, every](const VectorX<double>& x) {
+        const std::vector<double> y = signal::matlab_decimate(std::vector<double>(x.data(), x.data() + x.size()), dec);
+        return detail::pick(y, 0, y.size(), every);
+      };
+    }
     q = signal::matlab_decimate(q, dec), qd = signal::matlab_decimate(qd, dec), qdd = signal::matlab_decimate(qdd, dec);
     if (!u.empty()) u = signal::matlab_decimate(u, dec);
     std::vector<double> tk;
@@ -207,20 +229,25 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
   } else {
     std::size_t settle = o.filter_order > 0 ? settling_samples(flt, 1e-3) : 0;
     if (dec > 1) {
-      // Matlab's anti-alias filter, scaled to unit DC gain (an even-order Chebyshev I starts at the
-      // bottom of its ripple, which would shrink q, qd, qdd and u by 1.2 % after two passes).
-      auto aa = signal::cheby1_lowpass(8, 0.05, 0.8 / dec);
-      const double dc = std::real(signal::frequency_response(aa, 0.0, 1.0));
-      for (double& c : aa.sections.front().b) c /= dc;
+      const signal::SosFilter aa = detail::anti_alias_filter(dec);
       if (!(0.8 * fs / 2 / dec > r.cutoff_hz) && o.filter_order > 0)
         r.warnings.push_back(src + ": decimation by " + std::to_string(dec) + ": its anti-alias filter (" +
                              json::detail::format_number(0.4 * fs / dec) + " Hz) is below the derivative cut-off " +
                              json::detail::format_number(r.cutoff_hz) + " Hz and sets the bandwidth");
+      r.observation.full = Motion<double>{detail::pick(q, 0, n, 1), detail::pick(qd, 0, n, 1), detail::pick(qdd, 0, n, 1)};
       q = filtfilt_settled(aa, q), qd = filtfilt_settled(aa, qd), qdd = filtfilt_settled(aa, qdd);
       if (!u.empty()) u = filtfilt_settled(aa, u);
       settle = std::max(settle, settling_samples(aa, 1e-3));
     }
     b = e = o.edge_samples >= 0 ? std::size_t(o.edge_samples) : settle + 2;
+    if (dec > 1) {
+      const signal::SosFilter aa = detail::anti_alias_filter(dec);
+      r.observation.apply = [aa, b, e, step, n](const VectorX<double>& x) {
+        if (std::size_t(x.size()) != n)
+          throw Error("observation map: expected a full-rate column of " + std::to_string(n) + " samples");
+        return detail::pick(filtfilt_settled(aa, std::vector<double>(x.data(), x.data() + x.size())), b, n - e, step);
+      };
+    }
     const std::size_t min_kept = 10;
     if (n < b + e + min_kept * step)
       throw Error(src + ": too few samples: " + std::to_string(n) + " data rows, expected at least " +
