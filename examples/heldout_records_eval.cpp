@@ -18,9 +18,9 @@
 // the training record's position validate (a candidate that scores extrapolation in q). The physical model is fitted on the
 // training samples. Reported: the relative error ||u - f|| / ||u|| on the held-out record for the physical model, PGNN-OP (lambda
 // --lambda) and the default PGNN (lambda 0); "no worse" counts the runs within 1 % (relative) of the physical model's error,
-// "better" those at least 1 % below it. Evaluation: f = f_M + w f_C with the network's share w faded outside the training
-// envelope (network_share with FadeOptions: the library's default; --no-fade: w = 1, --fade-time,
-// --envelope-margin change it).
+// "better" those at least 1 % below it. Evaluation: PgnnFeedforward::evaluate_faded with the network's share w faded
+// outside the training envelope (network_share with FadeOptions: the library's default; --no-fade: w = 1, --fade-time,
+// --envelope-margin change it): f = w (f_M(zeta) + f_C) + (1 - w) f_M(physical fit).
 // Options: --seeds A B, --lambda L, --margin M (keep_physical's), --no-keep-physical, --hidden H,
 // --weight-decay W, --eval-interval N, --min-iterations N (TrainOptions),
 // --verbose (one line per run).
@@ -147,10 +147,9 @@ Outcome run(const Args& a, const Scenario& sc, const AugmentedModel<Base>& model
   phys.model = model;
   phys.zeta = pf.zeta;
   auto test_error = [&](const PgnnFeedforward<Base>& ff) {
-    const auto out = ff.evaluate(sc.test.m);
-    if (!a.fade || !ff.has_network()) return relative_error(sc.test.u, out.f);
+    if (!a.fade || !ff.has_network()) return relative_error(sc.test.u, ff.evaluate(sc.test.m).f);
     const VectorX<double> w = network_share(ff.envelope, sc.test.m, sc.Ts, a.fade_options);
-    return relative_error(sc.test.u, out.f_M + w.cwiseProduct(out.f_C));
+    return relative_error(sc.test.u, ff.evaluate_faded(sc.test.m, w).f);
   };
   Outcome oc;
   oc.physical = test_error(phys);

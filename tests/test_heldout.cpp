@@ -77,7 +77,7 @@ HeldOut train_and_test(const Record& train, const Record& test, std::uint64_t se
   const auto out = ff.evaluate(test.m);
   h.unfaded = relative_error(test.u, out.f);
   const VectorX<double> w = network_share(ff.envelope, test.m, kTs, FadeOptions<double>{});
-  h.faded = relative_error(test.u, out.f_M + w.cwiseProduct(out.f_C));
+  h.faded = relative_error(test.u, ff.evaluate_faded(test.m, w).f);
   return h;
 }
 
@@ -111,6 +111,37 @@ TEMPLATE_TEST_CASE("network_share: 1 inside the envelope, ramps to 0 outside, re
   // A margin widens the envelope: q = 2 is inside [-1 - 0.6 * 2, 1 + 0.6 * 2].
   f.envelope_margin = S(0.6);
   CHECK(network_share(e, m, 0.01, f).minCoeff() == 1.0);
+}
+
+TEST_CASE("Faded out, the PGNN is the physical fit training started from, not f_M with the trained zeta", "[heldout][fade]") {
+  const Record train = record(excitation(7, 0.8, 0.0, 3000), {}, 0.05, 7);
+  SplitOptions so;
+  so.train = 0.9, so.validation = 0.1, so.test = 0;
+  const Split split = make_split(train.m.size(), so);
+  AugmentedModel<LinearAxisModeld> model;
+  const PhysicalFit<double> pf =
+      fit_physical(model, select_rows(train.m, split.train), select_rows(train.u, split.train), VectorX<double>::Zero(4));
+  PgnnFeedforward<LinearAxisModeld> ff;
+  ff.zeta = pf.zeta;
+  ff.sample_time = kTs;
+  TrainOptions<double> o;
+  o.lambda = 0;  // the default PGNN moves zeta the most
+  o.keep_physical = false;
+  o.max_iterations = 1500;
+  train_pgnn(ff, train.m, train.u, split, o);
+  REQUIRE(ff.has_network());
+  CHECK(ff.zeta_physical == pf.zeta);  // recorded by the trainer
+  REQUIRE(ff.zeta != pf.zeta);         // and training moved zeta
+  const Motion<double> m = excitation(8, 0.8, 1.5, 400);
+  const auto plain = ff.evaluate(m);
+  const auto out = ff.evaluate_faded(m, VectorX<double>::Zero(m.size()));
+  CHECK((out.f - model.evaluate(m, pf.zeta)).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK(out.f_C.cwiseAbs().maxCoeff() == 0.0);
+  const auto full = ff.evaluate_faded(m, VectorX<double>::Ones(m.size()));
+  CHECK((full.f - plain.f).cwiseAbs().maxCoeff() < 1e-12);
+  // Half faded: halfway between the two, sample by sample.
+  const auto half = ff.evaluate_faded(m, VectorX<double>::Constant(m.size(), 0.5));
+  CHECK((half.f - 0.5 * (plain.f + model.evaluate(m, pf.zeta))).cwiseAbs().maxCoeff() < 1e-12);
 }
 
 TEST_CASE("A network that validation keeps but that extrapolates badly is harmless on a record with another range",

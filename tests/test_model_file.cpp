@@ -30,6 +30,8 @@ PgnnFeedforward<RollAxisModel<S>> trained_like() {
   ff.model.add_effect(e);
   ff.zeta.resize(ff.model.num_params());
   ff.zeta << S(9.87654321), S(1.0 / 3.0), S(2.5e-7), S(-0.1), S(0.0221), S(-0.0131);
+  ff.zeta_physical = ff.zeta;
+  ff.zeta_physical(0) = S(9.5);  // the physical fit the training started from
   ff.net = Mlp<S>(4, {30, 30});
   ff.net.init_glorot(5);
   SplitMix64 r(2);
@@ -61,6 +63,7 @@ TEMPLATE_TEST_CASE("A saved model loads and evaluates bit-identically", "[model-
   save_model(ff, p.string());
   const auto back = load_model<RollAxisModel<S>>(p.string(), 0.002);
   CHECK(back.zeta == ff.zeta);
+  CHECK(back.zeta_physical == ff.zeta_physical);
   CHECK(back.net.params() == ff.net.params());
   CHECK(back.standardizer.scale == ff.standardizer.scale);
   CHECK(back.model.effects.size() == 1);
@@ -69,6 +72,8 @@ TEMPLATE_TEST_CASE("A saved model loads and evaluates bit-identically", "[model-
               VectorX<S>::LinSpaced(200, S(2), S(-2))};
   const auto a = ff.evaluate(m), b = back.evaluate(m);
   CHECK(a.f == b.f);  // bit-identical
+  const VectorX<double> w = VectorX<double>::LinSpaced(200, 0.0, 1.0);
+  CHECK(ff.evaluate_faded(m, w).f == back.evaluate_faded(m, w).f);
   // Saving again gives the same bytes.
   const fs::path p2 = tmpdir() / "rt2.json";
   save_model(back, p2.string());
@@ -111,6 +116,8 @@ TEST_CASE("Model file errors name the file, the field and what was expected", "[
   CHECK_THROWS_WITH(load_text(replace(text, "\"J_xx\"", "\"Jxx\"")),
                     Contains("zeta.names[1]") && Contains("expected parameter \"J_xx\""));
   CHECK_THROWS_WITH(load_text(replace(text, "\"scale\": [0.5", "\"scale\": [0")), Contains("standardization.scale[0]"));
+  CHECK_THROWS_WITH(load_text(replace(text, "\"zeta_physical\": [", "\"zeta_physical\": [1, ")),
+                    Contains("zeta_physical") && Contains("expected an array of 6 numbers"));
   CHECK_THROWS_WITH(load_text(replace(text, "\"sample_time\": 0.002", "\"sample_time\": 1e999")), Contains("bad.json:"));
   // The controller's sample time must match.
   CHECK_THROWS_WITH(load_model<RollAxisModeld>(good.string(), 0.001),

@@ -112,7 +112,8 @@ VectorX<S> reference(Index n, S /*Ts*/) {
 
 TEMPLATE_TEST_CASE("Real-time evaluation never allocates", "[realtime][alloc]", double, float) {
   using S = TestType;
-  const auto ff = make_ff<S>();
+  auto ff = make_ff<S>();
+  ff.zeta_physical = ff.zeta * S(0.9);  // the faded blend's second evaluation runs too
   RealtimeFeedforward<RollAxisModel<S>> rt(ff);
   RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
   const VectorX<S> q = reference<S>(2000, S(0.002));
@@ -123,6 +124,7 @@ TEMPLATE_TEST_CASE("Real-time evaluation never allocates", "[realtime][alloc]", 
     sink += rt.step_position(q(k));
     sink += rtf.step(q(k), S(0.1), S(0.2));
     sink += rt.step(std::numeric_limits<S>::quiet_NaN(), S(0), S(0));  // fault path too
+    sink += rtf.step(S(1.5), S(0.1), S(0.2));                          // outside the envelope: faded
   }
   rt.reset();
   rtf.reset();
@@ -227,6 +229,42 @@ TEMPLATE_TEST_CASE("By default the network fades outside the envelope, and a sta
   for (int i = 0; i < 3; ++i) rt.step(S(1.5), S(0.1), S(0.1));  // leaving it ramps down
   CHECK(rt.status().nn_weight > S(0));
   CHECK(rt.status().nn_weight < S(1));
+}
+
+TEMPLATE_TEST_CASE("Faded, the real-time output equals evaluate_faded: the physical fit where the network is out",
+                   "[realtime][envelope]", double, float) {
+  using S = TestType;
+  auto ff = make_ff<S>();
+  ff.zeta_physical = ff.zeta;
+  ff.zeta_physical(0) *= S(0.8), ff.zeta_physical(1) += S(0.5);  // the trained zeta moved from the physical fit
+  const S Ts = ff.sample_time;
+  VectorX<S> q = reference<S>(1500, Ts);
+  q *= S(2);  // up to 1.6: beyond the envelope's q in [-1, 1] in the middle of the move
+  const Motion<S> m = central_differences(q, Ts);
+  const VectorX<double> w = network_share(ff.envelope, m, double(Ts), FadeOptions<S>{});
+  REQUIRE(w.minCoeff() == 0.0);
+  REQUIRE(w.maxCoeff() == 1.0);
+  const auto batch = ff.evaluate_faded(m, w);
+  const VectorX<S> physical = ff.model.evaluate(m, ff.zeta_physical);
+  const VectorX<S> trained = ff.evaluate(m).f;
+  RealtimeFeedforward<RollAxisModel<S>> rt(ff);
+  RealtimeFeedforward2x30<RollAxisModel<S>> rtf(ff);
+  const double tol = std::is_same<S, double>::value ? 1e-11 : 2e-4;
+  double worst = 0, worst_fixed = 0, out_gap = 0, in_gap = 0;
+  for (Index k = 0; k < m.size(); ++k) {
+    const S f = rt.step(m.q(k), m.qd(k), m.qdd(k));
+    const S f2 = rtf.step(m.q(k), m.qd(k), m.qdd(k));
+    CHECK(double(rt.status().nn_weight) == Approx(w(k)).margin(1e-5));
+    worst = std::max(worst, std::abs(double(f - batch.f(k))));
+    worst_fixed = std::max(worst_fixed, std::abs(double(f2 - batch.f(k))));
+    if (w(k) == 0.0) out_gap = std::max(out_gap, std::abs(double(batch.f(k) - physical(k))));
+    if (w(k) == 1.0) in_gap = std::max(in_gap, std::abs(double(batch.f(k) - trained(k))));
+  }
+  INFO("max |real-time - batch| = " << worst << ", fixed-size: " << worst_fixed);
+  CHECK(worst < tol);
+  CHECK(worst_fixed < tol);
+  CHECK(out_gap < tol);  // faded out: the physical fit exactly, not f_M with the trained zeta
+  CHECK(in_gap < tol);   // fully in: the trained PGNN
 }
 
 TEST_CASE("Parameters swap in from another thread without locks", "[realtime][publish]") {

@@ -1,6 +1,7 @@
 #pragma once
 // Pieces shared by the `pgnn` subcommands: exit codes, report helpers, and the preprocessing
 // stored in a model file's provenance (written by fit, reused by eval).
+#include <pgnn/feedforward/pgnn_feedforward.hpp>
 #include <pgnn/io/atomic_file.hpp>
 #include <pgnn/io/json.hpp>
 #include <pgnn/metrics.hpp>
@@ -91,6 +92,17 @@ inline std::string provenance_options(const std::string& command_line, const Loa
   j["command_line"] = command_line;
   j["preprocessing"] = pre;
   return json::dump(j);
+}
+
+// The observation correction (preprocess/observation.hpp) of a faded feedforward: its physical part
+// is w f_M(zeta) + (1 - w) f_M(zeta_physical) (PgnnFeedforward::evaluate_faded), so is the correction.
+template <class Base>
+VectorX<double> faded_observation_correction(const PgnnFeedforward<Base>& ff, const VectorX<double>& w,
+                                             const ObservationMap<double>& map, const Motion<double>& rows) {
+  const VectorX<double> c = observation_correction(ff.model, ff.zeta, map, rows);
+  if (!map || ff.physical_zeta() == ff.zeta) return c;
+  const VectorX<double> c0 = observation_correction(ff.model, ff.physical_zeta(), map, rows);
+  return c0 + w.cwiseProduct(VectorX<double>(c - c0));
 }
 
 // Which data options came from the model file and which from the command line.

@@ -97,17 +97,15 @@ inline void check_given_sample_time(const std::string& model_file, double dt, do
 template <class Base>
 int eval_with(const EvalOptions& o, const LoadedData& d) {
   const PgnnFeedforward<Base> ff = load_model<Base>(o.model_file, d.sample_time);
-  auto out = ff.evaluate(d.motion);
   Index outside = 0;
   for (Index k = 0; k < d.size(); ++k)
     if (!ff.envelope.contains(d.motion.q(k), d.motion.qd(k), d.motion.qdd(k), o.envelope_margin)) ++outside;
   const VectorX<double> w = network_share(ff.envelope, d.motion, d.kept_sample_time, o);
-  out.f_C = out.f_C.cwiseProduct(w);
-  out.f = out.f_M + out.f_C;
+  const auto out = ff.evaluate_faded(d.motion, w);
   // Under decimation the input was filtered, so the norms compare it with the filtered prediction:
   // f plus what the model on the decimated rows misses of the filter (preprocess/observation.hpp),
   // as pgnn fit does. The CSV holds the feedforward itself.
-  const VectorX<double> correction = observation_correction(ff.model, ff.zeta, d.observation, d.motion);
+  const VectorX<double> correction = faded_observation_correction(ff, w, d.observation, d.motion);
   const VectorX<double> observed = out.f + correction;
 
   // With --fade, a column w: the network's share in f.

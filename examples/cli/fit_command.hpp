@@ -713,13 +713,11 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   }
   // Held-out samples are judged as `pgnn eval` and the real-time path with fading compute f: the
   // network faded outside the training envelope (envelope.hpp, FadeOptions' defaults).
-  R.out = ff.evaluate(fd.motion);
   R.share = network_share(ff.envelope, fd.motion, fd.first().kept_sample_time, FadeOptions<double>{});
-  R.out.f_C = R.out.f_C.cwiseProduct(R.share);
-  R.out.f = R.out.f_M + R.out.f_C;
+  R.out = ff.evaluate_faded(fd.motion, R.share);
   R.out_phys = R.phys.evaluate(fd.motion);
   // Under decimation f_M on a row is the filtered full-rate prediction, as the input was filtered.
-  R.observation_correction = observation_correction(ff.model, ff.zeta, fd.observation, fd.motion);
+  R.observation_correction = faded_observation_correction(ff, R.share, fd.observation, fd.motion);
   if (fd.observation) {
     R.out.f_M += R.observation_correction, R.out.f += R.observation_correction;
     const VectorX<double> cp = observation_correction(R.phys.model, R.phys.zeta, fd.observation, fd.motion);

@@ -228,6 +228,13 @@ void add_variants(std::vector<Variant>& out, std::size_t calls, int reps, double
   pgnn::RealtimeOptions<S> no_fade;  // same-run baseline for the default fade outside the envelope
   no_fade.fade_outside_envelope = false;
   pgnn::RealtimeFeedforward<Model, pgnn::FixedMlp<S, 4, 30, 30>> rt_fixed_no_fade(ff, no_fade);
+  // Faded out everywhere (an empty envelope): the output is the physical model. With zeta_physical
+  // different from zeta every call evaluates the model a second time (the blend to the physical fit).
+  auto ff_out = ff;
+  ff_out.envelope.lo[0] = ff_out.envelope.hi[0] = S(1e6);
+  auto ff_blend = ff_out;
+  ff_blend.zeta_physical = ff.zeta * S(0.9);
+  pgnn::RealtimeFeedforward<Model, pgnn::FixedMlp<S, 4, 30, 30>> rt_out(ff_out), rt_blend(ff_blend);
   pgnn::FixedMlp<S, 4, 30, 30> fixed(ff.net);
   pgnn::MlpEvaluator<S> dyn(ff.net);
   HandWritten<S> hand(ff.net);
@@ -235,6 +242,8 @@ void add_variants(std::vector<Variant>& out, std::size_t calls, int reps, double
   out.push_back({"feedforward_fixed", scalar, "whole feedforward, FixedMlp<S,4,30,30> (RealtimeFeedforward2x30)", {}});
   out.push_back({"feedforward_dynamic", scalar, "whole feedforward, MlpEvaluator (run-time sized)", {}});
   out.push_back({"feedforward_fixed_no_fade", scalar, "whole feedforward, FixedMlp, fade_outside_envelope off", {}});
+  out.push_back({"feedforward_fixed_outside", scalar, "whole feedforward, FixedMlp, faded out, zeta_physical = zeta", {}});
+  out.push_back({"feedforward_fixed_outside_blend", scalar, "whole feedforward, FixedMlp, faded out to zeta_physical", {}});
   out.push_back({"net_fixed", scalar, "network alone, pgnn FixedMlp", {}});
   out.push_back({"net_dynamic", scalar, "network alone, pgnn MlpEvaluator", {}});
   out.push_back({"net_handwritten", scalar, "network alone, hand-written fixed-size Eigen (.tanh())", {}});
@@ -243,9 +252,11 @@ void add_variants(std::vector<Variant>& out, std::size_t calls, int reps, double
     out[first + 1].runs.push_back(measure([&](std::size_t k) { return rt_dyn.step_position(q[k % nq]); }, calls, npt, ovh));
     out[first + 2].runs.push_back(
         measure([&](std::size_t k) { return rt_fixed_no_fade.step_position(q[k % nq]); }, calls, npt, ovh));
-    out[first + 3].runs.push_back(measure([&](std::size_t k) { return fixed(&x[4 * (k % nq)]); }, calls, npt, ovh));
-    out[first + 4].runs.push_back(measure([&](std::size_t k) { return dyn(&x[4 * (k % nq)]); }, calls, npt, ovh));
-    out[first + 5].runs.push_back(measure([&](std::size_t k) { return hand(&x[4 * (k % nq)]); }, calls, npt, ovh));
+    out[first + 3].runs.push_back(measure([&](std::size_t k) { return rt_out.step_position(q[k % nq]); }, calls, npt, ovh));
+    out[first + 4].runs.push_back(measure([&](std::size_t k) { return rt_blend.step_position(q[k % nq]); }, calls, npt, ovh));
+    out[first + 5].runs.push_back(measure([&](std::size_t k) { return fixed(&x[4 * (k % nq)]); }, calls, npt, ovh));
+    out[first + 6].runs.push_back(measure([&](std::size_t k) { return dyn(&x[4 * (k % nq)]); }, calls, npt, ovh));
+    out[first + 7].runs.push_back(measure([&](std::size_t k) { return hand(&x[4 * (k % nq)]); }, calls, npt, ovh));
   }
 }
 
@@ -303,9 +314,12 @@ int main(int argc, char** argv) {
         }
       return 0.0;
     };
-    for (const char* sc : {"double", "float"})
+    for (const char* sc : {"double", "float"}) {
       std::printf("%-7s whole feedforward, fade on / off (FixedMlp): %.2f\n", sc,
                   median_named("feedforward_fixed", sc) / median_named("feedforward_fixed_no_fade", sc));
+      std::printf("%-7s faded out, blend to zeta_physical / none (FixedMlp): %.2f\n", sc,
+                  median_named("feedforward_fixed_outside_blend", sc) / median_named("feedforward_fixed_outside", sc));
+    }
   }
   return 0;
 }

@@ -30,7 +30,10 @@ struct PgnnFeedforward {
 
   Model model;
   VectorX<S> zeta;  // physical parameters, physical units: see model.parameter_names()
-  Mlp<S> net;       // empty: physical model only
+  // The physical fit the training started from (train_pgnn records it): where the network is
+  // faded out, the feedforward is this physical model, not f_M with the trained zeta. Empty: zeta.
+  VectorX<S> zeta_physical;
+  Mlp<S> net;  // empty: physical model only
   Standardizer<S> standardizer = Standardizer<S>::identity(kPhysicsGuidedInputs);
   S lambda = S(0);  // OP weight used in training (recorded)
   OpSubspace subspace = OpSubspace::regressor;
@@ -44,6 +47,7 @@ struct PgnnFeedforward {
   };
 
   bool has_network() const noexcept { return !net.empty(); }
+  const VectorX<S>& physical_zeta() const noexcept { return zeta_physical.size() == zeta.size() ? zeta_physical : zeta; }
 
   // f, f_M and f_C over a time-ordered record.
   Output evaluate(const Motion<S>& m) const {
@@ -54,6 +58,22 @@ struct PgnnFeedforward {
       o.f_C = net.predict(T).transpose();
     } else {
       o.f_C = VectorX<S>::Zero(m.size());
+    }
+    o.f = o.f_M + o.f_C;
+    return o;
+  }
+
+  // f over a time-ordered record with the network's share w per sample (network_share in
+  // envelope.hpp): f = f_M + f_C with f_C = w g and f_M = w f_M(zeta) + (1 - w) f_M(zeta_physical),
+  // so that where the network is faded out the feedforward is the physical fit exactly.
+  Output evaluate_faded(const Motion<S>& m, const VectorX<double>& w) const {
+    if (w.size() != m.size()) PGNN_THROW("evaluate_faded: one network share per sample expected");
+    Output o = evaluate(m);
+    const VectorX<S> ws = w.cast<S>();
+    o.f_C = o.f_C.cwiseProduct(ws);
+    if (physical_zeta() != zeta) {
+      const VectorX<S> f0 = model.evaluate(m, physical_zeta());
+      o.f_M = f0 + ws.cwiseProduct(VectorX<S>(o.f_M - f0));
     }
     o.f = o.f_M + o.f_C;
     return o;

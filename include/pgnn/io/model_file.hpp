@@ -8,6 +8,7 @@
 //  "physical_model": {"kind": ..., "constants": {...},
 //                     "effects": [{"name": ..., "user": true (user effects only), "parameters": {...}}]},
 //  "zeta": {"names": [...], "values": [...]},
+//  "zeta_physical": [...] (optional, the order of zeta: the physical fit used where the network is faded out),
 //  "network": null | {"inputs": 4, "hidden": [30, 30], "activation": "tanh", "output_bias": false,
 //              "layers": [{"weights": [n_l * n_{l-1}, column-major], "bias": [n_l]}], "output": [n_L]},
 //  "standardization": {"mean": [4], "scale": [4]},
@@ -100,6 +101,7 @@ json::Value model_to_json(const PgnnFeedforward<Base>& ff) {
   z["names"] = detail::strings(ff.model.parameter_names());
   z["values"] = detail::to_array(ff.zeta);
   j["zeta"] = z;
+  if (ff.zeta_physical.size() == ff.zeta.size()) j["zeta_physical"] = detail::to_array(ff.zeta_physical);
   if (ff.has_network()) {
     Value n = Value::object();
     n["inputs"] = ff.net.inputs();
@@ -251,6 +253,11 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
   const auto zv = z.at("values").as_number_array(want.size());
   ff.zeta.resize(Index(want.size()));
   for (std::size_t i = 0; i < want.size(); ++i) ff.zeta(Index(i)) = to_scalar(z.at("values").at(i), zv[i]);
+  if (const json::Value* zp = j.find("zeta_physical")) {
+    const auto pv = zp->as_number_array(want.size());
+    ff.zeta_physical.resize(Index(want.size()));
+    for (std::size_t i = 0; i < want.size(); ++i) ff.zeta_physical(Index(i)) = to_scalar(zp->at(i), pv[i]);
+  }
 
   const json::Value& n = j.at("network");
   if (!n.is_null()) {

@@ -13,7 +13,9 @@
 //  - Outside the training envelope (widened by `envelope_margin`) status().outside_envelope is
 //    set; with fade_outside_envelope (the default, as `pgnn eval` and network_share in
 //    feedforward/envelope.hpp) the network's share ramps linearly to 0 over fade_time (and back
-//    when the reference returns), leaving the physical model only. The first sample with the
+//    when the reference returns), leaving the physical model only: as the share w falls, the
+//    physical part blends from f_M(zeta) to the physical fit f_M(zeta_physical) (a second
+//    evaluation of the model, only while w < 1), as PgnnFeedforward::evaluate_faded. The first sample with the
 //    network after construction or reset() starts at share 0 when it lies outside: a move that
 //    starts beyond the envelope does not get the extrapolating network for the first fade_time.
 //  - A non-finite reference, a derivative beyond the limits, or a non-finite result is a fault:
@@ -57,10 +59,10 @@ struct RealtimeOptions {
 template <class S>
 struct RealtimeStatus {
   bool outside_envelope = false;
-  bool fault = false;        // this sample was rejected; the output is the last valid one
-  unsigned long faults = 0;  // rejected samples since reset()
-  S nn_weight = S(1);        // share of the network in the output
-  S f = S(0), f_M = S(0), f_C = S(0);
+  bool fault = false;                  // this sample was rejected; the output is the last valid one
+  unsigned long faults = 0;            // rejected samples since reset()
+  S nn_weight = S(1);                  // share of the network in the output
+  S f = S(0), f_M = S(0), f_C = S(0);  // f = f_M + nn_weight f_C; f_M blended towards the physical fit when faded
   bool saturated = false;
 };
 
@@ -133,6 +135,8 @@ public:
     if (!(std::abs(ff.sample_time - Ts_) <= S(1e-3) * Ts_)) return false;  // the differentiator runs at Ts_
     if (has_net_ && !b.net.set_params(ff.net)) return false;
     b.zeta = ff.zeta;
+    b.zeta_physical = ff.physical_zeta();
+    b.blend = has_net_ && b.zeta_physical != b.zeta;
     set_standardization(b, ff.standardizer);
     b.envelope = ff.envelope;
     buf_.publish();
@@ -142,6 +146,8 @@ public:
 private:
   struct Params {
     VectorX<S> zeta;
+    VectorX<S> zeta_physical;  // the model where the network is faded out
+    bool blend = false;        // zeta_physical differs from zeta
     // Standardisation as fixed-size arrays with the reciprocal scale: no division per sample.
     std::array<S, kPhysicsGuidedInputs> mean{}, inv_scale{};
     Envelope<S> envelope;
@@ -157,6 +163,8 @@ private:
   static Params make_params(const PgnnFeedforward<Base>& ff) {
     Params p;
     p.zeta = ff.zeta;
+    p.zeta_physical = ff.physical_zeta();
+    p.blend = ff.has_network() && p.zeta_physical != p.zeta;
     set_standardization(p, ff.standardizer);
     p.envelope = ff.envelope;
     if (ff.has_network()) p.net = Net(ff.net);
@@ -196,6 +204,13 @@ private:
       if (!network_started_) o.w = o.outside ? S(0) : S(1);
       else o.w = o.outside ? std::max(S(0), o.w - dw) : std::min(S(1), o.w + dw);
     }
+    if (P.blend && o.w < S(1)) {
+      // Faded: the physical part moves to the physical fit. Effect states do not depend on zeta,
+      // so the second evaluation runs on its own copy and is discarded.
+      for (std::size_t j = 0; j < state_.effects.size(); ++j) scratch_physical_.effects[j] = state_.effects[j];
+      const S f0 = model_.eval(q, qd, qdd, P.zeta_physical.data(), scratch_physical_);
+      o.fM = f0 + o.w * (o.fM - f0);
+    }
     o.f = o.fM + o.w * o.fC;
     if (!std::isfinite(o.f)) return false;
     o.saturated = false;
@@ -222,7 +237,7 @@ private:
   }
 
   AugmentedModel<Base> model_;
-  typename AugmentedModel<Base>::State state_, scratch_{state_};
+  typename AugmentedModel<Base>::State state_, scratch_{state_}, scratch_physical_{state_};
   RealtimeOptions<S> opt_;
   S Ts_;
   StreamingDifferences<S> diff_;

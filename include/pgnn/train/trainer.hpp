@@ -16,6 +16,8 @@
 //    improvement past the warm-up (min_iterations) and the best parameters are restored.
 //  - keep_physical: a network that does not beat the physical model on the validation samples by
 //    physical_margin is dropped (the result is the starting physical model).
+//  - The starting zeta is kept as ff.zeta_physical: where the network is faded out (outside the
+//    training envelope) the feedforward is that physical fit, not f_M with the trained zeta.
 //  - Weight decay (decoupled, AdamW-style) shrinks the network's weights, not its biases nor zeta.
 //  - The OP term uses, by default, the cached estimator of PgnnObjective with the pass-weighted
 //    correction of its stale cache (TrainOptions::op_correction): O(B r) per step; op_exact
@@ -281,6 +283,7 @@ TrainResult train_pgnn(PgnnFeedforward<Base>& ff, const Motion<typename Base::Sc
   ff.subspace = opt.subspace;
   ff.envelope = Envelope<S>::of(m, split.train);
   const VectorX<S> zeta0 = ff.zeta;
+  ff.zeta_physical = zeta0;
   // The Jacobian must see the effect states of the time-ordered record: take its training rows.
   const MatrixX<S> J = select_rows(ff.model.jacobian(m, zeta0), split.train);
   S usq = S(0);
