@@ -702,12 +702,12 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   ff.envelope = Envelope<double>::of(fd.motion, split.train);
   R.phys = ff;
   R.trained = o.method != "physical";
+  // Under decimation: what the physical fit on the rows misses of the anti-alias filter
+  // (preprocess/observation.hpp); zero otherwise.
+  const VectorX<double> c_fit = observation_correction(ff.model, R.fit.zeta, fd.observation, fd.motion);
   if (R.trained) {
-    // Under decimation the network trains on the input less what the physical model on the rows
-    // misses of the anti-alias filter (preprocess/observation.hpp), i.e. on what the filtered
-    // physical model leaves.
-    const VectorX<double> c = observation_correction(ff.model, R.fit.zeta, fd.observation, fd.motion);
-    const FitData corrected = fd.observation ? detail::with_input_corrected(fd, c) : FitData{};
+    // The network trains on the input less c_fit, i.e. on what the filtered physical model leaves.
+    const FitData corrected = fd.observation ? detail::with_input_corrected(fd, c_fit) : FitData{};
     R.training = train_network(ff, o, fd.observation ? corrected : fd, split,
                                o.fix_mass ? Entry::structurally_free() : std::vector<int>{});
   }
@@ -720,8 +720,7 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   R.observation_correction = faded_observation_correction(ff, R.share, fd.observation, fd.motion);
   if (fd.observation) {
     R.out.f_M += R.observation_correction, R.out.f += R.observation_correction;
-    const VectorX<double> cp = observation_correction(R.phys.model, R.phys.zeta, fd.observation, fd.motion);
-    R.out_phys.f_M += cp, R.out_phys.f += cp;
+    R.out_phys.f_M += c_fit, R.out_phys.f += c_fit;
   }
   json::Value r = fit_report(o, fd, split, R);
   write_fit_outputs(o, fd, split, R, r);
