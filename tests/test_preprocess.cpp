@@ -306,6 +306,15 @@ TEST_CASE("decimation: the model's columns are decimated like the input (paralle
   INFO("rms with the correction " << rms(e) << ", without " << rms(e_rows));
   CHECK(rms(e) < 0.01);
   CHECK(rms(e_rows) > 3 * rms(e));
+  // The model-based cut-off search scores a decimated record the same way: its cross-validated
+  // residual is the observed residual's level, where the rows alone leave the friction step's bias.
+  const double cv = physical_validation_score(model, z0)(r);
+  PreparedRecord rows_only = r;
+  rows_only.observation = {};
+  const double cv_rows = physical_validation_score(model, z0)(rows_only);
+  INFO("cross-validated rms through the map " << cv << ", on the rows alone " << cv_rows);
+  CHECK(cv < 1.2 * rms(e));
+  CHECK(cv_rows > 2 * cv);
 }
 
 TEST_CASE("preprocessing options: JSON round trip, resolved choices reproduce the samples", "[preprocess][json]") {

@@ -192,7 +192,8 @@ ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptio
 // fold j holds out every block b with b % folds == j and fits on the others, so every sample is
 // held out once and the pooled RMS averages over the whole record (one held-out fold alone is
 // dominated by the few events it happens to contain, e.g. the starts and stops of point-to-point
-// moves). Contiguous blocks keep the filter's smoothing from leaking across. At most
+// moves). Contiguous blocks keep the filter's smoothing from leaking across. A decimated record is
+// fitted through its observation map, as pgnn fit fits it. At most
 // max_fit_samples are used per fit and per fold's validation (evenly thinned), so a long record
 // stays cheap.
 template <class Base>
@@ -220,8 +221,15 @@ struct PhysicalValidationScore {
       const std::vector<Index> tr_rows = thin(tr), va_rows = thin(va);
       const Motion<double> mt = select_rows(r.motion, tr_rows), mv = select_rows(r.motion, va_rows);
       const VectorX<double> ut = select_rows(r.input, tr_rows), uv = select_rows(r.input, va_rows);
-      const PhysicalFit<double> f = starting_fit(model, mt, ut, zeta0, fit_options);  // robust start (roll axis)
-      const VectorX<double> e = model.evaluate(mv, f.zeta) - uv;
+      // A decimated record is fitted and predicted as pgnn fit does: the model through the record's
+      // observation map (parallel decimation), not on the rows alone.
+      PhysicalFitOptions<double> fo = fit_options;
+      if (r.observation) fo.observation = select_observed_rows(r.observation, tr_rows);
+      const PhysicalFit<double> f = starting_fit(model, mt, ut, zeta0, fo);  // robust start (roll axis)
+      const VectorX<double> pred =
+          r.observation ? select_observed_rows(r.observation, va_rows).apply(model.evaluate(r.observation.full, f.zeta))
+                        : model.evaluate(mv, f.zeta);
+      const VectorX<double> e = pred - uv;
       sse += e.squaredNorm(), count += e.size();
     }
     return std::sqrt(sse / double(count));

@@ -228,12 +228,8 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     r.time = Eigen::Map<const VectorX<double>>(tk.data(), Index(tk.size()));
   } else {
     std::size_t settle = o.filter_order > 0 ? settling_samples(flt, 1e-3) : 0;
+    const signal::SosFilter aa = dec > 1 ? detail::anti_alias_filter(dec) : signal::SosFilter{};
     if (dec > 1) {
-      const signal::SosFilter aa = detail::anti_alias_filter(dec);
-      if (!(0.8 * fs / 2 / dec > r.cutoff_hz) && o.filter_order > 0)
-        r.warnings.push_back(src + ": decimation by " + std::to_string(dec) + ": its anti-alias filter (" +
-                             json::detail::format_number(0.4 * fs / dec) + " Hz) is below the derivative cut-off " +
-                             json::detail::format_number(r.cutoff_hz) + " Hz and sets the bandwidth");
       r.observation.full = Motion<double>{detail::pick(q, 0, n, 1), detail::pick(qd, 0, n, 1), detail::pick(qdd, 0, n, 1)};
       q = filtfilt_settled(aa, q), qd = filtfilt_settled(aa, qd), qdd = filtfilt_settled(aa, qdd);
       if (!u.empty()) u = filtfilt_settled(aa, u);
@@ -241,7 +237,6 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     }
     b = e = o.edge_samples >= 0 ? std::size_t(o.edge_samples) : settle + 2;
     if (dec > 1) {
-      const signal::SosFilter aa = detail::anti_alias_filter(dec);
       r.observation.apply = [aa, b, e, step, n](const VectorX<double>& x) {
         if (std::size_t(x.size()) != n)
           throw Error("observation map: expected a full-rate column of " + std::to_string(n) + " samples");
@@ -387,9 +382,17 @@ inline json::Value PreparedRecord::describe() const {
     t["resampled"] = time_report.resampled;
     j["time_grid"] = t;
   }
-  j["filter"] = options.filter_order > 0 ? json::Value("Butterworth low-pass, order " + std::to_string(options.filter_order) +
-                                                       ", cut-off " + json::detail::format_number(cutoff_hz) + " Hz, zero-phase")
-                                         : json::Value("none");
+  std::string filter = options.filter_order > 0 ? "Butterworth low-pass, order " + std::to_string(options.filter_order) +
+                                                      ", cut-off " + json::detail::format_number(cutoff_hz) + " Hz, zero-phase"
+                                                : std::string("none");
+  // Above the anti-alias filter of --decimate the derivative filter does not set the rows' bandwidth.
+  // No error: the model's columns are filtered like the input, and the model-based cut-off often
+  // lands there (EMPS: docs/preprocessing.md).
+  const double aa_hz = sample_time > 0 && options.decimate > 1 ? 0.4 / sample_time / options.decimate : 0;
+  if (options.filter_order > 0 && options.preset != "idim-ls" && aa_hz > 0 && !(aa_hz > cutoff_hz))
+    filter += "; the decimation's anti-alias filter (" + json::detail::format_number(aa_hz) +
+              " Hz) is lower and sets the rows' bandwidth";
+  j["filter"] = filter;
   j["cutoff_hz"] = cutoff_hz;
   j["cutoff_reason"] = cutoff_reason;
   j["derivatives"] = options.preset == "idim-ls" ? "diffcent (qd = diffcent(q), qdd = diffcent(qd))"
