@@ -152,7 +152,9 @@ std::string real_records(const std::string& emps) {
       const VectorX<double> z0 = VectorX<double>::Zero(4);
       const MatrixX<double> X =
           published ? rec.observation.columns(base.jacobian(rec.observation.full, z0)) : base.jacobian(rec.m, z0);
-      const auto f = discovery::detail::linear_fit<double>(X, rec.u, z0, {});
+      PhysicalFitOptions<double> fo;
+      if (published) fo.observation = rec.observation;
+      const auto f = fit_physical(base, rec.m, rec.u, z0, fo);
       md << "| " << (published ? "published: decimate() on u and every column" : "every 10th row (no decimation filter)") << " | "
          << rec.u.size() << " | " << f.zeta(0) << " | " << f.zeta(1) << " | " << f.zeta(2) << " | " << f.zeta(3) << " | "
          << 100 * (rec.u - X * f.zeta).norm() / rec.u.norm() << " % |\n";
@@ -226,7 +228,7 @@ struct Scenario {
   std::vector<int> fixed;
   std::vector<std::string> expect;   // the exact set of names expected
   std::vector<EffectKind> left_out;  // library gap: kinds removed from the candidate set
-  std::string gap_variable;          // library gap: the variable the residual depends on
+  std::string gap_variable;          // library gap: the variable the residual depends on (q*qdd: h(q) qdd)
 };
 
 struct FamilyResult {
@@ -259,9 +261,13 @@ VectorX<double> with_rms(VectorX<double> x, double rms) {
 
 // Encoder of 2^16 counts per revolution.
 constexpr double kQuantum = 6.283185307179586 / 65536;
-std::vector<double> quantised(const VectorX<double>& q) {
+// The closed-loop families' encoder: 20 bits per turn. With the 16-bit one the loop feeds so much
+// quantisation into the logged input (15.5x the disturbance) that effects sized at 3x the log's noise
+// made the plant impossible (M + J(q) < 0, viscous friction negative in one direction).
+constexpr double kFineQuantum = 6.283185307179586 / 1048576;
+std::vector<double> quantised(const VectorX<double>& q, double quantum = kQuantum) {
   std::vector<double> out(std::size_t(q.size()));
-  for (Index k = 0; k < q.size(); ++k) out[std::size_t(k)] = kQuantum * std::round(q(k) / kQuantum);
+  for (Index k = 0; k < q.size(); ++k) out[std::size_t(k)] = quantum * std::round(q(k) / quantum);
   return out;
 }
 
@@ -316,7 +322,7 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
     VectorX<double> logged(ref.size());
     double d = so.noise_std * rng.normal();
     const LoopController<double> loop = [&](Index k, double q) {
-      const double u = pid(k, kQuantum * std::round(q / kQuantum));
+      const double u = pid(k, kFineQuantum * std::round(q / kFineQuantum));
       logged(k) = u;
       d = so.noise_ar * d + innov * rng.normal();
       return u + d;
@@ -324,7 +330,7 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
     const auto sim = simulate_model_loop(plant, zeta, ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
     Scenario out;
     out.fixed = sc.fixed;
-    measured_position(out, quantised(sim.q), logged, so.Ts);
+    measured_position(out, quantised(sim.q, kFineQuantum), logged, so.Ts);
     return out;
   };
   if (!h.empty()) {
@@ -476,8 +482,9 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
                                 : (i == 1 ? EffectKind::position_ripple : EffectKind::configuration_dependent_inertia);
     h.push_back(pick_single(i == 0 ? 3 : (i == 1 ? 4 : 5), 3.0));
     sc.left_out = {k};
+
     if (k == EffectKind::one_sided_spring) sc.left_out.push_back(EffectKind::cubic_stiffness);  // the nearest spring kinds too
-    sc.gap_variable = i == 2 ? "qdd" : "q";
+    sc.gap_variable = i == 2 ? "q*qdd" : "q";                                                   // the inertia term is h(q) qdd
   } else if (family == "gap: position bump") {
     const Motion<double> m = motion();
     const double lo = m.q.minCoeff(), hi = m.q.maxCoeff();
@@ -522,18 +529,28 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
     fr.any += !got.empty();
     fr.exact += a == b;
     fr.gap_any += rep.gap.found;
-    fr.gap_right += rep.gap.found && rep.gap.variable == sc.gap_variable;
+    const std::string gap = rep.gap.factor.empty() ? rep.gap.variable : rep.gap.variable + "*" + rep.gap.factor;
+    fr.gap_right += rep.gap.found && gap == sc.gap_variable;
     fr.stacked += got.size() >= 3 && fr.is_gap;
-    if (a != b || (fr.is_gap && !(rep.gap.found && rep.gap.variable == sc.gap_variable))) {
+    if (a != b || (fr.is_gap && !(rep.gap.found && gap == sc.gap_variable))) {
       log << family << " seed " << base + std::uint64_t(s) << ": expected {";
       for (const auto& x : b) log << x << " ";
       log << "} got {";
       for (const auto& x : a) log << x << " ";
-      log << "}" << (rep.gap.found ? " gap " + rep.gap.variable : "") << "; stop: " << rep.stop << "\n";
+      log << "}" << (rep.gap.found ? " gap " + gap : "")
+          << (fr.is_gap ? " (expected gap " + sc.gap_variable +
+                              (sc.left_out.empty() ? "" : std::string(", ") + effect_name(sc.left_out[0])) + ")"
+                        : "")
+          << "; stop: " << rep.stop << "\n";
       if (std::getenv("PGNN_EVAL_TRACE")) {  // the decisions behind a miss
         for (const auto& e : rep.effects)
           log << "    named " << e.name << " share " << e.share << " held-out z " << e.heldout_z << "\n";
         for (const auto& e : rep.rejected) log << "    rejected " << e.name << ": " << e.rejected_because << "\n";
+        if (fr.is_gap) {
+          log << "    gap scores (critical " << rep.gap.z_critical << "):";
+          for (const auto& [v, z] : rep.gap.scores) log << " " << v << " " << z;
+          log << "\n";
+        }
         for (const auto& e : rep.not_identifiable) log << "    not identifiable " << e.name << " (" << e.absorbed_by << ")\n";
         for (const auto& e : rep.weakly_identifiable) log << "    weak " << e.name << " " << e.outside_fraction << "\n";
         for (const auto& st : rep.steps) {
@@ -569,9 +586,9 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
                                              "gap: kind left out",
                                              "gap: position bump"};
   std::ostringstream md, log;
-  md << "| family | runs | exact set | anything named | null false alarms (CP 95 % upper) | gap reported, right variable | >= 3 "
-        "partial effects |\n"
-        "|---|---|---|---|---|---|---|\n";
+  md << "| family | runs | exact set | anything named | null false alarms (CP 95 % upper) | gap reported | gap reported, right "
+        "variable | >= 3 partial effects |\n"
+        "|---|---|---|---|---|---|---|---|\n";
   for (const auto& f : families) {
     if (!only.empty() && f.find(only) == std::string::npos) continue;
     const bool is_null = f.rfind("null", 0) == 0;
@@ -581,11 +598,11 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
     const FamilyResult r = run_family(f, n, base, quick, log);
     char buf[400];
     std::snprintf(
-        buf, sizeof buf, "| %s | %d | %.1f %% | %.1f %% | %s | %s | %s |\n", f.c_str(), r.runs, 100.0 * r.exact / r.runs,
-        100.0 * r.any / r.runs,
+        buf, sizeof buf, "| %s | %d | %.1f %% | %.1f %% | %s | %.1f %% | %s | %s |\n", f.c_str(), r.runs,
+        100.0 * r.exact / r.runs, 100.0 * r.any / r.runs,
         is_null ? (std::to_string(r.any) + " (" + std::to_string(100 * cp_upper(r.any, r.runs)).substr(0, 5) + " %)").c_str()
                 : "",
-        r.is_gap ? (std::to_string(100 * r.gap_right / r.runs) + " %").c_str() : "",
+        100.0 * r.gap_any / r.runs, r.is_gap ? (std::to_string(100 * r.gap_right / r.runs) + " %").c_str() : "",
         r.is_gap ? std::to_string(r.stacked).c_str() : "");
     md << buf;
     std::printf("%s", buf);

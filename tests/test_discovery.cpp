@@ -263,7 +263,9 @@ TEST_CASE("discovery: EMPS parallel decimation reproduces the published IDIM-LS 
   REQUIRE(rec.u.size() == 2480);                 // decimate(., 10) of samples 50..24841
   const AugmentedModel<LinearAxisModeld> model;  // v_eps = 0: exact sign
   const MatrixX<double> X = rec.observation.columns(model.jacobian(rec.observation.full, VectorX<double>::Zero(4)));
-  const auto fit = discovery::detail::linear_fit<double>(X, rec.u, VectorX<double>::Zero(4), {});
+  PhysicalFitOptions<double> fo;
+  fo.observation = rec.observation;
+  const auto fit = fit_physical(model, rec.m, rec.u, VectorX<double>::Zero(4), fo);
   const double rel = (rec.u - X * fit.zeta).norm() / rec.u.norm();
   INFO("M = " << fit.zeta(0) << ", Fv = " << fit.zeta(1) << ", Fc = " << fit.zeta(2) << ", offset = " << fit.zeta(3)
               << ", rel = " << rel);
@@ -275,7 +277,7 @@ TEST_CASE("discovery: EMPS parallel decimation reproduces the published IDIM-LS 
   // Subsampling every 10th row instead (no decimation filter) leaves the force noise above 40 Hz in.
   const PreprocessedRecord sub = emps_record(log);
   const MatrixX<double> Xs = model.jacobian(sub.m, VectorX<double>::Zero(4));
-  const auto fs = discovery::detail::linear_fit<double>(Xs, sub.u, VectorX<double>::Zero(4), {});
+  const auto fs = fit_physical(model, sub.m, sub.u, VectorX<double>::Zero(4));
   CHECK((sub.u - Xs * fs.zeta).norm() / sub.u.norm() > rel + 0.001);
 }
 

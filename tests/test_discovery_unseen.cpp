@@ -217,6 +217,64 @@ TEST_CASE("not in the library: a kind left out of the candidates is reported wit
   CHECK(library_gap_csv(rep.gap).find("q,mean,lower,upper") == 0);
 }
 
+// White-ish residual of std 0.05 plus a term, over a multi-sine motion (the library-gap analysis
+// alone, without the loop).
+VectorX<double> gap_residual(const VectorX<double>& term, std::uint64_t seed) {
+  SplitMix64 rng(seed);
+  VectorX<double> r = term;
+  for (Index k = 0; k < r.size(); ++k) r(k) += 0.05 * rng.normal();
+  return r;
+}
+
+TEST_CASE("not in the library: an inertia that changes with position is a shape of q times qdd") {
+  SyntheticOptions so;
+  so.samples = 6000;
+  const Motion<double> m = multisine_motion(so);
+  // J(q) qdd with J(q) = 0.4 (1 + cos 2q): binned against q alone or qdd alone it is a blur of the
+  // two; as h(q) qdd the bins estimate J itself.
+  const auto J = [](double q) { return 0.4 * (1 + std::cos(2 * q)); };
+  VectorX<double> term(m.size());
+  for (Index k = 0; k < m.size(); ++k) term(k) = J(m.q(k)) * m.qdd(k);
+  const LibraryGap g = library_gap(gap_residual(term, 7), m);
+  INFO(g.message());
+  REQUIRE(g.found);
+  CHECK(g.variable == "q");
+  CHECK(g.factor == "qdd");
+  REQUIRE(g.bins.size() == 16);
+  int inside = 0;
+  for (const auto& b : g.bins) inside += std::abs(b.mean - J(b.centre)) < b.half_width + 0.1 * 0.8;
+  CHECK(inside >= 14);  // the bins are J(q) at their centres (0.8: J's range), not a mean residual
+  CHECK(g.message().find("times qdd") != std::string::npos);
+  // A spring, a function of q alone, stays a shape of q.
+  VectorX<double> spring(m.size());
+  for (Index k = 0; k < m.size(); ++k) spring(k) = 0.15 * std::sin(3 * m.q(k));
+  const LibraryGap gs = library_gap(gap_residual(spring, 8), m);
+  INFO(gs.message());
+  REQUIRE(gs.found);
+  CHECK(gs.variable == "q");
+  CHECK(gs.factor.empty());
+}
+
+TEST_CASE("not in the library: a significant but small leftover is not a missing kind") {
+  SyntheticOptions so;
+  so.samples = 20000;
+  const Motion<double> m = multisine_motion(so);
+  VectorX<double> shape(m.size());
+  for (Index k = 0; k < m.size(); ++k) shape(k) = std::sin(3 * m.q(k));
+  shape /= std::sqrt(shape.squaredNorm() / double(shape.size()));
+  // RMS 0.3 noise std: over 20 000 samples clearly significant, but it explains about 8 % of the
+  // residual, below the 20 % an added effect must explain too.
+  const LibraryGap small = library_gap(gap_residual(0.015 * shape, 9), m);
+  INFO(small.message() << " z " << small.z << " share " << small.share);
+  CHECK(small.z > small.z_critical);
+  CHECK(small.share < 0.2);
+  CHECK(!small.found);
+  const LibraryGap large = library_gap(gap_residual(0.15 * shape, 9), m);
+  INFO(large.message());
+  CHECK(large.found);
+  CHECK(large.share > 0.5);
+}
+
 TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a linear spring and a cubic") {
   // A pure cubic (q / q0)^3 (the evaluation's "hardening spring" family, seed 1001 of its tuning
   // range): the one-column linear spring scores higher per amplitude and is named first; the cubic

@@ -269,7 +269,9 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     json::Value g = json::Value::object(), bins = json::Value::array();
     g["message"] = rep.gap.message();
     g["variable"] = rep.gap.variable;
+    g["factor"] = rep.gap.factor;  // "" or the variable the shape multiplies (bins then hold h)
     g["z"] = rep.gap.z;
+    g["share"] = rep.gap.share;
     for (const auto& b : rep.gap.bins) {
       json::Value x = json::Value::object();
       x["centre"] = b.centre;
@@ -352,7 +354,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       f.name = "discover_not_in_library";
       f.title = "Residual not explained by the library";
       f.xlabel = rep.gap.variable == "sign_qd" ? "qd" : rep.gap.variable;
-      f.ylabel = "mean residual";
+      f.ylabel = rep.gap.factor.empty() ? "mean residual" : "h, the residual per unit " + rep.gap.factor;
       f.columns = {f.xlabel, "mean", "lower", "upper"};
       f.data.assign(4, VectorX<double>(Index(rep.gap.bins.size())));
       for (std::size_t i = 0; i < rep.gap.bins.size(); ++i) {

@@ -161,55 +161,6 @@ inline double heldout_z(const std::vector<double>& delta, const std::vector<doub
   return var > 0 ? num / std::sqrt(var) : (num > 0 ? 1e300 : 0.0);
 }
 
-// Least squares of u on the columns X (free columns only; the others keep z0), as fit_physical
-// reports it: zeta, standard errors (0 where fixed), rss. Throws pgnn::Error when the free columns
-// are rank deficient. For models linear in their parameters under an ObservationMap.
-template <class S>
-PhysicalFit<S> linear_fit(const MatrixX<S>& X, const VectorX<S>& u, const VectorX<S>& z0, const std::vector<int>& fixed) {
-  std::vector<int> fr;
-  for (int i = 0; i < int(z0.size()); ++i)
-    if (std::find(fixed.begin(), fixed.end(), i) == fixed.end()) fr.push_back(i);
-  VectorX<S> y = u;
-  for (int i : fixed) y -= X.col(i) * z0(i);
-  MatrixX<S> A(X.rows(), Index(fr.size()));
-  VectorX<S> nrm(A.cols());
-  for (std::size_t c = 0; c < fr.size(); ++c) {
-    A.col(Index(c)) = X.col(fr[c]);
-    nrm(Index(c)) = A.col(Index(c)).norm();
-    if (nrm(Index(c)) > S(0)) A.col(Index(c)) /= nrm(Index(c));
-  }
-  PhysicalFit<S> f;
-  f.zeta = z0;
-  f.std_error = VectorX<S>::Zero(z0.size());
-  f.samples = X.rows();
-  if (A.cols() > 0) {
-    Eigen::ColPivHouseholderQR<MatrixX<S>> qr(A);
-    qr.setThreshold(S(1e-10));
-    if (qr.rank() < A.cols()) throw Error("linear_fit: the free columns are rank deficient");
-    const VectorX<S> b = qr.solve(y);
-    const MatrixX<S> Rinv = qr.matrixR()
-                                .topLeftCorner(A.cols(), A.cols())
-                                .template triangularView<Eigen::Upper>()
-                                .solve(MatrixX<S>::Identity(A.cols(), A.cols()));
-    const MatrixX<S> cov = qr.colsPermutation() * (Rinv * Rinv.transpose()) * qr.colsPermutation().transpose();
-    const VectorX<S> r = y - A * b;
-    f.rss = r.squaredNorm();
-    const S sigma2 = f.rss / S(std::max<Index>(1, A.rows() - A.cols()));
-    for (std::size_t c = 0; c < fr.size(); ++c) {
-      f.zeta(fr[c]) = b(Index(c)) / nrm(Index(c));
-      f.std_error(fr[c]) = std::sqrt(sigma2 * cov(Index(c), Index(c))) / nrm(Index(c));
-    }
-  } else {
-    f.rss = y.squaredNorm();
-  }
-  f.rms = std::sqrt(f.rss / S(std::max<Index>(1, X.rows())));
-  return f;
-}
-
-}  // namespace detail
-
-namespace detail {
-
 // What the loop works on: the record, its split, the options, and how a model is evaluated, fitted
 // and confirmed on it (through the observation map when one is set).
 template <class Base>
@@ -248,9 +199,11 @@ struct LoopContext {
   PhysicalFit<S> fit(const Model& md, const VectorX<S>& z0, const std::vector<int>& fx) const {
     PhysicalFitOptions<S> fo = opt.fit;
     fo.fixed = fx;
-    if (!observed()) return fit_physical(md, mtr, utr, z0, fo);
-    if (md.num_nonlinear() > 0) PGNN_THROW("discover: an observation map needs a model linear in its parameters");
-    return linear_fit<S>(select_rows(tangent(md, z0), split.train), utr, z0, fx);
+    if (observed()) {
+      if (md.num_nonlinear() > 0) PGNN_THROW("discover: an observation map needs a model linear in its parameters");
+      fo.observation = select_observed_rows(opt.observation, split.train);
+    }
+    return fit_physical(md, mtr, utr, z0, fo);
   }
   double simulation_error(const Model& md, const VectorX<S>& z) const {
     if (!simulation) return double(NAN);

@@ -1,13 +1,16 @@
 #pragma once
 // "Not in the library": when the discovery loop ends with a localised residual that no candidate
 // explains, say which variable it depends on and estimate its shape without a parametric form.
-// The training residual is binned (quantile bins) against q, qd, qdd, sign(qd) and time; in each
-// bin the mean has the standard error sqrt(min(sigma^2, V / n)) (V the noise's long-run variance,
-// as in localisation.hpp). Per variable, sum_b mean_b^2 / se_b^2 is chi-square with `bins` degrees
-// of freedom under noise alone (Wilson-Hilferty normal score); the variable with the largest score
-// is the one the residual depends on, and the gap is reported when that score exceeds the
-// Bonferroni quantile at alpha over the variables. The binned means with confidence bands are what
-// a user needs to write a UserEffect.
+// The training residual is binned (quantile bins) against q, qd, qdd, sign(qd) and time, and as a
+// shape of q times qdd, qd or sign(qd) (h(q) qdd is an inertia that changes with position: binned
+// against q or qdd alone it is a blur of both). In each bin the mean (or, with a factor w, the least-
+// squares h_b of r = h_b w) has the standard error sqrt(min(sigma^2, V / n)) (sqrt(V / sum w^2)),
+// V the noise's long-run variance as in localisation.hpp. Per form, sum_b mean_b^2 / se_b^2 is
+// chi-square with `bins` degrees of freedom under noise alone (Wilson-Hilferty normal score); the
+// form with the largest score is the one the residual depends on. The gap is reported when that
+// score exceeds the Bonferroni quantile at alpha over the forms and the binned shape explains at
+// least min_share of the residual's energy. The binned shape with confidence bands is what a user
+// needs to write a UserEffect.
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -33,23 +36,29 @@ struct GapOptions {
   double alpha = 0.01;       // family-wise over the variables
   double confidence = 0.95;  // of the bands
   int closest = 3;           // closest library kinds reported
+  // Materiality, as for an added effect (NamingOptions::min_share): the binned shape must explain this
+  // share of the residual's energy. A significant but small leftover (a named effect's shape a little
+  // off) is not a missing kind.
+  double min_share = 0.2;
 };
 
 struct LibraryGap {
   bool found = false;
   std::string variable;  // q | qd | qdd | sign_qd | time (the strongest dependence)
+  std::string factor;    // "" or qdd | qd | sign_qd: the residual is h(variable) * factor, bins hold h
   double z = 0;          // its normal score
   double z_critical = 0;
   std::vector<std::pair<std::string, double>> scores;   // every variable's normal score
   std::vector<GapBin> bins;                             // the residual's shape against `variable`
   std::vector<std::pair<std::string, double>> closest;  // library kinds by share of the residual they explain
   double residual_rms = 0, noise_std = 0;
+  double share = 0;  // of the residual's energy the binned shape explains
   std::string message() const {
     if (!found) return "";
     std::ostringstream os;
     os.precision(3);
     os << "not in the library: a residual of RMS " << residual_rms << " (noise std " << noise_std << ") depends on " << variable
-       << " (z = " << z << ")";
+       << (factor.empty() ? "" : " times " + factor) << " (z = " << z << ")";
     if (!closest.empty()) {
       os << "; closest kinds:";
       for (std::size_t i = 0; i < closest.size(); ++i)
@@ -81,7 +90,10 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
   g.noise_std = ne.sigma;
   g.residual_rms = std::sqrt(double(r.squaredNorm()) / double(n));
   const double s2 = ne.sigma * ne.sigma, lrv = std::max(ne.lrv, s2);
-  auto bin_stats = [&](auto value, int nb, std::vector<GapBin>* out) {
+  // Per quantile bin of value: the mean residual, or with a factor w the bin's coefficient h_b of
+  // r = h_b w (least squares, standard error sqrt(V / sum w^2)).
+  auto bin_stats = [&](const std::function<double(Index)>& value, const std::function<double(Index)>& factor, int nb,
+                       std::vector<GapBin>* out, double* explained = nullptr) {
     std::vector<std::pair<double, Index>> v;
     for (Index k = 0; k < n; ++k) v.push_back({value(k), k});
     std::sort(v.begin(), v.end());
@@ -91,10 +103,17 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
     for (int b = 0; b < nb; ++b) {
       const std::size_t a = v.size() * std::size_t(b) / std::size_t(nb), e = v.size() * std::size_t(b + 1) / std::size_t(nb);
       if (e <= a) continue;
-      double s = 0;
-      for (std::size_t i = a; i < e; ++i) s += double(r(v[i].second));
-      const double cnt = double(e - a), mean = s / cnt, se = std::sqrt(std::min(s2, lrv / cnt));
+      double s = 0, ww = 0;
+      for (std::size_t i = a; i < e; ++i) {
+        const double w = factor ? factor(v[i].second) : 1.0;
+        s += w * double(r(v[i].second));
+        ww += w * w;
+      }
+      if (!(ww > 0)) continue;
+      const double cnt = double(e - a), mean = s / ww;
+      const double se = factor ? std::sqrt(lrv / ww) : std::sqrt(std::min(s2, lrv / cnt));
       stat += se > 0 ? mean * mean / (se * se) : 0.0;
+      if (explained) *explained += s * mean;  // (sum r w)^2 / sum w^2
       ++used;
       if (out) out->push_back({v[a].first, v[e - 1].first, v[(a + e) / 2].first, Index(e - a), mean, zc * se});
     }
@@ -102,28 +121,40 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
   };
   auto sgn = [&](Index k) { return m.qd(k) > S(0) ? 1.0 : (m.qd(k) < S(0) ? -1.0 : 0.0); };
   struct Var {
-    std::string name;
-    std::function<double(Index)> value;
+    std::string name;    // the variable the shape is a function of
+    std::string factor;  // "" or the variable it multiplies (h(q) qdd: a configuration-dependent inertia)
+    std::function<double(Index)> value, weight;
     int bins;
   };
-  const std::vector<Var> vars = {{"q", [&](Index k) { return double(m.q(k)); }, o.bins},
-                                 {"qd", [&](Index k) { return double(m.qd(k)); }, o.bins},
-                                 {"qdd", [&](Index k) { return double(m.qdd(k)); }, o.bins},
-                                 {"sign_qd", sgn, 2},
-                                 {"time", [](Index k) { return double(k); }, o.bins}};
+  const auto q = [&](Index k) { return double(m.q(k)); };
+  const auto qd = [&](Index k) { return double(m.qd(k)); };
+  const auto qdd = [&](Index k) { return double(m.qdd(k)); };
+  const std::vector<Var> vars = {{"q", "", q, {}, o.bins},
+                                 {"qd", "", qd, {}, o.bins},
+                                 {"qdd", "", qdd, {}, o.bins},
+                                 {"sign_qd", "", sgn, {}, 2},
+                                 {"time", "", [](Index k) { return double(k); }, {}, o.bins},
+                                 {"q", "qdd", q, qdd, o.bins},
+                                 {"q", "qd", q, qd, o.bins},
+                                 {"q", "sign_qd", q, sgn, o.bins}};
   int best = -1;
   for (std::size_t i = 0; i < vars.size(); ++i) {
-    const double z = bin_stats(vars[i].value, vars[i].bins, nullptr);
-    g.scores.push_back({vars[i].name, z});
+    const double z = bin_stats(vars[i].value, vars[i].weight, vars[i].bins, nullptr);
+    g.scores.push_back({vars[i].factor.empty() ? vars[i].name : vars[i].name + "*" + vars[i].factor, z});
     if (best < 0 || z > g.scores[std::size_t(best)].second) best = int(i);
   }
-  g.variable = vars[std::size_t(best)].name;
+  const Var& bv = vars[std::size_t(best)];
+  g.variable = bv.name;
+  g.factor = bv.factor;
   g.z = g.scores[std::size_t(best)].second;
   g.z_critical = detail::normal_quantile(1 - o.alpha / double(vars.size()));
-  g.found = g.z > g.z_critical;
+  double explained = 0;
+  bin_stats(bv.value, bv.weight, bv.bins, nullptr, &explained);
+  g.share = r.squaredNorm() > S(0) ? explained / double(r.squaredNorm()) : 0.0;
+  g.found = g.z > g.z_critical && g.share >= o.min_share;
   // The shape is shown against the variable itself (sign_qd: against qd, where the step is visible).
-  const auto& shown = g.variable == "sign_qd" ? vars[1] : vars[std::size_t(best)];
-  bin_stats(shown.value, shown.bins, &g.bins);
+  if (bv.name == "sign_qd") bin_stats(qd, {}, bv.bins, &g.bins);
+  else bin_stats(bv.value, bv.weight, bv.bins, &g.bins);
   std::sort(closest.begin(), closest.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
   if (closest.size() > std::size_t(o.closest)) closest.resize(std::size_t(o.closest));
   g.closest = std::move(closest);
@@ -144,8 +175,10 @@ inline std::string library_gap_csv(const LibraryGap& g) {
 inline std::string library_gap_gnuplot(const LibraryGap& g, const std::string& csv, const std::string& png) {
   std::ostringstream os;
   os << "set datafile separator ','\nset terminal pngcairo size 800,500\nset output '" << png << "'\n"
-     << "set title 'Residual not explained by the library, against " << g.variable << "'\nset xlabel '"
-     << (g.variable == "sign_qd" ? std::string("qd") : g.variable) << "'\nset ylabel 'mean residual'\nset grid\n"
+     << "set title 'Residual not explained by the library, against " << g.variable
+     << (g.factor.empty() ? "" : " (times " + g.factor + ")") << "'\nset xlabel '"
+     << (g.variable == "sign_qd" ? std::string("qd") : g.variable) << "'\nset ylabel '"
+     << (g.factor.empty() ? std::string("mean residual") : "h, the residual per unit " + g.factor) << "'\nset grid\n"
      << "plot '" << csv << "' using 1:3:4 with filledcurves lc rgb '#c0d0ff' title 'confidence band', \\\n"
      << "     '' using 1:2 with linespoints lc rgb '#0030a0' title 'binned mean', 0 with lines lc rgb 'black' notitle\n";
   return os.str();
