@@ -543,8 +543,11 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
                         : "")
           << "; stop: " << rep.stop << "\n";
       if (std::getenv("PGNN_EVAL_TRACE")) {  // the decisions behind a miss
-        for (const auto& e : rep.effects)
-          log << "    named " << e.name << " share " << e.share << " held-out z " << e.heldout_z << "\n";
+        for (const auto& e : rep.effects) {
+          log << "    named " << e.name << " share " << e.share << " held-out z " << e.heldout_z;
+          for (const auto& a : e.amplitudes) log << " " << a.name << " " << a.value;
+          log << "\n";
+        }
         for (const auto& e : rep.rejected) log << "    rejected " << e.name << ": " << e.rejected_because << "\n";
         if (fr.is_gap) {
           log << "    gap scores (critical " << rep.gap.z_critical << "):";
