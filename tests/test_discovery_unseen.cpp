@@ -253,6 +253,12 @@ TEST_CASE("not in the library: an inertia that changes with position is a shape 
   REQUIRE(gs.found);
   CHECK(gs.variable == "q");
   CHECK(gs.factor.empty());
+  // A friction step depends on sign(qd); its shape is shown against qd, in the usual 16 bins.
+  const LibraryGap gf = library_gap(gap_residual(0.15 * m.qd.unaryExpr([](double v) { return v > 0 ? 1.0 : -1.0; }), 10), m);
+  INFO(gf.message());
+  REQUIRE(gf.found);
+  CHECK(gf.variable == "sign_qd");
+  CHECK(gf.bins.size() == 16);
 }
 
 TEST_CASE("not in the library: a significant but small leftover is not a missing kind") {

@@ -5,12 +5,12 @@
 // shape of q times qdd, qd or sign(qd) (h(q) qdd is an inertia that changes with position: binned
 // against q or qdd alone it is a blur of both). In each bin the mean (or, with a factor w, the least-
 // squares h_b of r = h_b w) has the standard error sqrt(min(sigma^2, V / n)) (sqrt(V / sum w^2)),
-// V the noise's long-run variance as in localisation.hpp. Per form, sum_b mean_b^2 / se_b^2 is
-// chi-square with `bins` degrees of freedom under noise alone (Wilson-Hilferty normal score); the
-// form with the largest score is the one the residual depends on. The gap is reported when that
-// score exceeds the Bonferroni quantile at alpha over the forms and the binned shape explains at
-// least min_share of the residual's energy. The binned shape with confidence bands is what a user
-// needs to write a UserEffect.
+// V the noise's long-run variance as in localisation.hpp; a bin never splits equal values. Per form,
+// sum_b mean_b^2 / se_b^2 is chi-square with `bins` degrees of freedom under noise alone (Wilson-
+// Hilferty normal score). Among the forms significant at the Bonferroni quantile (alpha over the
+// forms), the one explaining the most energy less 2 bins V (Akaike) is the one the residual depends
+// on; the gap is reported when that form's shape explains at least min_share of the residual's
+// energy. The binned shape with confidence bands is what a user needs to write a UserEffect.
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -33,7 +33,7 @@ struct GapBin {
 
 struct GapOptions {
   int bins = 16;
-  double alpha = 0.01;       // family-wise over the variables
+  double alpha = 0.01;       // family-wise over the forms
   double confidence = 0.95;  // of the bands
   int closest = 3;           // closest library kinds reported
   // Materiality, as for an added effect (NamingOptions::min_share): the binned shape must explain this
@@ -100,8 +100,13 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
     double stat = 0;
     int used = 0;
     const double zc = detail::normal_quantile(0.5 + o.confidence / 2);
+    std::size_t next = 0;
     for (int b = 0; b < nb; ++b) {
-      const std::size_t a = v.size() * std::size_t(b) / std::size_t(nb), e = v.size() * std::size_t(b + 1) / std::size_t(nb);
+      // A bin never splits equal values (sign(qd) has two: its bins are the two signs).
+      const std::size_t a = next;
+      std::size_t e = std::max(a, v.size() * std::size_t(b + 1) / std::size_t(nb));
+      while (e > a && e < v.size() && v[e].first == v[e - 1].first) ++e;
+      next = e;
       if (e <= a) continue;
       double s = 0, ww = 0;
       for (std::size_t i = a; i < e; ++i) {
@@ -137,23 +142,31 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
                                  {"q", "qdd", q, qdd, o.bins},
                                  {"q", "qd", q, qd, o.bins},
                                  {"q", "sign_qd", q, sgn, o.bins}};
-  int best = -1;
+  // The form is chosen by the energy it explains less twice what noise alone would (its bins times
+  // the long-run variance: Akaike's penalty, so a flat h(q) sign(qd) does not beat the two bins of
+  // sign(qd) by fitting noise), among the significant ones: normal scores of different degrees of freedom
+  // are not comparable for a strong residual (a friction step scores higher against q's 16 bins
+  // than against sign(qd)'s 2, which explain it exactly).
+  g.z_critical = detail::normal_quantile(1 - o.alpha / double(vars.size()));
+  int best = -1, top = -1;
+  double best_gain = 0;
+  std::vector<double> explained(vars.size(), 0.0);
   for (std::size_t i = 0; i < vars.size(); ++i) {
-    const double z = bin_stats(vars[i].value, vars[i].weight, vars[i].bins, nullptr);
+    const double z = bin_stats(vars[i].value, vars[i].weight, vars[i].bins, nullptr, &explained[i]);
     g.scores.push_back({vars[i].factor.empty() ? vars[i].name : vars[i].name + "*" + vars[i].factor, z});
-    if (best < 0 || z > g.scores[std::size_t(best)].second) best = int(i);
+    if (top < 0 || z > g.scores[std::size_t(top)].second) top = int(i);
+    const double gain = explained[i] - 2 * double(vars[i].bins) * lrv;  // AIC: noise fills each bin with lrv
+    if (z > g.z_critical && (best < 0 || gain > best_gain)) best = int(i), best_gain = gain;
   }
+  if (best < 0) best = top;
   const Var& bv = vars[std::size_t(best)];
   g.variable = bv.name;
   g.factor = bv.factor;
   g.z = g.scores[std::size_t(best)].second;
-  g.z_critical = detail::normal_quantile(1 - o.alpha / double(vars.size()));
-  double explained = 0;
-  bin_stats(bv.value, bv.weight, bv.bins, nullptr, &explained);
-  g.share = r.squaredNorm() > S(0) ? explained / double(r.squaredNorm()) : 0.0;
+  g.share = r.squaredNorm() > S(0) ? explained[std::size_t(best)] / double(r.squaredNorm()) : 0.0;
   g.found = g.z > g.z_critical && g.share >= o.min_share;
   // The shape is shown against the variable itself (sign_qd: against qd, where the step is visible).
-  if (bv.name == "sign_qd") bin_stats(qd, {}, bv.bins, &g.bins);
+  if (bv.name == "sign_qd") bin_stats(qd, {}, o.bins, &g.bins);
   else bin_stats(bv.value, bv.weight, bv.bins, &g.bins);
   std::sort(closest.begin(), closest.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
   if (closest.size() > std::size_t(o.closest)) closest.resize(std::size_t(o.closest));
