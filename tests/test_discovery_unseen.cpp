@@ -253,11 +253,19 @@ TEST_CASE("not in the library: an inertia that changes with position is a shape 
   REQUIRE(gs.found);
   CHECK(gs.variable == "q");
   CHECK(gs.factor.empty());
-  // A friction step depends on sign(qd); its shape is shown against qd, in the usual 16 bins.
+}
+
+TEST_CASE("not in the library: a friction step is a shape of sign(qd), shown against qd") {
+  // Scored against qd's 16 bins it is larger than against sign(qd)'s two; the form is chosen by the
+  // energy it explains (less Akaike's penalty), and the two bins are the two signs.
+  SyntheticOptions so;
+  so.samples = 6000;
+  const Motion<double> m = multisine_motion(so);
   const LibraryGap gf = library_gap(gap_residual(0.15 * m.qd.unaryExpr([](double v) { return v > 0 ? 1.0 : -1.0; }), 10), m);
   INFO(gf.message());
   REQUIRE(gf.found);
   CHECK(gf.variable == "sign_qd");
+  CHECK(gf.factor.empty());
   CHECK(gf.bins.size() == 16);
 }
 

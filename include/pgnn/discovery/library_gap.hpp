@@ -144,9 +144,9 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
                                  {"q", "sign_qd", q, sgn, o.bins}};
   // The form is chosen by the energy it explains less twice what noise alone would (its bins times
   // the long-run variance: Akaike's penalty, so a flat h(q) sign(qd) does not beat the two bins of
-  // sign(qd) by fitting noise), among the significant ones: normal scores of different degrees of freedom
-  // are not comparable for a strong residual (a friction step scores higher against q's 16 bins
-  // than against sign(qd)'s 2, which explain it exactly).
+  // sign(qd) by fitting noise), among the significant ones: normal scores of different degrees of
+  // freedom are not comparable for a strong residual (a friction step scores higher against qd's 16
+  // bins than against sign(qd)'s 2, which explain it exactly).
   g.z_critical = detail::normal_quantile(1 - o.alpha / double(vars.size()));
   int best = -1, top = -1;
   double best_gain = 0;
