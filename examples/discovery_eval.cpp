@@ -557,9 +557,10 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
         for (const auto& e : rep.not_identifiable) log << "    not identifiable " << e.name << " (" << e.absorbed_by << ")\n";
         for (const auto& e : rep.weakly_identifiable) log << "    weak " << e.name << " " << e.outside_fraction << "\n";
         for (const auto& st : rep.steps) {
-          log << "    step: excess " << st.excess() << " of " << st.residual_energy << ";";
+          log << "    step: excess " << st.excess() << " of " << st.residual_energy << ", family critical " << st.family_critical
+              << ";";
           for (const auto& c : st.scores)
-            if (c.score > 0) log << " " << c.name << " (fraction " << c.fraction << ", score " << c.score << ")";
+            if (c.score > 0) log << " " << c.name << " (fraction " << c.fraction << ", z " << c.z << ", score " << c.score << ")";
           log << "\n";
         }
       }

@@ -448,3 +448,78 @@ TEST_CASE("not in the library: null logs report no gap") {
     CHECK_FALSE(rep.gap.found);
   }
 }
+
+TEST_CASE("naming: a ripple explaining most of the residual is named, not passed over for a spring that explains little") {
+  // Asymmetric friction, a position ripple and a one-sided spring of similar size (seeds 16 and 24).
+  // The ripple removes 40-50 % of the residual, but its fraction over its bootstrap median is small
+  // (a slow shape has a wide one), so the family statistic's critical value once passed it over: a
+  // spring explaining 14-16 % was picked, failed parsimony, and nothing was named. A candidate
+  // significant on its own is eligible, and all three are named.
+  for (std::uint64_t seed : {16u, 24u}) {
+    SyntheticOptions so;
+    so.seed = seed;
+    SplitMix64 rng(seed * 31 + 7);
+    const double period = 0.1 + 0.4 * rng.uniform(), q0 = -0.4 - 0.4 * rng.uniform();
+    const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::asymmetric_friction, {0, 0, 0}, {0.5, 0.2}, 0.15, so),
+                                                    scaled(EffectKind::position_ripple, {period, 0, 0}, {1.0, 0.5}, 0.15, so),
+                                                    scaled(EffectKind::one_sided_spring, {q0, -1, 0}, {1.0}, 0.15, so)});
+    DiscoveryOptions<double> opt;
+    opt.naming.replicates = 99;
+    const Rep rep = run(rec, opt);
+    INFO("seed " << seed << ": " << names(rep));
+    std::vector<std::string> got;
+    for (const auto& e : rep.effects) got.push_back(e.name);
+    std::sort(got.begin(), got.end());
+    CHECK(got == std::vector<std::string>{"asymmetric_friction", "one_sided_spring", "position_ripple"});
+    CHECK(rep.heldout_rms_after < 1.15 * so.noise_std);
+  }
+}
+
+TEMPLATE_TEST_CASE("naming: a ripple must repeat over the position range, a bump does not", "[discovery]", float, double) {
+  // A ripple's claim is a shape that repeats over the whole range (cogging, a screw's lead error).
+  // Refitted on each half of the positions, a true ripple keeps its amplitude; a ripple standing in
+  // for a bump at one place has it in one half only.
+  using S = TestType;
+  const Index n = 4000;
+  SplitMix64 rng(11);
+  VectorX<S> q(n), noise(n);
+  for (Index k = 0; k < n; ++k) {
+    q(k) = S(-1 + 2 * rng.uniform());
+    noise(k) = S(0.05 * rng.normal());
+  }
+  MatrixX<S> C(n, 2);
+  for (Index k = 0; k < n; ++k) {
+    const double w = 2 * 3.14159265358979323846 * double(q(k)) / 0.3;
+    C(k, 0) = S(std::sin(w));
+    C(k, 1) = S(std::cos(w));
+  }
+  const VectorX<S> ripple = C * (VectorX<S>(2) << S(0.1), S(0.05)).finished() + noise;
+  CHECK(discovery::detail::repeats_over_range<S>(C, ripple, q, 0.5).empty());
+  VectorX<S> bump(n);
+  for (Index k = 0; k < n; ++k) bump(k) = S(0.3 * std::exp(-std::pow((double(q(k)) - 0.5) / 0.1, 2))) + noise(k);
+  const std::string why = discovery::detail::repeats_over_range<S>(C, bump, q, 0.5);
+  INFO(why);
+  CHECK(why.find("does not repeat over the position range") != std::string::npos);
+}
+
+TEMPLATE_TEST_CASE("naming: a one-sided spring's stiffness holds to the end of the travel, a bump's flank does not",
+                   "[discovery]", float, double) {
+  // A one-sided spring from q0 = 0.2 to the end of the travel keeps its stiffness beyond its median
+  // deflection; the same column fitted to the near flank of a bump at 0.5 loses it past the peak.
+  using S = TestType;
+  const Index n = 4000;
+  SplitMix64 rng(12);
+  VectorX<S> q(n), noise(n), c(n);
+  for (Index k = 0; k < n; ++k) {
+    q(k) = S(-1 + 2 * rng.uniform());
+    noise(k) = S(0.05 * rng.normal());
+    c(k) = q(k) > S(0.2) ? q(k) - S(0.2) : S(0);
+  }
+  const VectorX<S> spring = S(0.5) * c + noise;
+  CHECK(discovery::detail::stiffness_holds<S>(c, spring, 0.75).empty());
+  VectorX<S> bump(n);
+  for (Index k = 0; k < n; ++k) bump(k) = S(0.3 * std::exp(-std::pow((double(q(k)) - 0.6) / 0.2, 2))) + noise(k);
+  const std::string why = discovery::detail::stiffness_holds<S>(c, bump, 0.75);
+  INFO(why);
+  CHECK(why.find("does not hold to the end of the travel") != std::string::npos);
+}

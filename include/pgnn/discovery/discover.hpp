@@ -8,13 +8,14 @@
 // if significant at the family-wise alpha, add the winner through AugmentedModel::add_effect,
 // refit with fit_physical on the training rows, and confirm that the held-out residual drops
 // significantly (one-sided block t-test on the per-sample reduction of the squared error), that it is
-// physically plausible (plausibility.hpp) and that it removes a meaningful share of the residual
-// beyond noise (parsimony). Before every search the shape parameters of the model (sign smoothing,
-// Stribeck velocity, spring onset) are refined, so a second effect never patches the shape of the
-// first. A localised residual left at the end is reported as "not in the library" (library_gap.hpp).
-// The loop stops at the first step where nothing is significant. Both gap views are reported:
-// the equation error u - f_M and, when a loop simulator is given, the simulation error, which then
-// also vetoes an addition that makes it clearly worse (DiscoveryOptions::simulation_worse).
+// physically plausible (plausibility.hpp; a ripple or a spring must also hold over its range) and
+// that it removes a meaningful share of the residual beyond noise (parsimony). Before every search
+// the shape parameters of the model (sign smoothing, Stribeck velocity, spring onset) are refined,
+// so a second effect never patches the shape of the first. A localised residual left at the end is
+// reported as "not in the library" (library_gap.hpp). The loop stops at the first step where nothing
+// is significant. Both gap views are reported: the equation error u - f_M and, when a loop simulator
+// is given, the simulation error, which then also vetoes an addition that makes it clearly worse
+// (DiscoveryOptions::simulation_worse).
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -68,6 +69,8 @@ struct DiscoveryOptions {
   double min_share = 0.2;           // parsimony: share of the residual beyond noise an effect must remove
   double partial_share = 0.5;       // below: a partial match; a run of them must remove this share of its start's excess
   double plausibility_se = 3;       // a physical bound is violated beyond this many standard errors
+  double ripple_repeat = 0.5;       // a ripple's or linear spring's amplitude on each half of the range, relative to the other
+  double spring_holds = 0.75;       // a one-sided spring's stiffness beyond its median deflection, relative to nearer
   double simulation_worse = 0.25;   // with a loop simulator: an addition raising its error by more than this share is not named
   GapOptions gap{};                 // the "not in the library" analysis of the final residual
 };
@@ -480,6 +483,61 @@ struct PartialRun {
   double excess0 = 0, gain = 0;
 };
 
+// A ripple (and a linear spring) claims a shape that repeats over the whole position range: refitted
+// on the lower and on the upper half of the training rows' positions (to the residual with its own
+// part added back), its amplitude must reach min_ratio of the larger one in both halves. One
+// standing in for a shape at one place (a bump) has its amplitude in one half only. Returns "" or
+// why it does not repeat.
+template <class S>
+std::string repeats_over_range(const MatrixX<S>& C, const VectorX<S>& y, const VectorX<S>& q, double min_ratio) {
+  std::vector<S> qs(q.data(), q.data() + q.size());
+  std::nth_element(qs.begin(), qs.begin() + std::ptrdiff_t(qs.size() / 2), qs.end());
+  const S qm = qs[qs.size() / 2];
+  double amp[2] = {0, 0};
+  for (int h = 0; h < 2; ++h) {
+    std::vector<Index> rows;
+    for (Index k = 0; k < q.size(); ++k)
+      if ((q(k) < qm) == (h == 0)) rows.push_back(k);
+    if (Index(rows.size()) <= C.cols()) return "";
+    MatrixX<S> Ch(Index(rows.size()), C.cols());
+    VectorX<S> yh(Index(rows.size()));
+    for (std::size_t i = 0; i < rows.size(); ++i) Ch.row(Index(i)) = C.row(rows[i]), yh(Index(i)) = y(rows[i]);
+    const VectorX<S> a = Ch.colPivHouseholderQr().solve(yh);
+    amp[h] = double(a.norm());
+  }
+  const double lo = std::min(amp[0], amp[1]), hi = std::max(amp[0], amp[1]);
+  if (!(hi > 0) || lo >= min_ratio * hi) return "";
+  return "does not repeat over the position range: fitted on each half of it, its amplitude is " +
+         pgnn::detail::effect_number(amp[0]) + " (lower) and " + pgnn::detail::effect_number(amp[1]) + " (upper)";
+}
+
+// A one-sided spring claims a stiffness that holds from its onset to the end of the travel: refitted
+// on the active rows nearer the onset and on those beyond (split at the median deflection), the
+// stiffness beyond must reach min_ratio of the one near the onset (a smooth onset only makes the
+// outer part stiffer). A spring standing in for the near flank of a bump loses its stiffness
+// beyond the bump's peak. Returns "" or why it does not hold.
+template <class S>
+std::string stiffness_holds(const VectorX<S>& c, const VectorX<S>& y, double min_ratio) {
+  std::vector<double> d;
+  for (Index k = 0; k < c.size(); ++k)
+    if (c(k) != S(0)) d.push_back(std::abs(double(c(k))));
+  if (d.size() < 4) return "";
+  std::nth_element(d.begin(), d.begin() + std::ptrdiff_t(d.size() / 2), d.end());
+  const double dm = d[d.size() / 2];
+  double num[2] = {0, 0}, den[2] = {0, 0};
+  for (Index k = 0; k < c.size(); ++k) {
+    if (c(k) == S(0)) continue;
+    const int h = std::abs(double(c(k))) < dm ? 0 : 1;
+    num[h] += double(c(k)) * double(y(k));
+    den[h] += double(c(k)) * double(c(k));
+  }
+  if (!(den[0] > 0 && den[1] > 0)) return "";
+  const double k_in = num[0] / den[0], k_out = num[1] / den[1];
+  if (!(k_in > 0) || k_out >= min_ratio * k_in) return "";
+  return "its stiffness does not hold to the end of the travel: k = " + pgnn::detail::effect_number(k_in) + " near the onset, " +
+         pgnn::detail::effect_number(k_out) + " beyond";
+}
+
 // implausible: rejected by its physical bound, judged against a model that may still miss
 // another effect biasing its amplitudes; the loop tries it again after the next addition.
 enum class AddOutcome { added, rejected, implausible, stop };
@@ -573,6 +631,16 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   pin.q_hi = double(cx.m.q.maxCoeff());
   pin.tolerance_se = cx.opt.plausibility_se;
   fe.rejected_because = implausible(pin);
+  if (fe.rejected_because.empty() && (cand.kind == EffectKind::position_ripple || cand.kind == EffectKind::linear_spring)) {
+    const MatrixX<S> C = select_rows(MatrixX<S>(cand.generate(cx.m, sc.p)), tr);
+    const VectorX<S> y = select_rows(r_new, tr) + C * nf.zeta.segment(nl_old, cols);
+    fe.rejected_because = repeats_over_range<S>(C, y, cx.mtr.q, cx.opt.ripple_repeat);
+  }
+  if (fe.rejected_because.empty() && cand.kind == EffectKind::one_sided_spring) {
+    const VectorX<S> c = select_rows(MatrixX<S>(cand.generate(cx.m, sc.p)), tr).col(0);
+    const VectorX<S> y = select_rows(r_new, tr) + c * nf.zeta(nl_old);
+    fe.rejected_because = stiffness_holds<S>(c, y, cx.opt.spring_holds);
+  }
   const bool bound_violated = !fe.rejected_because.empty();
   if (fe.rejected_because.empty() && fe.share < cx.opt.min_share)
     fe.rejected_because =

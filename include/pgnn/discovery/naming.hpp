@@ -349,16 +349,18 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
   std::sort(zs.begin(), zs.end());
   res.family_critical = zs[std::min(zs.size() - 1, std::size_t(std::ceil((1 - o.alpha) * double(zs.size()))))];
   if (res.family_p > o.alpha) return res;
-  // Among the candidates significant at the family-wise level, the one that removes the most
-  // error per amplitude beyond what it removes from noise alone (its own 1 - alpha bootstrap
-  // quantile): the simpler effect is named first when a richer one mostly duplicates it.
+  // Something is missing (the family test). Among the candidates significant on their own (above
+  // their own 1 - alpha bootstrap quantile), the one that removes the most error per amplitude beyond
+  // that quantile: the simpler effect is named first when a richer one mostly duplicates it. (Not
+  // the family statistic's critical value: fraction / median is not comparable across shapes; a slow
+  // shape such as a ripple has a wide bootstrap median and fell below it at fractions of 0.4-0.5.)
   int win = -1;
   double best_score = -1e300;
   for (std::size_t c = 0; c < res.scores.size(); ++c) {
     auto& s = res.scores[c];
     if (!s.identifiable) continue;
     s.score = (s.fraction - q_hi[c]) / double(cands[c].columns);
-    if (s.z >= res.family_critical && s.score > best_score) {
+    if (s.score > 0 && s.score > best_score) {
       best_score = s.score;
       win = int(c);
     }
