@@ -523,3 +523,33 @@ TEMPLATE_TEST_CASE("naming: a one-sided spring's stiffness holds to the end of t
   INFO(why);
   CHECK(why.find("does not hold to the end of the travel") != std::string::npos);
 }
+
+TEST_CASE("naming: a position bump is not named as a ripple and a spring; it is not in the library") {
+  // A Gaussian bump in q (seeds 2 and 3): a ripple and a one-sided spring each fit part of it and,
+  // without the range checks (ripple_repeat = 0, spring_holds = -inf), both are named. Neither
+  // holds over its range: nothing is named and the bump is reported against q.
+  for (std::uint64_t seed : {2u, 3u}) {
+    SyntheticOptions so;
+    so.seed = seed;
+    SyntheticRecord rec = make_synthetic(so, {});
+    SplitMix64 rng(seed * 13 + 5);
+    const double qlo = rec.m.q.minCoeff(), r = rec.m.q.maxCoeff() - qlo;
+    const double qb = qlo + r * (0.25 + 0.5 * rng.uniform()), w = r * (0.04 + 0.08 * rng.uniform());
+    VectorX<double> x(rec.m.size());
+    for (Index k = 0; k < x.size(); ++k) x(k) = std::exp(-std::pow((rec.m.q(k) - qb) / w, 2));
+    x.array() -= x.mean();
+    rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+    DiscoveryOptions<double> opt;
+    opt.naming.replicates = 99;
+    const Rep rep = run(rec, opt);
+    INFO("seed " << seed << ": " << names(rep));
+    CHECK(rep.effects.empty());
+    CHECK(rep.gap.found);
+    CHECK(rep.gap.variable == "q");
+    bool range_check = false;
+    for (const auto& e : rep.rejected)
+      range_check |= e.rejected_because.find("does not repeat") != std::string::npos ||
+                     e.rejected_because.find("does not hold") != std::string::npos;
+    CHECK(range_check);
+  }
+}
