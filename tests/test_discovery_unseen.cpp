@@ -32,6 +32,14 @@ std::string names(const Rep& rep) {
   return s + "(stop: " + rep.stop + ")";
 }
 
+// The named effects' names, sorted.
+std::vector<std::string> sorted_effects(const Rep& rep) {
+  std::vector<std::string> got;
+  for (const auto& e : rep.effects) got.push_back(e.name);
+  std::sort(got.begin(), got.end());
+  return got;
+}
+
 HiddenEffect scaled(EffectKind k, std::array<double, 3> p, std::vector<double> shape, double rms, const SyntheticOptions& so) {
   Effect<double> e;
   e.kind = k;
@@ -332,10 +340,7 @@ TEST_CASE("combinations: a one-sided spring standing in for part of a cubic is d
     opt.naming.replicates = 99;
     const Rep rep = run(rec, opt);
     INFO("seed " << seed << ": " << names(rep));
-    std::vector<std::string> got;
-    for (const auto& e : rep.effects) got.push_back(e.name);
-    std::sort(got.begin(), got.end());
-    CHECK(got == std::vector<std::string>{"asymmetric_friction", "cubic_stiffness", "stribeck_friction"});
+    CHECK(sorted_effects(rep) == std::vector<std::string>{"asymmetric_friction", "cubic_stiffness", "stribeck_friction"});
     CHECK(rep.heldout_rms_after < 1.15 * so.noise_std);
   }
 }
@@ -385,10 +390,7 @@ TEST_CASE("parsimony after a stateful effect: the share is measured on the same 
     opt.naming.replicates = 99;
     const Rep rep = run(rec, opt);
     INFO("seed " << seed << ": " << names(rep));
-    std::vector<std::string> got;
-    for (const auto& e : rep.effects) got.push_back(e.name);
-    std::sort(got.begin(), got.end());
-    CHECK(got == std::vector<std::string>{"configuration_dependent_friction", "hysteresis", "linear_spring"});
+    CHECK(sorted_effects(rep) == std::vector<std::string>{"configuration_dependent_friction", "hysteresis", "linear_spring"});
     for (const auto& e : rep.rejected) CHECK(e.share > -0.5);
   }
 }
@@ -467,10 +469,7 @@ TEST_CASE("naming: a ripple explaining most of the residual is named, not passed
     opt.naming.replicates = 99;
     const Rep rep = run(rec, opt);
     INFO("seed " << seed << ": " << names(rep));
-    std::vector<std::string> got;
-    for (const auto& e : rep.effects) got.push_back(e.name);
-    std::sort(got.begin(), got.end());
-    CHECK(got == std::vector<std::string>{"asymmetric_friction", "one_sided_spring", "position_ripple"});
+    CHECK(sorted_effects(rep) == std::vector<std::string>{"asymmetric_friction", "one_sided_spring", "position_ripple"});
     CHECK(rep.heldout_rms_after < 1.15 * so.noise_std);
   }
 }
