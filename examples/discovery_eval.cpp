@@ -234,6 +234,7 @@ struct Scenario {
 struct FamilyResult {
   std::string name;
   int runs = 0, exact = 0, any = 0, gap_right = 0, gap_any = 0, stacked = 0;
+  int gap_beside_exact = 0;  // a gap reported beside the right set of effects: a false "not in the library"
   bool is_null = false, is_gap = false;
 };
 
@@ -532,6 +533,11 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
     const std::string gap = rep.gap.factor.empty() ? rep.gap.variable : rep.gap.variable + "*" + rep.gap.factor;
     fr.gap_right += rep.gap.found && gap == sc.gap_variable;
     fr.stacked += got.size() >= 3 && fr.is_gap;
+    const bool false_gap = !fr.is_gap && !b.empty() && a == b && rep.gap.found;
+    fr.gap_beside_exact += false_gap;
+    if (false_gap)
+      log << family << " seed " << base + std::uint64_t(s) << ": the right set, and a gap " << gap << " (share " << rep.gap.share
+          << ")\n";
     if (a != b || (fr.is_gap && !(rep.gap.found && gap == sc.gap_variable))) {
       log << family << " seed " << base + std::uint64_t(s) << ": expected {";
       for (const auto& x : b) log << x << " ";
@@ -590,9 +596,9 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
                                              "gap: kind left out",
                                              "gap: position bump"};
   std::ostringstream md, log;
-  md << "| family | runs | exact set | anything named | null false alarms (CP 95 % upper) | gap reported | gap reported, right "
-        "variable | >= 3 partial effects |\n"
-        "|---|---|---|---|---|---|---|---|\n";
+  md << "| family | runs | exact set | anything named | null false alarms (CP 95 % upper) | gap reported | gap beside the right "
+        "set | gap reported, right variable | >= 3 partial effects |\n"
+        "|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& f : families) {
     if (!only.empty() && f.find(only) == std::string::npos) continue;
     const bool is_null = f.rfind("null", 0) == 0;
@@ -602,11 +608,13 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
     const FamilyResult r = run_family(f, n, base, quick, log);
     char buf[400];
     std::snprintf(
-        buf, sizeof buf, "| %s | %d | %.1f %% | %.1f %% | %s | %.1f %% | %s | %s |\n", f.c_str(), r.runs,
+        buf, sizeof buf, "| %s | %d | %.1f %% | %.1f %% | %s | %.1f %% | %s | %s | %s |\n", f.c_str(), r.runs,
         100.0 * r.exact / r.runs, 100.0 * r.any / r.runs,
         is_null ? (std::to_string(r.any) + " (" + std::to_string(100 * cp_upper(r.any, r.runs)).substr(0, 5) + " %)").c_str()
                 : "",
-        100.0 * r.gap_any / r.runs, r.is_gap ? (std::to_string(100 * r.gap_right / r.runs) + " %").c_str() : "",
+        100.0 * r.gap_any / r.runs,
+        is_null || r.is_gap ? "" : (std::to_string(r.gap_beside_exact) + " of " + std::to_string(r.exact)).c_str(),
+        r.is_gap ? (std::to_string(100 * r.gap_right / r.runs) + " %").c_str() : "",
         r.is_gap ? std::to_string(r.stacked).c_str() : "");
     md << buf;
     std::printf("%s", buf);

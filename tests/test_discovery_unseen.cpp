@@ -218,8 +218,8 @@ TEST_CASE("not in the library: a kind left out of the candidates is reported wit
   REQUIRE(rep.gap.found);
   CHECK(rep.gap.variable == "q");
   CHECK(rep.gap.closest.size() == 3);
-  // The binned shape shows the spring: the lowest-q bin's mean is well below zero, the middle ones are not.
-  REQUIRE(rep.gap.bins.size() == 16);
+  // The shape shows the spring: the lowest-q knot's value is well below zero, the middle ones are not.
+  REQUIRE(rep.gap.bins.size() == 17);  // 16 bins, 17 knots
   CHECK(rep.gap.bins.front().mean < -3 * rep.gap.bins.front().half_width);
   CHECK(std::abs(rep.gap.bins[8].mean) < 3 * rep.gap.bins[8].half_width + 0.02);
   CHECK(library_gap_csv(rep.gap).find("q,mean,lower,upper") == 0);
@@ -248,7 +248,7 @@ TEST_CASE("not in the library: an inertia that changes with position is a shape 
   REQUIRE(g.found);
   CHECK(g.variable == "q");
   CHECK(g.factor == "qdd");
-  REQUIRE(g.bins.size() == 16);
+  REQUIRE(g.bins.size() == 17);
   int inside = 0;
   for (const auto& b : g.bins) inside += std::abs(b.mean - J(b.centre)) < b.half_width + 0.1 * 0.8;
   CHECK(inside >= 14);  // the bins are J(q) at their centres (0.8: J's range), not a mean residual
@@ -261,6 +261,37 @@ TEST_CASE("not in the library: an inertia that changes with position is a shape 
   REQUIRE(gs.found);
   CHECK(gs.variable == "q");
   CHECK(gs.factor.empty());
+}
+
+TEST_CASE("not in the library: a spring at the end of the travel, partly absorbed by the mass, is a shape of q") {
+  // k max(0, q0 - q) acts only where the motion turns, where qdd is largest: the base model's fit
+  // moves part of it into M qdd, and binned against q alone the rest is a staircase over one or two
+  // bins. h(q) qdd then explained more (the residual was reported as an inertia, 1 of 20 seeds
+  // right). The shapes are fitted jointly with the model's tangent space, piecewise linear, on knots
+  // that may be equally spaced over the range.
+  int right = 0;
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    SyntheticOptions so;
+    so.samples = 6000;
+    so.seed = seed;
+    const Motion<double> m = multisine_motion(so);
+    const Index n = m.size();
+    MatrixX<double> T(n, 4);  // the linear axis's tangent: M, Fv, Fc, offset
+    VectorX<double> term(n);
+    for (Index k = 0; k < n; ++k) {
+      T.row(k) << m.qdd(k), m.qd(k), m.qd(k) > 0 ? 1.0 : -1.0, 1.0;
+      term(k) = std::max(0.0, -0.8 - m.q(k));
+    }
+    term *= 0.15 / std::sqrt(term.squaredNorm() / double(n));
+    const VectorX<double> r0 = gap_residual(term, seed + 100);
+    const VectorX<double> r = r0 - T * T.colPivHouseholderQr().solve(r0);  // the base model's residual
+    const LibraryGap g = library_gap<double>(r, m, T);
+    INFO("seed " << seed << ": " << g.message() << " share " << g.share);
+    CHECK(g.found);
+    CHECK(g.share > 0.6);
+    right += g.variable == "q" && g.factor.empty();
+  }
+  CHECK(right >= 8);
 }
 
 TEST_CASE("not in the library: a friction step is a shape of sign(qd), shown against qd") {

@@ -349,7 +349,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       write_figure(o.plot_dir, f);
     }
     if (rep.gap.found) {
-      // The residual's binned shape against the variable it depends on, with its confidence band.
+      // The residual's shape against the variable it depends on (its knots), with its confidence band.
       Figure f;
       f.name = "discover_not_in_library";
       f.title = "Residual not explained by the library";
@@ -364,7 +364,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
         f.data[2](Index(i)) = b.mean - b.half_width;
         f.data[3](Index(i)) = b.mean + b.half_width;
       }
-      f.series = {{"mean", "binned mean", "linespoints"}, {"lower", "95 % band", "lines"}, {"upper", "95 % band", "lines"}};
+      f.series = {{"mean", "shape", "linespoints"}, {"lower", "95 % band", "lines"}, {"upper", "95 % band", "lines"}};
       write_figure(o.plot_dir, f);
     }
   }

@@ -188,15 +188,8 @@ struct LoopContext {
   }
   bool observed() const { return bool(opt.observation); }
   // The model's prediction and tangent on the record's rows.
-  VectorX<S> predict(const Model& md, const VectorX<S>& z) const {
-    if (!observed()) return md.evaluate(m, z);
-    VectorX<S> y = opt.observation.apply(md.evaluate(opt.observation.full, z));
-    if (y.size() != m.size()) PGNN_THROW("discover: the observation map returned the wrong number of rows");
-    return y;
-  }
-  MatrixX<S> tangent(const Model& md, const VectorX<S>& z) const {
-    return observed() ? opt.observation.columns(md.jacobian(opt.observation.full, z)) : md.jacobian(m, z);
-  }
+  VectorX<S> predict(const Model& md, const VectorX<S>& z) const { return observed_prediction(md, z, opt.observation, m); }
+  MatrixX<S> tangent(const Model& md, const VectorX<S>& z) const { return observed_jacobian(md, z, opt.observation, m); }
   VectorX<S> residual(const Model& md, const VectorX<S>& z) const { return VectorX<S>(u - predict(md, z)); }
   // Fit on the training rows; throws pgnn::Error when the free parameters are not identifiable.
   PhysicalFit<S> fit(const Model& md, const VectorX<S>& z0, const std::vector<int>& fx) const {
@@ -879,7 +872,8 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   if (!rep.steps.empty())
     for (const auto& sc : rep.steps.back().scores)
       if (sc.identifiable) closest.push_back({sc.name, sc.fraction});
-  rep.gap = library_gap<S>(select_rows(st.r_all, tr), cx.mtr, closest, opt.gap);
+  std::vector<std::string> names;
+  rep.gap = library_gap<S>(select_rows(st.r_all, tr), cx.mtr, detail::training_tangent(cx, st, names), closest, opt.gap);
   return rep;
 }
 

@@ -1,16 +1,18 @@
 #pragma once
 // "Not in the library": when the discovery loop ends with a localised residual that no candidate
 // explains, say which variable it depends on and estimate its shape without a parametric form.
-// The training residual is binned (quantile bins) against q, qd, qdd, sign(qd) and time, and as a
-// shape of q times qdd, qd or sign(qd) (h(q) qdd is an inertia that changes with position: binned
-// against q or qdd alone it is a blur of both). In each bin the mean (or, with a factor w, the least-
-// squares h_b of r = h_b w) has the standard error sqrt(min(sigma^2, V / n)) (sqrt(V / sum w^2)),
-// V the noise's long-run variance as in localisation.hpp; a bin never splits equal values. Per form,
-// sum_b mean_b^2 / se_b^2 is chi-square with `bins` degrees of freedom under noise alone (Wilson-
-// Hilferty normal score). Among the forms significant at the Bonferroni quantile (alpha over the
-// forms), the one explaining the most energy less 2 bins V (Akaike) is the one the residual depends
-// on; the gap is reported when that form's shape explains at least min_share of the residual's
-// energy. The binned shape with confidence bands is what a user needs to write a UserEffect.
+// The training residual is fitted, on quantile knots, as a piecewise-linear shape of q, qd, qdd
+// and time, as a step in sign(qd), and as a shape of q times qdd, qd or sign(qd) (h(q) qdd is an
+// inertia that changes with position: against q or qdd alone it is a blur of both). Piecewise
+// linear, because a staircase of bin means misses the ramp of a spring at the end of the travel,
+// which h(q) qdd then fits better (qdd is largest where the motion turns). The bands use V, the
+// noise's long-run variance as in localisation.hpp; a bin never splits equal values. Per form,
+// the explained energy over V is chi-square with the basis' size as degrees of freedom under noise
+// alone (Wilson-Hilferty normal score). Among the forms significant at the Bonferroni quantile
+// (alpha over the forms), the one explaining the most energy less 2 V per basis function (Akaike)
+// is the one the residual depends on; the gap is reported when that form's shape explains at
+// least min_share of the residual's energy. The shape with confidence bands is what a user needs
+// to write a UserEffect.
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -19,15 +21,19 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/QR>
+
 #include "../types.hpp"
+#include "../op/op_regularizer.hpp"
 #include "localisation.hpp"
 
 namespace pgnn::discovery {
 
+// A knot of the piecewise-linear shape (or a bin of a step).
 struct GapBin {
-  double lo = 0, hi = 0, centre = 0;  // range and median of the variable in the bin
+  double lo = 0, hi = 0, centre = 0;  // the variable's range over the knot's support, and the knot (a bin's median)
   Index samples = 0;
-  double mean = 0;        // mean residual
+  double mean = 0;        // the shape's value at the knot (a bin's mean residual)
   double half_width = 0;  // half width of the confidence band of the mean
 };
 
@@ -36,7 +42,7 @@ struct GapOptions {
   double alpha = 0.01;       // family-wise over the forms
   double confidence = 0.95;  // of the bands
   int closest = 3;           // closest library kinds reported
-  // Materiality, as for an added effect (NamingOptions::min_share): the binned shape must explain this
+  // Materiality, as for an added effect (NamingOptions::min_share): the shape must explain this
   // share of the residual's energy. A significant but small leftover (a named effect's shape a little
   // off) is not a missing kind.
   double min_share = 0.2;
@@ -52,7 +58,7 @@ struct LibraryGap {
   std::vector<GapBin> bins;                             // the residual's shape against `variable`
   std::vector<std::pair<std::string, double>> closest;  // library kinds by share of the residual they explain
   double residual_rms = 0, noise_std = 0;
-  double share = 0;  // of the residual's energy the binned shape explains
+  double share = 0;  // of the residual's energy the shape explains
   std::string message() const {
     if (!found) return "";
     std::ostringstream os;
@@ -78,11 +84,12 @@ inline double chi2_normal_score(double x, int k) {
 
 }  // namespace detail
 
-// r: training residual in time order; m: the matching motion; closest: (name, share) of the
-// library's candidates at the last naming step (sorted here, the first o.closest kept).
+// r: training residual in time order; m: the matching motion; tangent: the model's d f / d zeta on
+// the same rows (empty: shapes of the residual alone); closest: (name, share) of the library's
+// candidates at the last naming step (sorted here, the first o.closest kept).
 template <class S>
-LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std::pair<std::string, double>> closest = {},
-                       const GapOptions& o = {}) {
+LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, const MatrixX<S>& tangent = MatrixX<S>(),
+                       std::vector<std::pair<std::string, double>> closest = {}, const GapOptions& o = {}) {
   LibraryGap g;
   const Index n = r.size();
   if (n < 4 * o.bins) return g;
@@ -90,39 +97,84 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
   g.noise_std = ne.sigma;
   g.residual_rms = std::sqrt(double(r.squaredNorm()) / double(n));
   const double s2 = ne.sigma * ne.sigma, lrv = std::max(ne.lrv, s2);
-  // Per quantile bin of value: the mean residual, or with a factor w the bin's coefficient h_b of
-  // r = h_b w (least squares, standard error sqrt(V / sum w^2)).
-  auto bin_stats = [&](const std::function<double(Index)>& value, const std::function<double(Index)>& factor, int nb,
-                       std::vector<GapBin>* out, double* explained = nullptr) {
+  const VectorX<double> rd = r.template cast<double>();
+  const MatrixX<double> U =
+      tangent.cols() > 0 ? OpBasis<double>::from_columns(tangent.template cast<double>()).U1 : MatrixX<double>(n, 0);
+  // One form: r ~ sum_j c_j phi_j(value) w on quantile knots of value, phi_j the hat functions
+  // (piecewise linear, continuous: a spring's ramp or a bump is not a staircase) or, for a variable
+  // with few values (sign(qd)), the bins' indicators, each with its projection on the model's
+  // tangent space taken out: the shape is fitted jointly with the model, which has absorbed part
+  // of it (a spring at the end of the travel partly into the mass: there qdd is largest). With
+  // X those columns and G = X' X, the explained energy is b' c, b = X' r, c = G^+ b; under noise
+  // alone b' c / V is chi-square with rank(G) degrees of freedom, and c_j's band is
+  // z sqrt(V (G^+)_jj).
+  auto fit_form = [&](const std::function<double(Index)>& value, const std::function<double(Index)>& factor, int nb, bool linear,
+                      bool uniform, std::vector<GapBin>* out, double* explained = nullptr, int* dof = nullptr) {
     std::vector<std::pair<double, Index>> v;
     for (Index k = 0; k < n; ++k) v.push_back({value(k), k});
     std::sort(v.begin(), v.end());
-    double stat = 0;
-    int used = 0;
-    const double zc = detail::normal_quantile(0.5 + o.confidence / 2);
-    std::size_t next = 0;
+    // Bin edges at quantiles; a bin never splits equal values (sign(qd) has two: its bins are the signs).
+    std::vector<std::size_t> edge{0};
+    const double vlo = v.front().first, vhi = v.back().first;
     for (int b = 0; b < nb; ++b) {
-      // A bin never splits equal values (sign(qd) has two: its bins are the two signs).
-      const std::size_t a = next;
-      std::size_t e = std::max(a, v.size() * std::size_t(b + 1) / std::size_t(nb));
-      while (e > a && e < v.size() && v[e].first == v[e - 1].first) ++e;
-      next = e;
-      if (e <= a) continue;
-      double s = 0, ww = 0;
-      for (std::size_t i = a; i < e; ++i) {
-        const double w = factor ? factor(v[i].second) : 1.0;
-        s += w * double(r(v[i].second));
-        ww += w * w;
+      std::size_t e = v.size() * std::size_t(b + 1) / std::size_t(nb);
+      if (uniform && b + 1 < nb) {
+        const double x = vlo + (vhi - vlo) * double(b + 1) / double(nb);
+        e = std::size_t(std::lower_bound(v.begin(), v.end(), std::make_pair(x, Index(-1))) - v.begin());
       }
-      if (!(ww > 0)) continue;
-      const double cnt = double(e - a), mean = s / ww;
-      const double se = factor ? std::sqrt(lrv / ww) : std::sqrt(std::min(s2, lrv / cnt));
-      stat += se > 0 ? mean * mean / (se * se) : 0.0;
-      if (explained) *explained += s * mean;  // (sum r w)^2 / sum w^2
-      ++used;
-      if (out) out->push_back({v[a].first, v[e - 1].first, v[(a + e) / 2].first, Index(e - a), mean, zc * se});
+      e = std::max(edge.back(), e);
+      while (e > edge.back() && e < v.size() && v[e].first == v[e - 1].first) ++e;
+      if (e > edge.back()) edge.push_back(e);
     }
-    return detail::chi2_normal_score(stat, std::max(1, used));
+    const int bins = int(edge.size()) - 1;
+    // Knots: each bin's first value and the last value (hat basis), or the bins themselves.
+    std::vector<double> knot;
+    for (int b = 0; b < bins; ++b) knot.push_back(v[edge[std::size_t(b)]].first);
+    knot.push_back(v.back().first);
+    const int p = linear ? bins + 1 : bins;
+    MatrixX<double> X = MatrixX<double>::Zero(n, p);
+    std::vector<Index> count(std::size_t(p), 0);
+    for (int b = 0; b < bins; ++b)
+      for (std::size_t i = edge[std::size_t(b)]; i < edge[std::size_t(b) + 1]; ++i) {
+        const double w = factor ? factor(v[i].second) : 1.0;
+        const double span = knot[std::size_t(b) + 1] - knot[std::size_t(b)];
+        const double t = linear && span > 0 ? (v[i].first - knot[std::size_t(b)]) / span : 0.0;
+        X(v[i].second, b) = (1 - t) * w;
+        ++count[std::size_t(b)];
+        if (linear) {
+          X(v[i].second, b + 1) = t * w;
+          ++count[std::size_t(b) + 1];
+        }
+      }
+    // With the model refitted: the shape's part outside its tangent space (r is orthogonal to it).
+    if (U.cols() > 0) X -= U * (U.transpose() * X);
+    const MatrixX<double> G = X.transpose() * X;
+    const VectorX<double> rhs = X.transpose() * rd;
+    Eigen::CompleteOrthogonalDecomposition<MatrixX<double>> cod;
+    cod.setThreshold(1e-10);  // a shape direction inside the tangent space (a constant: the offset) is no freedom
+    cod.compute(G);
+    const VectorX<double> c = cod.solve(rhs);
+    const MatrixX<double> Gi = cod.pseudoInverse();
+    const double e = rhs.dot(c);
+    if (explained) *explained = e;
+    if (dof) *dof = std::max<int>(1, int(cod.rank()));
+    if (out) {
+      const double zc = detail::normal_quantile(0.5 + o.confidence / 2);
+      for (int j = 0; j < p; ++j) {
+        if (!(G(j, j) > 0)) continue;
+        GapBin g;
+        const std::size_t lo = edge[std::size_t(j > 0 && linear ? j - 1 : std::min(j, bins - 1))];
+        const std::size_t hi = edge[std::size_t(std::min(j + 1, bins))] - 1;
+        g.lo = v[lo].first;
+        g.hi = v[hi].first;
+        g.centre = linear ? knot[std::size_t(j)] : v[(edge[std::size_t(j)] + edge[std::size_t(j) + 1]) / 2].first;
+        g.samples = count[std::size_t(j)];
+        g.mean = c(j);
+        g.half_width = zc * std::sqrt(lrv * std::max(0.0, Gi(j, j)));
+        out->push_back(g);
+      }
+    }
+    return detail::chi2_normal_score(e / lrv, std::max<int>(1, int(cod.rank())));
   };
   auto sgn = [&](Index k) { return m.qd(k) > S(0) ? 1.0 : (m.qd(k) < S(0) ? -1.0 : 0.0); };
   struct Var {
@@ -130,32 +182,46 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
     std::string factor;  // "" or the variable it multiplies (h(q) qdd: a configuration-dependent inertia)
     std::function<double(Index)> value, weight;
     int bins;
+    bool linear;  // hat functions on the knots, or the bins' indicators
   };
   const auto q = [&](Index k) { return double(m.q(k)); };
   const auto qd = [&](Index k) { return double(m.qd(k)); };
   const auto qdd = [&](Index k) { return double(m.qdd(k)); };
-  const std::vector<Var> vars = {{"q", "", q, {}, o.bins},
-                                 {"qd", "", qd, {}, o.bins},
-                                 {"qdd", "", qdd, {}, o.bins},
-                                 {"sign_qd", "", sgn, {}, 2},
-                                 {"time", "", [](Index k) { return double(k); }, {}, o.bins},
-                                 {"q", "qdd", q, qdd, o.bins},
-                                 {"q", "qd", q, qd, o.bins},
-                                 {"q", "sign_qd", q, sgn, o.bins}};
+  const std::vector<Var> vars = {{"q", "", q, {}, o.bins, true},
+                                 {"qd", "", qd, {}, o.bins, true},
+                                 {"qdd", "", qdd, {}, o.bins, true},
+                                 {"sign_qd", "", sgn, {}, 2, false},
+                                 {"time", "", [](Index k) { return double(k); }, {}, o.bins, true},
+                                 {"q", "qdd", q, qdd, o.bins, true},
+                                 {"q", "qd", q, qd, o.bins, true},
+                                 {"q", "sign_qd", q, sgn, o.bins, true}};
   // The form is chosen by the energy it explains less twice what noise alone would (its bins times
   // the long-run variance: Akaike's penalty, so a flat h(q) sign(qd) does not beat the two bins of
   // sign(qd) by fitting noise), among the significant ones: normal scores of different degrees of
   // freedom are not comparable for a strong residual (a friction step scores higher against qd's 16
   // bins than against sign(qd)'s 2, which explain it exactly).
-  g.z_critical = detail::normal_quantile(1 - o.alpha / double(vars.size()));
+  // A continuous variable's knots are tried at its quantiles (resolution where the data is dense:
+  // a short ripple) and equally spaced over its range (resolution at the ends: a spring at the end
+  // of the travel), and the placement explaining more is kept; alpha is shared over every fit tried.
+  int fits = 0;
+  for (const Var& x : vars) fits += x.linear ? 2 : 1;
+  g.z_critical = detail::normal_quantile(1 - o.alpha / double(fits));
   int best = -1, top = -1;
   double best_gain = 0;
   std::vector<double> explained(vars.size(), 0.0);
+  std::vector<bool> uniform(vars.size(), false);
   for (std::size_t i = 0; i < vars.size(); ++i) {
-    const double z = bin_stats(vars[i].value, vars[i].weight, vars[i].bins, nullptr, &explained[i]);
+    int dof = 1;
+    double z = fit_form(vars[i].value, vars[i].weight, vars[i].bins, vars[i].linear, false, nullptr, &explained[i], &dof);
+    if (vars[i].linear) {
+      double e = 0;
+      int d = 1;
+      const double zu = fit_form(vars[i].value, vars[i].weight, vars[i].bins, true, true, nullptr, &e, &d);
+      if (e - 2 * double(d) * lrv > explained[i] - 2 * double(dof) * lrv) z = zu, explained[i] = e, dof = d, uniform[i] = true;
+    }
     g.scores.push_back({vars[i].factor.empty() ? vars[i].name : vars[i].name + "*" + vars[i].factor, z});
     if (top < 0 || z > g.scores[std::size_t(top)].second) top = int(i);
-    const double gain = explained[i] - 2 * double(vars[i].bins) * lrv;  // AIC: noise fills each bin with lrv
+    const double gain = explained[i] - 2 * double(dof) * lrv;  // AIC: noise fills each basis function with lrv
     if (z > g.z_critical && (best < 0 || gain > best_gain)) best = int(i), best_gain = gain;
   }
   if (best < 0) best = top;
@@ -166,15 +232,15 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, std::vector<std:
   g.share = r.squaredNorm() > S(0) ? explained[std::size_t(best)] / double(r.squaredNorm()) : 0.0;
   g.found = g.z > g.z_critical && g.share >= o.min_share;
   // The shape is shown against the variable itself (sign_qd: against qd, where the step is visible).
-  if (bv.name == "sign_qd") bin_stats(qd, {}, o.bins, &g.bins);
-  else bin_stats(bv.value, bv.weight, bv.bins, &g.bins);
+  if (bv.name == "sign_qd") fit_form(qd, {}, o.bins, false, false, &g.bins);  // a step: bins, not a ramp
+  else fit_form(bv.value, bv.weight, bv.bins, bv.linear, uniform[std::size_t(best)], &g.bins);
   std::sort(closest.begin(), closest.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
   if (closest.size() > std::size_t(o.closest)) closest.resize(std::size_t(o.closest));
   g.closest = std::move(closest);
   return g;
 }
 
-// The binned shape as CSV (centre, mean, lower and upper band) and a gnuplot script drawing it.
+// The shape as CSV (knot, value, lower and upper band) and a gnuplot script drawing it.
 inline std::string library_gap_csv(const LibraryGap& g) {
   std::ostringstream os;
   os.precision(9);
@@ -193,7 +259,7 @@ inline std::string library_gap_gnuplot(const LibraryGap& g, const std::string& c
      << (g.variable == "sign_qd" ? std::string("qd") : g.variable) << "'\nset ylabel '"
      << (g.factor.empty() ? std::string("mean residual") : "h, the residual per unit " + g.factor) << "'\nset grid\n"
      << "plot '" << csv << "' using 1:3:4 with filledcurves lc rgb '#c0d0ff' title 'confidence band', \\\n"
-     << "     '' using 1:2 with linespoints lc rgb '#0030a0' title 'binned mean', 0 with lines lc rgb 'black' notitle\n";
+     << "     '' using 1:2 with linespoints lc rgb '#0030a0' title 'shape', 0 with lines lc rgb 'black' notitle\n";
   return os.str();
 }
 

@@ -103,12 +103,8 @@ PhysicalFit<typename Base::Scalar> fit_physical(const AugmentedModel<Base>& mode
   auto bounded = [&](int i) { return opt.nonnegative && model.nonnegative(i); };
   // The model's columns on the rows of u: on m, or through the observation map.
   const ObservationMap<S>& ob = opt.observation;
-  auto evaluate = [&](const VectorX<S>& z) -> VectorX<S> {
-    return ob ? ob.apply(model.evaluate(ob.full, z)) : model.evaluate(m, z);
-  };
-  auto jacobian = [&](const VectorX<S>& z) -> MatrixX<S> {
-    return ob ? ob.columns(model.jacobian(ob.full, z)) : model.jacobian(m, z);
-  };
+  auto evaluate = [&](const VectorX<S>& z) -> VectorX<S> { return observed_prediction(model, z, ob, m); };
+  auto jacobian = [&](const VectorX<S>& z) -> MatrixX<S> { return observed_jacobian(model, z, ob, m); };
   auto regressor = [&](const VectorX<S>& zn) -> MatrixX<S> {
     return ob ? ob.columns(model.regressor(ob.full, zn)) : model.regressor(m, zn);
   };

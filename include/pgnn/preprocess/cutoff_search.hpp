@@ -226,9 +226,7 @@ struct PhysicalValidationScore {
       PhysicalFitOptions<double> fo = fit_options;
       if (r.observation) fo.observation = select_observed_rows(r.observation, tr_rows);
       const PhysicalFit<double> f = starting_fit(model, mt, ut, zeta0, fo);  // robust start (roll axis)
-      const VectorX<double> pred =
-          r.observation ? select_observed_rows(r.observation, va_rows).apply(model.evaluate(r.observation.full, f.zeta))
-                        : model.evaluate(mv, f.zeta);
+      const VectorX<double> pred = observed_prediction(model, f.zeta, select_observed_rows(r.observation, va_rows), mv);
       const VectorX<double> e = pred - uv;
       sse += e.squaredNorm(), count += e.size();
     }

@@ -87,6 +87,21 @@ ObservationMap<S> select_observed_rows(ObservationMap<S> map, std::vector<Index>
   return map;
 }
 
+// The model's prediction f_M(zeta) and its Jacobian on the rows: through the map when there is
+// one, else on the rows themselves.
+template <class Model, class S>
+VectorX<S> observed_prediction(const Model& model, const VectorX<S>& zeta, const ObservationMap<S>& map, const Motion<S>& rows) {
+  if (!map) return model.evaluate(rows, zeta);
+  VectorX<S> y = map.apply(model.evaluate(map.full, zeta));
+  if (y.size() != rows.size()) PGNN_THROW("observation map: it gives a different number of rows than the record has");
+  return y;
+}
+
+template <class Model, class S>
+MatrixX<S> observed_jacobian(const Model& model, const VectorX<S>& zeta, const ObservationMap<S>& map, const Motion<S>& rows) {
+  return map ? map.columns(model.jacobian(map.full, zeta)) : model.jacobian(rows, zeta);
+}
+
 // What evaluating the physical model on the rows misses: apply(f_M(full)) - f_M(rows). Subtracted
 // from the measured input, it leaves u - f_M(rows) equal to the observed residual
 // u - apply(f_M(full)), so a network trained or evaluated on the rows sees what the filtered
@@ -95,9 +110,7 @@ template <class Model, class S>
 VectorX<S> observation_correction(const Model& model, const VectorX<S>& zeta, const ObservationMap<S>& map,
                                   const Motion<S>& rows) {
   if (!map) return VectorX<S>::Zero(rows.size());
-  const VectorX<S> observed = map.apply(model.evaluate(map.full, zeta));
-  if (observed.size() != rows.size()) PGNN_THROW("observation_correction: the map and the rows disagree in length");
-  return observed - model.evaluate(rows, zeta);
+  return observed_prediction(model, zeta, map, rows) - model.evaluate(rows, zeta);
 }
 
 }  // namespace pgnn
