@@ -263,7 +263,8 @@ TEST_CASE("not in the library: an inertia that changes with position is a shape 
   CHECK(gs.factor.empty());
 }
 
-TEST_CASE("not in the library: a spring at the end of the travel, partly absorbed by the mass, is a shape of q") {
+TEMPLATE_TEST_CASE("not in the library: a spring at the end of the travel, partly absorbed by the mass, is a shape of q",
+                   "[discovery]", float, double) {
   // k max(0, q0 - q) acts only where the motion turns, where qdd is largest: the base model's fit
   // moves part of it into M qdd, and binned against q alone the rest is a staircase over one or two
   // bins. h(q) qdd then explained more (the residual was reported as an inertia, 1 of 20 seeds
@@ -285,7 +286,9 @@ TEST_CASE("not in the library: a spring at the end of the travel, partly absorbe
     term *= 0.15 / std::sqrt(term.squaredNorm() / double(n));
     const VectorX<double> r0 = gap_residual(term, seed + 100);
     const VectorX<double> r = r0 - T * T.colPivHouseholderQr().solve(r0);  // the base model's residual
-    const LibraryGap g = library_gap<double>(r, m, T);
+    Motion<TestType> mt;
+    mt.q = m.q.cast<TestType>(), mt.qd = m.qd.cast<TestType>(), mt.qdd = m.qdd.cast<TestType>();
+    const LibraryGap g = library_gap<TestType>(r.cast<TestType>(), mt, T.cast<TestType>());
     INFO("seed " << seed << ": " << g.message() << " share " << g.share);
     CHECK(g.found);
     CHECK(g.share > 0.6);

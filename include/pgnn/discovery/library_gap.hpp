@@ -1,21 +1,16 @@
 #pragma once
 // "Not in the library": when the discovery loop ends with a localised residual that no candidate
 // explains, say which variable it depends on and estimate its shape without a parametric form.
-// The training residual is fitted, on quantile knots, as a piecewise-linear shape of q, qd, qdd
-// and time, as a step in sign(qd), and as a shape of q times qdd, qd or sign(qd) (h(q) qdd is an
-// inertia that changes with position: against q or qdd alone it is a blur of both). Piecewise
-// linear, because a staircase of bin means misses the ramp of a spring at the end of the travel,
-// which h(q) qdd then fits better (qdd is largest where the motion turns). The bands use V, the
-// noise's long-run variance as in localisation.hpp; a bin never splits equal values. Per form,
-// the explained energy over V is chi-square with the basis' size as degrees of freedom under noise
-// alone (Wilson-Hilferty normal score). Among the forms significant at the Bonferroni quantile
-// (alpha over the forms), the one explaining the most energy less 2 V per basis function (Akaike)
-// is the one the residual depends on; the gap is reported when that form's shape explains at
-// least min_share of the residual's energy. The shape with confidence bands is what a user needs
-// to write a UserEffect.
+// The training residual is fitted, jointly with the model's tangent space, as a piecewise-linear
+// shape of q, qd, qdd and time, as a step in sign(qd), and as a shape of q times qdd, qd or
+// sign(qd) (h(q) qdd is an inertia that changes with position: against q or qdd alone it is a
+// blur of both); detail::fit_shape. V is the noise's long-run variance as in localisation.hpp.
+// Among the forms significant at the Bonferroni quantile (alpha over the fits tried), the one
+// explaining the most energy less 2 V per degree of freedom (Akaike) is the one the residual
+// depends on; the gap is reported when that form's shape explains at least min_share of the
+// residual's energy. The shape with confidence bands is what a user needs to write a UserEffect.
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -82,6 +77,89 @@ inline double chi2_normal_score(double x, int k) {
   return (std::cbrt(std::max(0.0, x) / k) - (1 - a)) / std::sqrt(a);
 }
 
+// The knots of a shape: at the variable's quantiles, equally spaced over its range, or, for a
+// variable with few values (sign(qd)), the bins' indicators (a step).
+enum class Knots { quantile, uniform, step };
+
+struct ShapeFit {
+  double z = 0;          // normal score of the explained energy under noise alone
+  double explained = 0;  // energy of r the shape explains
+  int dof = 1;           // its degrees of freedom (the basis' rank)
+  std::vector<GapBin> knots;
+};
+
+// r ~ sum_j c_j phi_j(value) w, phi_j the hat functions on the knots (piecewise linear and
+// continuous: a spring's ramp or a bump is not a staircase) or the bins' indicators, each column
+// with its projection on the model's tangent space U (orthonormal) taken out: the shape is fitted
+// jointly with the model, which has absorbed part of it (a spring at the end of the travel partly
+// into the mass: there qdd is largest). With X those columns and G = X' X, the explained energy is
+// b' c, b = X' r, c = G^+ b; under noise alone b' c / V is chi-square with rank(G) degrees of
+// freedom, and c_j's band is z sqrt(V (G^+)_jj). w empty: 1. A bin never splits equal values.
+inline ShapeFit fit_shape(const VectorX<double>& r, const VectorX<double>& value, const VectorX<double>& w, int nb, Knots kind,
+                          const MatrixX<double>& U, double V, double confidence) {
+  const Index n = r.size();
+  std::vector<std::pair<double, Index>> v;
+  for (Index k = 0; k < n; ++k) v.push_back({value(k), k});
+  std::sort(v.begin(), v.end());
+  std::vector<std::size_t> edge{0};
+  const double vlo = v.front().first, vhi = v.back().first;
+  for (int b = 0; b < nb; ++b) {
+    std::size_t e = v.size() * std::size_t(b + 1) / std::size_t(nb);
+    if (kind == Knots::uniform && b + 1 < nb) {
+      const double x = vlo + (vhi - vlo) * double(b + 1) / double(nb);
+      e = std::size_t(std::lower_bound(v.begin(), v.end(), std::make_pair(x, Index(-1))) - v.begin());
+    }
+    e = std::max(edge.back(), e);
+    while (e > edge.back() && e < v.size() && v[e].first == v[e - 1].first) ++e;
+    if (e > edge.back()) edge.push_back(e);
+  }
+  const int bins = int(edge.size()) - 1;
+  const bool linear = kind != Knots::step;
+  std::vector<double> knot;  // each bin's first value, and the last value
+  for (int b = 0; b < bins; ++b) knot.push_back(v[edge[std::size_t(b)]].first);
+  knot.push_back(v.back().first);
+  const int p = linear ? bins + 1 : bins;
+  MatrixX<double> X = MatrixX<double>::Zero(n, p);
+  std::vector<Index> count(std::size_t(p), 0);
+  for (int b = 0; b < bins; ++b)
+    for (std::size_t i = edge[std::size_t(b)]; i < edge[std::size_t(b) + 1]; ++i) {
+      const Index k = v[i].second;
+      const double wk = w.size() ? w(k) : 1.0, span = knot[std::size_t(b) + 1] - knot[std::size_t(b)];
+      const double t = linear && span > 0 ? (v[i].first - knot[std::size_t(b)]) / span : 0.0;
+      X(k, b) = (1 - t) * wk;
+      ++count[std::size_t(b)];
+      if (linear) {
+        X(k, b + 1) = t * wk;
+        ++count[std::size_t(b) + 1];
+      }
+    }
+  if (U.cols() > 0) X -= U * (U.transpose() * X);
+  const MatrixX<double> G = X.transpose() * X;
+  const VectorX<double> rhs = X.transpose() * r;
+  Eigen::CompleteOrthogonalDecomposition<MatrixX<double>> cod;
+  cod.setThreshold(1e-10);  // a shape direction inside the tangent space (a constant: the offset) is no freedom
+  cod.compute(G);
+  const VectorX<double> c = cod.solve(rhs);
+  const MatrixX<double> Gi = cod.pseudoInverse();
+  ShapeFit f;
+  f.explained = rhs.dot(c);
+  f.dof = std::max<int>(1, int(cod.rank()));
+  f.z = chi2_normal_score(f.explained / V, f.dof);
+  const double zc = normal_quantile(0.5 + confidence / 2);
+  for (int j = 0; j < p; ++j) {
+    if (!(G(j, j) > 0)) continue;
+    GapBin g;
+    g.lo = v[edge[std::size_t(j > 0 && linear ? j - 1 : std::min(j, bins - 1))]].first;
+    g.hi = v[edge[std::size_t(std::min(j + 1, bins))] - 1].first;
+    g.centre = linear ? knot[std::size_t(j)] : v[(edge[std::size_t(j)] + edge[std::size_t(j) + 1]) / 2].first;
+    g.samples = count[std::size_t(j)];
+    g.mean = c(j);
+    g.half_width = zc * std::sqrt(V * std::max(0.0, Gi(j, j)));
+    f.knots.push_back(g);
+  }
+  return f;
+}
+
 }  // namespace detail
 
 // r: training residual in time order; m: the matching motion; tangent: the model's d f / d zeta on
@@ -100,140 +178,62 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, const MatrixX<S>
   const VectorX<double> rd = r.template cast<double>();
   const MatrixX<double> U =
       tangent.cols() > 0 ? OpBasis<double>::from_columns(tangent.template cast<double>()).U1 : MatrixX<double>(n, 0);
-  // One form: r ~ sum_j c_j phi_j(value) w on quantile knots of value, phi_j the hat functions
-  // (piecewise linear, continuous: a spring's ramp or a bump is not a staircase) or, for a variable
-  // with few values (sign(qd)), the bins' indicators, each with its projection on the model's
-  // tangent space taken out: the shape is fitted jointly with the model, which has absorbed part
-  // of it (a spring at the end of the travel partly into the mass: there qdd is largest). With
-  // X those columns and G = X' X, the explained energy is b' c, b = X' r, c = G^+ b; under noise
-  // alone b' c / V is chi-square with rank(G) degrees of freedom, and c_j's band is
-  // z sqrt(V (G^+)_jj).
-  auto fit_form = [&](const std::function<double(Index)>& value, const std::function<double(Index)>& factor, int nb, bool linear,
-                      bool uniform, std::vector<GapBin>* out, double* explained = nullptr, int* dof = nullptr) {
-    std::vector<std::pair<double, Index>> v;
-    for (Index k = 0; k < n; ++k) v.push_back({value(k), k});
-    std::sort(v.begin(), v.end());
-    // Bin edges at quantiles; a bin never splits equal values (sign(qd) has two: its bins are the signs).
-    std::vector<std::size_t> edge{0};
-    const double vlo = v.front().first, vhi = v.back().first;
-    for (int b = 0; b < nb; ++b) {
-      std::size_t e = v.size() * std::size_t(b + 1) / std::size_t(nb);
-      if (uniform && b + 1 < nb) {
-        const double x = vlo + (vhi - vlo) * double(b + 1) / double(nb);
-        e = std::size_t(std::lower_bound(v.begin(), v.end(), std::make_pair(x, Index(-1))) - v.begin());
-      }
-      e = std::max(edge.back(), e);
-      while (e > edge.back() && e < v.size() && v[e].first == v[e - 1].first) ++e;
-      if (e > edge.back()) edge.push_back(e);
-    }
-    const int bins = int(edge.size()) - 1;
-    // Knots: each bin's first value and the last value (hat basis), or the bins themselves.
-    std::vector<double> knot;
-    for (int b = 0; b < bins; ++b) knot.push_back(v[edge[std::size_t(b)]].first);
-    knot.push_back(v.back().first);
-    const int p = linear ? bins + 1 : bins;
-    MatrixX<double> X = MatrixX<double>::Zero(n, p);
-    std::vector<Index> count(std::size_t(p), 0);
-    for (int b = 0; b < bins; ++b)
-      for (std::size_t i = edge[std::size_t(b)]; i < edge[std::size_t(b) + 1]; ++i) {
-        const double w = factor ? factor(v[i].second) : 1.0;
-        const double span = knot[std::size_t(b) + 1] - knot[std::size_t(b)];
-        const double t = linear && span > 0 ? (v[i].first - knot[std::size_t(b)]) / span : 0.0;
-        X(v[i].second, b) = (1 - t) * w;
-        ++count[std::size_t(b)];
-        if (linear) {
-          X(v[i].second, b + 1) = t * w;
-          ++count[std::size_t(b) + 1];
-        }
-      }
-    // With the model refitted: the shape's part outside its tangent space (r is orthogonal to it).
-    if (U.cols() > 0) X -= U * (U.transpose() * X);
-    const MatrixX<double> G = X.transpose() * X;
-    const VectorX<double> rhs = X.transpose() * rd;
-    Eigen::CompleteOrthogonalDecomposition<MatrixX<double>> cod;
-    cod.setThreshold(1e-10);  // a shape direction inside the tangent space (a constant: the offset) is no freedom
-    cod.compute(G);
-    const VectorX<double> c = cod.solve(rhs);
-    const MatrixX<double> Gi = cod.pseudoInverse();
-    const double e = rhs.dot(c);
-    if (explained) *explained = e;
-    if (dof) *dof = std::max<int>(1, int(cod.rank()));
-    if (out) {
-      const double zc = detail::normal_quantile(0.5 + o.confidence / 2);
-      for (int j = 0; j < p; ++j) {
-        if (!(G(j, j) > 0)) continue;
-        GapBin g;
-        const std::size_t lo = edge[std::size_t(j > 0 && linear ? j - 1 : std::min(j, bins - 1))];
-        const std::size_t hi = edge[std::size_t(std::min(j + 1, bins))] - 1;
-        g.lo = v[lo].first;
-        g.hi = v[hi].first;
-        g.centre = linear ? knot[std::size_t(j)] : v[(edge[std::size_t(j)] + edge[std::size_t(j) + 1]) / 2].first;
-        g.samples = count[std::size_t(j)];
-        g.mean = c(j);
-        g.half_width = zc * std::sqrt(lrv * std::max(0.0, Gi(j, j)));
-        out->push_back(g);
-      }
-    }
-    return detail::chi2_normal_score(e / lrv, std::max<int>(1, int(cod.rank())));
-  };
-  auto sgn = [&](Index k) { return m.qd(k) > S(0) ? 1.0 : (m.qd(k) < S(0) ? -1.0 : 0.0); };
-  struct Var {
+  VectorX<double> q(n), qd(n), qdd(n), sgn(n), time(n);
+  for (Index k = 0; k < n; ++k) {
+    q(k) = double(m.q(k)), qd(k) = double(m.qd(k)), qdd(k) = double(m.qdd(k)), time(k) = double(k);
+    sgn(k) = m.qd(k) > S(0) ? 1.0 : (m.qd(k) < S(0) ? -1.0 : 0.0);
+  }
+  struct Form {
     std::string name;    // the variable the shape is a function of
     std::string factor;  // "" or the variable it multiplies (h(q) qdd: a configuration-dependent inertia)
-    std::function<double(Index)> value, weight;
-    int bins;
-    bool linear;  // hat functions on the knots, or the bins' indicators
+    const VectorX<double>*value, *weight;
+    bool step;  // a variable of two values: its bins, not a ramp
   };
-  const auto q = [&](Index k) { return double(m.q(k)); };
-  const auto qd = [&](Index k) { return double(m.qd(k)); };
-  const auto qdd = [&](Index k) { return double(m.qdd(k)); };
-  const std::vector<Var> vars = {{"q", "", q, {}, o.bins, true},
-                                 {"qd", "", qd, {}, o.bins, true},
-                                 {"qdd", "", qdd, {}, o.bins, true},
-                                 {"sign_qd", "", sgn, {}, 2, false},
-                                 {"time", "", [](Index k) { return double(k); }, {}, o.bins, true},
-                                 {"q", "qdd", q, qdd, o.bins, true},
-                                 {"q", "qd", q, qd, o.bins, true},
-                                 {"q", "sign_qd", q, sgn, o.bins, true}};
-  // The form is chosen by the energy it explains less twice what noise alone would (its bins times
-  // the long-run variance: Akaike's penalty, so a flat h(q) sign(qd) does not beat the two bins of
-  // sign(qd) by fitting noise), among the significant ones: normal scores of different degrees of
-  // freedom are not comparable for a strong residual (a friction step scores higher against qd's 16
-  // bins than against sign(qd)'s 2, which explain it exactly).
+  const VectorX<double> none;
+  const std::vector<Form> forms = {{"q", "", &q, &none, false},       {"qd", "", &qd, &none, false},
+                                   {"qdd", "", &qdd, &none, false},   {"sign_qd", "", &sgn, &none, true},
+                                   {"time", "", &time, &none, false}, {"q", "qdd", &q, &qdd, false},
+                                   {"q", "qd", &q, &qd, false},       {"q", "sign_qd", &q, &sgn, false}};
   // A continuous variable's knots are tried at its quantiles (resolution where the data is dense:
   // a short ripple) and equally spaced over its range (resolution at the ends: a spring at the end
   // of the travel), and the placement explaining more is kept; alpha is shared over every fit tried.
+  // The form is then chosen by the energy it explains less twice what noise alone would (V per
+  // degree of freedom: Akaike's penalty, so a flat h(q) sign(qd) does not beat the two bins of
+  // sign(qd) by fitting noise), among the significant ones: normal scores of different degrees of
+  // freedom are not comparable for a strong residual (a friction step scores higher against qd's 16
+  // bins than against sign(qd)'s 2, which explain it exactly).
   int fits = 0;
-  for (const Var& x : vars) fits += x.linear ? 2 : 1;
+  for (const Form& f : forms) fits += f.step ? 1 : 2;
   g.z_critical = detail::normal_quantile(1 - o.alpha / double(fits));
+  auto gain = [&](const detail::ShapeFit& f) { return f.explained - 2 * double(f.dof) * lrv; };
   int best = -1, top = -1;
-  double best_gain = 0;
-  std::vector<double> explained(vars.size(), 0.0);
-  std::vector<bool> uniform(vars.size(), false);
-  for (std::size_t i = 0; i < vars.size(); ++i) {
-    int dof = 1;
-    double z = fit_form(vars[i].value, vars[i].weight, vars[i].bins, vars[i].linear, false, nullptr, &explained[i], &dof);
-    if (vars[i].linear) {
-      double e = 0;
-      int d = 1;
-      const double zu = fit_form(vars[i].value, vars[i].weight, vars[i].bins, true, true, nullptr, &e, &d);
-      if (e - 2 * double(d) * lrv > explained[i] - 2 * double(dof) * lrv) z = zu, explained[i] = e, dof = d, uniform[i] = true;
+  std::vector<detail::ShapeFit> fit;
+  std::vector<detail::Knots> knots;
+  for (const Form& f : forms) {
+    const int nb = f.step ? 2 : o.bins;
+    detail::Knots k = f.step ? detail::Knots::step : detail::Knots::quantile;
+    detail::ShapeFit sf = detail::fit_shape(rd, *f.value, *f.weight, nb, k, U, lrv, o.confidence);
+    if (!f.step) {
+      detail::ShapeFit su = detail::fit_shape(rd, *f.value, *f.weight, nb, detail::Knots::uniform, U, lrv, o.confidence);
+      if (gain(su) > gain(sf)) sf = std::move(su), k = detail::Knots::uniform;
     }
-    g.scores.push_back({vars[i].factor.empty() ? vars[i].name : vars[i].name + "*" + vars[i].factor, z});
-    if (top < 0 || z > g.scores[std::size_t(top)].second) top = int(i);
-    const double gain = explained[i] - 2 * double(dof) * lrv;  // AIC: noise fills each basis function with lrv
-    if (z > g.z_critical && (best < 0 || gain > best_gain)) best = int(i), best_gain = gain;
+    const int i = int(fit.size());
+    g.scores.push_back({f.factor.empty() ? f.name : f.name + "*" + f.factor, sf.z});
+    if (top < 0 || sf.z > fit[std::size_t(top)].z) top = i;
+    if (sf.z > g.z_critical && (best < 0 || gain(sf) > gain(fit[std::size_t(best)]))) best = i;
+    fit.push_back(std::move(sf));
+    knots.push_back(k);
   }
   if (best < 0) best = top;
-  const Var& bv = vars[std::size_t(best)];
-  g.variable = bv.name;
-  g.factor = bv.factor;
-  g.z = g.scores[std::size_t(best)].second;
-  g.share = r.squaredNorm() > S(0) ? explained[std::size_t(best)] / double(r.squaredNorm()) : 0.0;
+  const Form& bf = forms[std::size_t(best)];
+  g.variable = bf.name;
+  g.factor = bf.factor;
+  g.z = fit[std::size_t(best)].z;
+  g.share = r.squaredNorm() > S(0) ? fit[std::size_t(best)].explained / double(r.squaredNorm()) : 0.0;
   g.found = g.z > g.z_critical && g.share >= o.min_share;
-  // The shape is shown against the variable itself (sign_qd: against qd, where the step is visible).
-  if (bv.name == "sign_qd") fit_form(qd, {}, o.bins, false, false, &g.bins);  // a step: bins, not a ramp
-  else fit_form(bv.value, bv.weight, bv.bins, bv.linear, uniform[std::size_t(best)], &g.bins);
+  // The shape is shown against the variable itself (sign_qd: a step against qd, where it is visible).
+  g.bins = bf.step ? detail::fit_shape(rd, qd, none, o.bins, detail::Knots::step, U, lrv, o.confidence).knots
+                   : std::move(fit[std::size_t(best)].knots);
   std::sort(closest.begin(), closest.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
   if (closest.size() > std::size_t(o.closest)) closest.resize(std::size_t(o.closest));
   g.closest = std::move(closest);
