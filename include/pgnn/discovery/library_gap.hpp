@@ -119,23 +119,29 @@ inline ShapeFit fit_shape(const VectorX<double>& r, const VectorX<double>& value
   for (int b = 0; b < bins; ++b) knot.push_back(v[edge[std::size_t(b)]].first);
   knot.push_back(v.back().first);
   const int p = linear ? bins + 1 : bins;
-  MatrixX<double> X = MatrixX<double>::Zero(n, p);
+  // X has two nonzeros per row (one for a step): accumulate X' X, X' r and U' X row by row, and
+  // with U orthonormal G = X' X - (U' X)' (U' X) and b = X' r - (U' X)' (U' r).
+  MatrixX<double> G = MatrixX<double>::Zero(p, p), UX = MatrixX<double>::Zero(U.cols(), p);
+  VectorX<double> rhs = VectorX<double>::Zero(p);
   std::vector<Index> count(std::size_t(p), 0);
   for (int b = 0; b < bins; ++b)
     for (std::size_t i = edge[std::size_t(b)]; i < edge[std::size_t(b) + 1]; ++i) {
       const Index k = v[i].second;
       const double wk = w.size() ? w(k) : 1.0, span = knot[std::size_t(b) + 1] - knot[std::size_t(b)];
       const double t = linear && span > 0 ? (v[i].first - knot[std::size_t(b)]) / span : 0.0;
-      X(k, b) = (1 - t) * wk;
-      ++count[std::size_t(b)];
-      if (linear) {
-        X(k, b + 1) = t * wk;
-        ++count[std::size_t(b) + 1];
+      const int nz = linear ? 2 : 1, col[2] = {b, b + 1};
+      const double phi[2] = {(1 - t) * wk, t * wk};
+      for (int x = 0; x < nz; ++x) {
+        ++count[std::size_t(col[x])];
+        rhs(col[x]) += phi[x] * r(k);
+        if (U.cols() > 0) UX.col(col[x]) += phi[x] * U.row(k).transpose();
+        for (int y = 0; y < nz; ++y) G(col[x], col[y]) += phi[x] * phi[y];
       }
     }
-  if (U.cols() > 0) X -= U * (U.transpose() * X);
-  const MatrixX<double> G = X.transpose() * X;
-  const VectorX<double> rhs = X.transpose() * r;
+  if (U.cols() > 0) {
+    G -= UX.transpose() * UX;
+    rhs -= UX.transpose() * (U.transpose() * r);
+  }
   Eigen::CompleteOrthogonalDecomposition<MatrixX<double>> cod;
   cod.setThreshold(1e-10);  // a shape direction inside the tangent space (a constant: the offset) is no freedom
   cod.compute(G);
