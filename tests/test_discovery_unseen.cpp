@@ -47,6 +47,17 @@ HiddenEffect scaled(EffectKind k, std::array<double, 3> p, std::vector<double> s
   return scaled_effect(e, shape, rms, multisine_motion(so));
 }
 
+// Discovery with 99 bootstrap replicates names exactly `expected` (sorted) and leaves about the
+// noise on the held-out rows.
+void check_named_exactly(const SyntheticRecord& rec, const SyntheticOptions& so, const std::vector<std::string>& expected) {
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  const Rep rep = run(rec, opt);
+  INFO("seed " << so.seed << ": " << names(rep));
+  CHECK(sorted_effects(rep) == expected);
+  CHECK(rep.heldout_rms_after < 1.15 * so.noise_std);
+}
+
 // The evaluation's "hardening spring" family: a pure cubic (q / q0)^3 at RMS 0.15, q0 drawn from
 // the seed as discovery_eval does.
 SyntheticOptions hardening_options(std::uint64_t seed) {
@@ -370,12 +381,7 @@ TEST_CASE("combinations: a one-sided spring standing in for part of a cubic is d
     const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::asymmetric_friction, {0, 0, 0}, {0.5, 0.2}, 0.15, so),
                                                     scaled(EffectKind::stribeck_friction, {0.05 * vmax, 0, 0}, {1.0}, 0.15, so),
                                                     scaled(EffectKind::cubic_stiffness, {-0.1, 0, 0}, {0.5, 1.0}, 0.15, so)});
-    DiscoveryOptions<double> opt;
-    opt.naming.replicates = 99;
-    const Rep rep = run(rec, opt);
-    INFO("seed " << seed << ": " << names(rep));
-    CHECK(sorted_effects(rep) == std::vector<std::string>{"asymmetric_friction", "cubic_stiffness", "stribeck_friction"});
-    CHECK(rep.heldout_rms_after < 1.15 * so.noise_std);
+    check_named_exactly(rec, so, {"asymmetric_friction", "cubic_stiffness", "stribeck_friction"});
   }
 }
 
@@ -499,12 +505,7 @@ TEST_CASE("naming: a ripple explaining most of the residual is named, not passed
     const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::asymmetric_friction, {0, 0, 0}, {0.5, 0.2}, 0.15, so),
                                                     scaled(EffectKind::position_ripple, {period, 0, 0}, {1.0, 0.5}, 0.15, so),
                                                     scaled(EffectKind::one_sided_spring, {q0, -1, 0}, {1.0}, 0.15, so)});
-    DiscoveryOptions<double> opt;
-    opt.naming.replicates = 99;
-    const Rep rep = run(rec, opt);
-    INFO("seed " << seed << ": " << names(rep));
-    CHECK(sorted_effects(rep) == std::vector<std::string>{"asymmetric_friction", "one_sided_spring", "position_ripple"});
-    CHECK(rep.heldout_rms_after < 1.15 * so.noise_std);
+    check_named_exactly(rec, so, {"asymmetric_friction", "one_sided_spring", "position_ripple"});
   }
 }
 

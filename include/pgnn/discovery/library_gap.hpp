@@ -95,6 +95,7 @@ struct ShapeFit {
 // into the mass: there qdd is largest). With X those columns and G = X' X, the explained energy is
 // b' c, b = X' r, c = G^+ b; under noise alone b' c / V is chi-square with rank(G) degrees of
 // freedom, and c_j's band is z sqrt(V (G^+)_jj). w empty: 1. A bin never splits equal values.
+// r must be orthogonal to U (library_gap projects it once).
 inline ShapeFit fit_shape(const VectorX<double>& r, const VectorX<double>& value, const VectorX<double>& w, int nb, Knots kind,
                           const MatrixX<double>& U, double V, double confidence) {
   const Index n = r.size();
@@ -120,7 +121,7 @@ inline ShapeFit fit_shape(const VectorX<double>& r, const VectorX<double>& value
   knot.push_back(v.back().first);
   const int p = linear ? bins + 1 : bins;
   // X has two nonzeros per row (one for a step): accumulate X' X, X' r and U' X row by row, and
-  // with U orthonormal G = X' X - (U' X)' (U' X) and b = X' r - (U' X)' (U' r).
+  // with U orthonormal G = X' X - (U' X)' (U' X); b = X' r, as r is orthogonal to U.
   MatrixX<double> G = MatrixX<double>::Zero(p, p), UX = MatrixX<double>::Zero(U.cols(), p);
   VectorX<double> rhs = VectorX<double>::Zero(p);
   std::vector<Index> count(std::size_t(p), 0);
@@ -138,10 +139,7 @@ inline ShapeFit fit_shape(const VectorX<double>& r, const VectorX<double>& value
         for (int y = 0; y < nz; ++y) G(col[x], col[y]) += phi[x] * phi[y];
       }
     }
-  if (U.cols() > 0) {
-    G -= UX.transpose() * UX;
-    rhs -= UX.transpose() * (U.transpose() * r);
-  }
+  if (U.cols() > 0) G -= UX.transpose() * UX;
   Eigen::CompleteOrthogonalDecomposition<MatrixX<double>> cod;
   cod.setThreshold(1e-10);  // a shape direction inside the tangent space (a constant: the offset) is no freedom
   cod.compute(G);
@@ -181,9 +179,10 @@ LibraryGap library_gap(const VectorX<S>& r, const Motion<S>& m, const MatrixX<S>
   g.noise_std = ne.sigma;
   g.residual_rms = std::sqrt(double(r.squaredNorm()) / double(n));
   const double s2 = ne.sigma * ne.sigma, lrv = std::max(ne.lrv, s2);
-  const VectorX<double> rd = r.template cast<double>();
   const MatrixX<double> U =
       tangent.cols() > 0 ? OpBasis<double>::from_columns(tangent.template cast<double>()).U1 : MatrixX<double>(n, 0);
+  VectorX<double> rd = r.template cast<double>();
+  if (U.cols() > 0) rd -= U * (U.transpose() * rd);  // a least-squares residual already is, to rounding
   VectorX<double> q(n), qd(n), qdd(n), sgn(n), time(n);
   for (Index k = 0; k < n; ++k) {
     q(k) = double(m.q(k)), qd(k) = double(m.qd(k)), qdd(k) = double(m.qdd(k)), time(k) = double(k);
