@@ -492,10 +492,7 @@ std::string repeats_over_range(const MatrixX<S>& C, const VectorX<S>& y, const V
     for (Index k = 0; k < q.size(); ++k)
       if ((q(k) < qm) == (h == 0)) rows.push_back(k);
     if (Index(rows.size()) <= C.cols()) return "";
-    MatrixX<S> Ch(Index(rows.size()), C.cols());
-    VectorX<S> yh(Index(rows.size()));
-    for (std::size_t i = 0; i < rows.size(); ++i) Ch.row(Index(i)) = C.row(rows[i]), yh(Index(i)) = y(rows[i]);
-    const VectorX<S> a = Ch.colPivHouseholderQr().solve(yh);
+    const VectorX<S> a = select_rows(C, rows).colPivHouseholderQr().solve(select_rows(y, rows));
     amp[h] = double(a.norm());
   }
   const double lo = std::min(amp[0], amp[1]), hi = std::max(amp[0], amp[1]);
