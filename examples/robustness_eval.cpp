@@ -8,7 +8,7 @@
 //   robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X]
 //                   [--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine]
 //                   [--keep-unreliable]
-//                   [--tolerance X] [--blocks N] [--folds N]
+//                   [--tolerance X] [--blocks N] [--folds N] [--more-tests K]
 //     --quick  a CI-sized subset (seconds); --tune: the tuning seed 1 (default: report seeds
 //     101..102, never used for a choice); --seeds A B: seeds A..B; --only TEXT: scenarios whose
 //     name contains TEXT; the rest set the model-free criterion, the model-based search and score
@@ -18,6 +18,11 @@
 // (examples/cli/cutoff.hpp): the model-based choice (choose_cutoff_by_model with
 // physical_validation_score) on the training record, the model-free noise-floor rule where that
 // choice fails; "model-free" is the noise-floor rule alone (prepare_record without a model).
+// "pooled": the default and the best fixed cut-off over the test record and K further independent
+// ones (--more-tests K, default 4), i.e. on the scenario's logs in general, where one test
+// record's best cut-off scatters with its trajectory draw; "oracle": the pooled best cut-off on
+// the one test record, over that record's best: what a rule that knew the scenario's best
+// cut-off would score on the single-record measure (its ceiling, not a rule one can run).
 #include <pgnn/preprocess/robustness.hpp>
 
 #include <algorithm>
@@ -37,6 +42,7 @@ int main(int argc, char** argv) {
   preprocess::RecordOptions base;
   SearchSettings ss;
   std::uint64_t seed_a = 0, seed_b = 0;
+  int more_tests = 4;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--quick")) quick = true;
     else if (!std::strcmp(argv[i], "--tune")) tune = true;
@@ -52,6 +58,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--tolerance") && i + 1 < argc) ss.search.tolerance = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--blocks") && i + 1 < argc) ss.blocks = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--folds") && i + 1 < argc) ss.folds = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--more-tests") && i + 1 < argc) more_tests = std::max(0, std::atoi(argv[++i]));
     else if (!std::strcmp(argv[i], "--seeds") && i + 2 < argc)
       seed_a = std::strtoull(argv[i + 1], nullptr, 10), seed_b = std::strtoull(argv[i + 2], nullptr, 10), i += 2;
     else {
@@ -59,7 +66,7 @@ int main(int argc, char** argv) {
                    "usage: robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X] "
                    "[--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine] "
                    "[--keep-unreliable] "
-                   "[--tolerance X] [--blocks N] [--folds N]\n");
+                   "[--tolerance X] [--blocks N] [--folds N] [--more-tests K]\n");
       return 2;
     }
   }
@@ -81,30 +88,46 @@ int main(int argc, char** argv) {
       "choice, the model-free rule where it fails, marked F; E: below the grid's floor, for a clear gain; L: the choice says the "
       "record's length limited it) | model-free "
       "rule alone | best fixed cut-off in "
-      "hindsight; then the cut-offs [Hz] and default / best\n");
+      "hindsight; then the cut-offs [Hz] and default / best; pooled over %d further test records: default, best, its "
+      "cut-off [Hz], default / best; oracle: the pooled best cut-off on the test record / that record's best; W: the "
+      "derivative-noise warning at the default cut-off\n",
+      more_tests);
   int total = 0, within = 0, within2 = 0, within_free = 0, limited = 0, missed_limited = 0, extended = 0;
-  double worst = 0, worst_free = 0;
+  double worst = 0, worst_free = 0, worst_pooled = 0;
+  int pooled_within = 0, pooled_within2 = 0, oracle_within = 0, oracle_within2 = 0;
+  double worst_oracle = 0;
+  int limited_fit = 0, clean_fit = 0, middle_fit = 0, warned_limited = 0, warned_clean = 0, warned_middle = 0;
   std::vector<std::string> misses;
   const auto t0 = std::chrono::steady_clock::now();
   for (std::uint64_t seed : seeds) {
     for (const Scenario& s : scenarios(quick, seed)) {
       if (!only.empty() && s.name().find(only) == std::string::npos) continue;
-      const Result R = evaluate_scenario(s, base, ss);
-      const double q = R.dflt / R.best, qf = R.free / R.best;
+      const Result R = evaluate_scenario(s, base, ss, more_tests);
+      const double q = R.dflt / R.best, qf = R.free / R.best, qp = R.dflt_pooled / R.best_pooled;
       ++total;
       within += q <= 1.2, within2 += q <= 2, within_free += qf <= 1.2;
+      pooled_within += qp <= 1.2, pooled_within2 += qp <= 2, worst_pooled = std::max(worst_pooled, qp);
+      const double qo = R.oracle / R.best;
+      // The derivative-noise warning against the best fixed cut-off's residual: where even that is
+      // 2x the input noise, the derivative estimate limits the fit; near 1x, nothing does.
+      (R.best_pooled >= 2 ? limited_fit : R.best_pooled <= 1.2 ? clean_fit : middle_fit) += 1;
+      (R.best_pooled >= 2 ? warned_limited : R.best_pooled <= 1.2 ? warned_clean : warned_middle) += R.noise_warned;
+      oracle_within += qo <= 1.2, oracle_within2 += qo <= 2, worst_oracle = std::max(worst_oracle, qo);
       limited += R.limited, missed_limited += R.limited && q > 1.2, extended += R.extended;
       worst = std::max(worst, q), worst_free = std::max(worst_free, qf);
-      char line[400];
-      std::snprintf(line, sizeof line, "%s seed %-3llu | %7.3f%s%s %7.3f %7.3f | %8.4g %8.4g %8.4g | %5.2fx%s", s.name().c_str(),
-                    (unsigned long long)seed, R.dflt,
+      char line[480];
+      std::snprintf(line, sizeof line,
+                    "%s seed %-3llu | %7.3f%s%s %7.3f %7.3f | %8.4g %8.4g %8.4g | %5.2fx | pooled %7.3f %7.3f %8.4g %5.2fx | "
+                    "oracle %5.2fx%s%s",
+                    s.name().c_str(), (unsigned long long)seed, R.dflt,
                     R.fallback   ? "F"
                     : R.extended ? "E"
                                  : " ",
-                    R.limited ? "L" : " ", R.free, R.best, R.fc_default, R.fc_free, R.fc_best, q,
-                    q > 1.2 ? "  <- default > 1.2x best" : "");
+                    R.limited ? "L" : " ", R.free, R.best, R.fc_default, R.fc_free, R.fc_best, q, R.dflt_pooled, R.best_pooled,
+                    R.fc_best_pooled, qp, R.oracle / R.best, R.noise_warned ? " W" : "",
+                    q > 1.2 || qp > 1.2 ? "  <- default > 1.2x best" : "");
       std::printf("%s\n", line);
-      if (q > 1.2) misses.push_back(line);
+      if (q > 1.2 || qp > 1.2) misses.push_back(line);
       std::fflush(stdout);
     }
     if (quick) break;
@@ -113,9 +136,19 @@ int main(int argc, char** argv) {
   std::printf(
       "# %d scenarios; default: within 1.2x of the best in hindsight %d (%.1f %%), within 2x %d (%.1f %%), "
       "worst %.2fx; below the floor (E) %d; flagged as limited by the record's length (L) %d, of them beyond 1.2x %d; "
-      "model-free rule alone: within 1.2x %d (%.1f %%), worst %.2fx; %.0f s\n",
+      "model-free rule alone: within 1.2x %d (%.1f %%), worst %.2fx; %.0f s\n"
+      "# pooled over the test record and %d further ones: default within 1.2x of the best fixed cut-off %d (%.1f %%), "
+      "within 2x %d (%.1f %%), worst %.2fx\n"
+      "# the pooled best cut-off on the test record alone (a choice knowing the scenario's best cut-off for its logs "
+      "in general): within 1.2x of that record's best %d (%.1f %%), within 2x %d (%.1f %%), worst %.2fx\n",
       total, within, 100.0 * within / total, within2, 100.0 * within2 / total, worst, extended, limited, missed_limited,
-      within_free, 100.0 * within_free / total, worst_free, secs);
+      within_free, 100.0 * within_free / total, worst_free, secs, more_tests, pooled_within, 100.0 * pooled_within / total,
+      pooled_within2, 100.0 * pooled_within2 / total, worst_pooled, oracle_within, 100.0 * oracle_within / total, oracle_within2,
+      100.0 * oracle_within2 / total, worst_oracle);
+  std::printf(
+      "# derivative-noise warning (W) at the default cut-off: where the pooled best fixed cut-off gives >= 2x the input "
+      "noise %d of %d, 1.2-2x %d of %d, <= 1.2x %d of %d\n",
+      warned_limited, limited_fit, warned_middle, middle_fit, warned_clean, clean_fit);
   for (const std::string& m : misses) std::printf("# miss: %s\n", m.c_str());
   return 0;
 }

@@ -7,6 +7,7 @@
 #include <pgnn/io/json.hpp>
 #include <pgnn/io/model_file.hpp>
 #include <pgnn/models/linear_axis_model.hpp>
+#include <pgnn/preprocess/robustness.hpp>
 
 #include <chrono>
 #include <cmath>
@@ -398,6 +399,36 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   CHECK(r.exit_code == 1);
   CHECK(r.err.find("the model was trained at Ts = 0.001") != std::string::npos);
   CHECK(!fs::exists(dir / "g.csv"));
+}
+
+TEST_CASE("pgnn CLI: the automatic cut-off warns where derivative noise dominates the residual, not on a clean log",
+          "[cli][records]") {
+  if (!binary_present()) return;
+  // A short fast multisine at 1 kHz with white position noise (robustness_eval, tuning seed 1): the
+  // best fixed cut-off's residual is about 10x the input noise, most of it the second difference's.
+  pgnn::preprocess::robustness::Scenario s;
+  s.axis = "linear", s.traj = "multisine", s.fs = 1000, s.duration = 2, s.resolution = 1e-8, s.pos_noise = 1e-6;
+  const pgnn::preprocess::RawRecord raw = pgnn::preprocess::robustness::make_record(s, 0);
+  std::string noisy = "t,q,u\n";
+  char buf[96];
+  for (std::size_t k = 0; k < raw.position.size(); ++k) {
+    std::snprintf(buf, sizeof buf, "%.9g,%.12g,%.12g\n", double(k) / s.fs, raw.position[k], raw.input[k]);
+    noisy += buf;
+  }
+  TempDir dir;
+  const auto fit = [&](const std::string& text) {
+    write(dir / "log.csv", text);
+    return run(dir, {"fit", "--data", dir / "log.csv", "--out", dir / "model.json", "--method", "physical", "--v-eps", "1e-3"});
+  };
+  const Run bad = fit(noisy);
+  INFO(bad.err);
+  REQUIRE(bad.exit_code == 0);
+  CHECK(bad.err.find("derivative noise dominates the residual") != std::string::npos);
+  CHECK(bad.err.find("at the automatic cut-off") != std::string::npos);
+  const Run good = fit(synthetic_log(3000));
+  INFO(good.err);
+  REQUIRE(good.exit_code == 0);
+  CHECK(good.err.find("derivative noise") == std::string::npos);
 }
 
 TEST_CASE("pgnn CLI: training divergence is reported with the setting to change", "[cli][reliability]") {

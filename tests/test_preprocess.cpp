@@ -429,6 +429,26 @@ TEST_CASE("robustness scenarios (CI subset): the default cut-off is within 1.2x 
   }
 }
 
+TEST_CASE("robustness scenarios: further test records are independent draws pooled beside the test record's figures",
+          "[preprocess][robustness]") {
+  const robustness::Scenario s = linear_scenario("p2p", 1000, 5, 1e-6, 0);
+  const robustness::Log L = robustness::make_log(s, 2);
+  REQUIRE(L.more.size() == 2);
+  CHECK(L.more[0].position != L.test.position);
+  CHECK(L.more[1].position != L.more[0].position);
+  const robustness::Result alone = robustness::evaluate_scenario(s), pooled = robustness::evaluate_scenario(s, {}, {}, 2);
+  // Without further records the pool is the test record; with them, its figures are unchanged.
+  CHECK(alone.best_pooled == alone.best);
+  CHECK(alone.dflt_pooled == alone.dflt);
+  CHECK(alone.fc_best_pooled == alone.fc_best);
+  CHECK(pooled.best == alone.best);
+  CHECK(pooled.dflt == alone.dflt);
+  CHECK(pooled.best_pooled != pooled.best);
+  // oracle: the test record at another grid cut-off than its own best, so never below that best.
+  CHECK(pooled.oracle >= pooled.best);
+  CHECK(std::isfinite(pooled.best_pooled));
+}
+
 TEST_CASE("physical validation score: every block is held out once and the RMS pools them", "[preprocess][cutoff][model]") {
   // An exact linear-axis record with an alternating disturbance (orthogonal to the regressors, so
   // the fit ignores it) in the first tenth only: a score that holds out every block sees it as

@@ -6,7 +6,8 @@
 // finite residual, or fewer than half of them do (the choice is then unreliable, which
 // a warning says), the model-free noise-floor rule chooses. A given --cutoff, --filter-order 0 or a
 // preset leave the options alone. Below the grid's usual floor (longer edges) only for a clear
-// gain, which the note says; a warning where the record's length limits the smoothing.
+// gain, which the note says; a warning where the record's length limits the smoothing, and where
+// derivative noise dominates the residual at the cut-off used.
 // See docs/preprocessing.md.
 #include <pgnn/preprocess/cutoff_search.hpp>
 
@@ -25,8 +26,8 @@ struct CutoffOutcome {
   std::vector<std::string> warnings;  // for the report's preprocessing warnings (also printed)
 };
 
-// Sets d.cutoff_hz when it is automatic, and says why; a given cut-off is checked: does derivative
-// noise dominate the physical fit's residual on `file` at it?
+// Sets d.cutoff_hz when it is automatic, and says why; the cut-off used (given or automatic) is
+// checked: does derivative noise dominate the physical fit's residual on `file` at it?
 template <class Entry>
 CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, const ModelOptions& mo, bool fix_mass, bool quiet,
                                       const char* command) {
@@ -69,17 +70,19 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, c
     }
     if (!choice.limit.empty()) warn(choice.limit);
   }
-  if (out.reason.empty()) {
-    // A given cut-off: is it too high? (The automatic one minimises the residual over cut-offs; its
-    // limit is the record's length, which choice.limit reports.)
-    try {
-      const std::string w = preprocess::check_derivative_noise(model, Entry::initial_guess(), raw, record_options(d), po);
-      char fc[32];
-      std::snprintf(fc, sizeof fc, "%.4g", d.cutoff_hz);
-      if (!w.empty()) warn(w + " (at the given cut-off " + fc + " Hz)");
-    } catch (const Error&) {
-      // The fit itself reports what is wrong with the data.
-    }
+  // Does derivative noise dominate the residual at the cut-off used? A given one may be too high;
+  // at the automatic one (the smallest cross-validated residual) the position's resolution or
+  // noise limits the fit, which the user should know before reading the residual as the model's.
+  try {
+    const std::string w = preprocess::check_derivative_noise(model, Entry::initial_guess(), raw, record_options(d), po);
+    char fc[32];
+    std::snprintf(fc, sizeof fc, "%.4g", d.cutoff_hz);
+    if (!w.empty())
+      warn(w + (out.reason.empty() ? std::string(", or a lower cut-off (at the given cut-off ") + fc + " Hz)"
+                                   : std::string(" (at the automatic cut-off ") + fc +
+                                         " Hz: the derivative estimate, not the model, limits this fit)"));
+  } catch (const Error&) {
+    // The fit itself reports what is wrong with the data.
   }
   return out;
 }

@@ -253,7 +253,7 @@ inline std::string derivative_noise_warning(double inertia, double acceleration_
   char b[240];
   std::snprintf(b, sizeof b,
                 "derivative noise dominates the residual: inertia x acceleration noise = %.3g against a residual RMS "
-                "of %.3g; a lower cut-off, a finer encoder or decimation would help more than a richer model",
+                "of %.3g; a finer encoder or decimation would help more than a richer model",
                 part, residual_rms);
   return b;
 }

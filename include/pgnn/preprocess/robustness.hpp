@@ -9,7 +9,9 @@
 // record's rows that every cut-off compared keeps, in units of the input noise) of the default
 // cut-off (the model-based choice on the training record, the model-free rule where it fails or
 // is unreliable: what pgnn fit and discover do), of the model-free rule alone and of the best
-// fixed cut-off in hindsight. examples/robustness_eval.cpp runs them all; tests run a few.
+// fixed cut-off in hindsight. With further test records (evaluate_scenario's more_tests), the
+// same figures pooled over all test records, where one record's best cut-off scatters with its
+// trajectory draw. examples/robustness_eval.cpp runs them all; tests run a few.
 //
 //   for (const auto& s : robustness::scenarios(false, seed)) auto r = robustness::evaluate_scenario(s);
 #include <algorithm>
@@ -171,34 +173,63 @@ inline RawRecord make_record(const Scenario& s, std::uint64_t stream) {
 
 struct Log {
   RawRecord train, test;
+  std::vector<RawRecord> more;  // further independent test records (streams 2, 3, ...)
 };
 
-inline Log make_log(const Scenario& s) { return {make_record(s, 0), make_record(s, 1)}; }
+// `more` further test records: one test record measures the error on one further trajectory draw,
+// which scatters with the draw (few moves in a short record); the pool of all of them estimates the
+// error on the scenario's logs in general.
+inline Log make_log(const Scenario& s, int more = 0) {
+  Log L{make_record(s, 0), make_record(s, 1), {}};
+  for (int k = 0; k < more; ++k) L.more.push_back(make_record(s, std::uint64_t(2 + k)));
+  return L;
+}
 
 // Held-out RMS / input noise at one cut-off: the physical model fitted on every kept sample of the
-// training record, tested on the test record's rows [edge, n - edge), the same rows for every
+// training record, tested on each test record's rows [edge, n - edge), the same rows for every
 // cut-off compared (edge: the largest of their edges), so that cut-offs are not compared on
-// different samples.
+// different samples. `first`: the test record; `pooled`: the RMS over it and the further ones.
+struct Heldout {
+  double first = INFINITY, pooled = INFINITY;
+};
+
 template <class Base>
-double heldout_ratio(const Log& L, const RecordOptions& o, std::size_t edge, const AugmentedModel<Base>& model,
-                     const VectorX<double>& z0, const PhysicalFitOptions<double>& fo, double noise) {
+Heldout heldout_ratio(const Log& L, const RecordOptions& o, std::size_t edge, const AugmentedModel<Base>& model,
+                      const VectorX<double>& z0, const PhysicalFitOptions<double>& fo, double noise) {
+  Heldout h;
   try {
-    const PreparedRecord tr = prepare_record(L.train, o), te = prepare_record(L.test, o);
-    const std::size_t n = L.test.position.size(), a = std::max(edge, te.edge_begin),
-                      b = std::min(n - std::min(n, edge), n - te.edge_end);
-    if (tr.size() < 20 || b < a + 5) return INFINITY;
-    const Index k0 = Index(a - te.edge_begin), len = Index(b - a);
-    const Motion<double> mt{te.motion.q.segment(k0, len), te.motion.qd.segment(k0, len), te.motion.qdd.segment(k0, len)};
+    const PreparedRecord tr = prepare_record(L.train, o);
+    if (tr.size() < 20) return h;
     const auto f = fit_physical(model, tr.motion, tr.input, z0, fo);
-    const VectorX<double> e = model.evaluate(mt, f.zeta) - te.input.segment(k0, len);
-    return std::sqrt(e.squaredNorm() / double(e.size())) / noise;
+    double sse = 0, count = 0;
+    for (std::size_t k = 0; k <= L.more.size(); ++k) {
+      const RawRecord& raw = k == 0 ? L.test : L.more[k - 1];
+      const PreparedRecord te = prepare_record(raw, o);
+      const std::size_t n = raw.position.size(), a = std::max(edge, te.edge_begin),
+                        b = std::min(n - std::min(n, edge), n - te.edge_end);
+      if (b < a + 5) return h;
+      const Index k0 = Index(a - te.edge_begin), len = Index(b - a);
+      const Motion<double> mt{te.motion.q.segment(k0, len), te.motion.qd.segment(k0, len), te.motion.qdd.segment(k0, len)};
+      const double e2 = (model.evaluate(mt, f.zeta) - te.input.segment(k0, len)).squaredNorm();
+      if (k == 0) h.first = std::sqrt(e2 / double(len)) / noise;
+      sse += e2, count += double(len);
+    }
+    h.pooled = std::sqrt(sse / count) / noise;
   } catch (const Error&) {
-    return INFINITY;
+    h = Heldout{};
   }
+  return h;
 }
 
 struct Result {
   double dflt = 0, free = 0, best = 0, fc_default = 0, fc_free = 0, fc_best = 0;
+  // Over the pool of test records (Log::more): the default's and the best fixed cut-off's.
+  double dflt_pooled = 0, best_pooled = 0, fc_best_pooled = 0;
+  // The test record's figure at fc_best_pooled: what a choice knowing the scenario's best fixed
+  // cut-off for its logs in general scores on the one test record (compare with best).
+  double oracle = 0;
+  // check_derivative_noise warns at the default cut-off on the training record (as pgnn fit does).
+  bool noise_warned = false;
   bool fallback = false;  // the model-based choice failed; the default is the model-free rule
   bool limited = false;   // the choice says the record's length limited the smoothing (ModelCutoffChoice::limit)
   bool extended = false;  // the choice lies below the floor of the search's grid (a clear gain there)
@@ -220,21 +251,20 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
   const std::vector<double> grid =
       cutoff_grid(s.fs, L.train.position.size(), 4, std::min(1.0, 2 * std::max(0.125, ss.search.settling_fraction)));
   const std::size_t edge = settling_samples(signal::butter_lowpass(o.filter_order, grid.front(), s.fs), 1e-3) + 2;
-  R.best = INFINITY;
-  for (double fc : grid) {
-    RecordOptions oo = o;
-    oo.cutoff_hz = fc;
-    const double x = heldout_ratio(L, oo, edge, model, z0, fo, s.u_noise);
-    if (x < R.best) R.best = x, R.fc_best = fc;
-  }
   const auto at = [&](double fc) {
     RecordOptions oo = o;
     oo.cutoff_hz = fc;
     return heldout_ratio(L, oo, edge, model, z0, fo, s.u_noise);
   };
+  R.best = R.best_pooled = INFINITY;
+  for (double fc : grid) {
+    const Heldout h = at(fc);
+    if (h.first < R.best) R.best = h.first, R.fc_best = fc;
+    if (h.pooled < R.best_pooled) R.best_pooled = h.pooled, R.fc_best_pooled = fc, R.oracle = h.first;
+  }
   try {
     R.fc_free = prepare_record(L.train, o).cutoff_hz;
-    R.free = at(R.fc_free);
+    R.free = at(R.fc_free).first;
   } catch (const Error&) {
     R.free = INFINITY;
   }
@@ -249,16 +279,20 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
     R.fallback = true;
   }
   R.fallback = R.fallback || (!c.reliable() && ss.unreliable_fallback);
-  if (R.fallback) {
-    R.fc_default = R.fc_free;
-    R.dflt = R.free;
-    return R;
+  R.fc_default = R.fallback ? R.fc_free : c.cutoff_hz;
+  if (!R.fallback) {
+    R.limited = !c.limit.empty();
+    R.extended =
+        c.cutoff_hz < cutoff_grid(s.fs, L.train.position.size(), ss.search.per_octave, ss.search.settling_fraction).front();
   }
-  R.fc_default = c.cutoff_hz;
-  R.limited = !c.limit.empty();
-  R.extended =
-      c.cutoff_hz < cutoff_grid(s.fs, L.train.position.size(), ss.search.per_octave, ss.search.settling_fraction).front();
-  R.dflt = at(R.fc_default);
+  const Heldout h = at(R.fc_default);
+  R.dflt = h.first, R.dflt_pooled = h.pooled;
+  RecordOptions od = o;
+  od.cutoff_hz = R.fc_default;
+  try {
+    R.noise_warned = !check_derivative_noise(model, z0, L.train, od, fo).empty();
+  } catch (const Error&) {
+  }
   return R;
 }
 
@@ -304,8 +338,10 @@ inline std::vector<Scenario> scenarios(bool quick, std::uint64_t seed) {
 }
 
 // One scenario end to end, with the model the log was made with.
-inline Result evaluate_scenario(const Scenario& s, const RecordOptions& base = {}, const SearchSettings& ss = {}) {
-  const Log L = make_log(s);
+// more_tests: further test records pooled into Result's *_pooled figures (0: the test record alone).
+inline Result evaluate_scenario(const Scenario& s, const RecordOptions& base = {}, const SearchSettings& ss = {},
+                                int more_tests = 0) {
+  const Log L = make_log(s, more_tests);
   if (s.axis == "roll") {
     AugmentedModel<RollAxisModel<double>> model;
     model.base.set_phi(20 * kPi / 180);
