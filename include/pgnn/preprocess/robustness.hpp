@@ -292,6 +292,7 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
   try {
     R.noise_warned = !check_derivative_noise(model, z0, L.train, od, fo).empty();
   } catch (const Error&) {
+    // The fit failed at this cut-off: no warning, as in pgnn fit (the fit reports the failure).
   }
   return R;
 }
