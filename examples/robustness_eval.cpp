@@ -36,6 +36,13 @@
 using namespace pgnn;
 using namespace pgnn::preprocess::robustness;
 
+// Counts of one ratio (a figure over the best in hindsight) over the scenarios.
+struct Tally {
+  int within = 0, within2 = 0;  // <= 1.2x, <= 2x
+  double worst = 0;
+  void add(double q) { within += q <= 1.2, within2 += q <= 2, worst = std::max(worst, q); }
+};
+
 int main(int argc, char** argv) {
   bool quick = false, tune = false;
   std::string only;
@@ -92,11 +99,9 @@ int main(int argc, char** argv) {
       "cut-off [Hz], default / best; oracle: the pooled best cut-off on the test record / that record's best; W: the "
       "derivative-noise warning at the default cut-off\n",
       more_tests);
-  int total = 0, within = 0, within2 = 0, within_free = 0, limited = 0, missed_limited = 0, extended = 0;
-  double worst = 0, worst_free = 0, worst_pooled = 0;
-  int pooled_within = 0, pooled_within2 = 0, oracle_within = 0, oracle_within2 = 0;
-  double worst_oracle = 0;
-  int limited_fit = 0, clean_fit = 0, middle_fit = 0, warned_limited = 0, warned_clean = 0, warned_middle = 0;
+  int total = 0, limited = 0, missed_limited = 0, extended = 0;
+  Tally single, free_rule, pooled, oracle;
+  int fits[3] = {0, 0, 0}, warned[3] = {0, 0, 0};  // the pooled best leaves >= 2x, 1.2-2x, <= 1.2x the input noise
   std::vector<std::string> misses;
   const auto t0 = std::chrono::steady_clock::now();
   for (std::uint64_t seed : seeds) {
@@ -105,16 +110,12 @@ int main(int argc, char** argv) {
       const Result R = evaluate_scenario(s, base, ss, more_tests);
       const double q = R.dflt / R.best, qf = R.free / R.best, qp = R.dflt_pooled / R.best_pooled;
       ++total;
-      within += q <= 1.2, within2 += q <= 2, within_free += qf <= 1.2;
-      pooled_within += qp <= 1.2, pooled_within2 += qp <= 2, worst_pooled = std::max(worst_pooled, qp);
-      const double qo = R.oracle / R.best;
+      single.add(q), free_rule.add(qf), pooled.add(qp), oracle.add(R.oracle / R.best);
       // The derivative-noise warning against the best fixed cut-off's residual: where even that is
       // 2x the input noise, the derivative estimate limits the fit; near 1x, nothing does.
-      (R.best_pooled >= 2 ? limited_fit : R.best_pooled <= 1.2 ? clean_fit : middle_fit) += 1;
-      (R.best_pooled >= 2 ? warned_limited : R.best_pooled <= 1.2 ? warned_clean : warned_middle) += R.noise_warned;
-      oracle_within += qo <= 1.2, oracle_within2 += qo <= 2, worst_oracle = std::max(worst_oracle, qo);
+      const int band = R.best_pooled >= 2 ? 0 : R.best_pooled > 1.2 ? 1 : 2;
+      ++fits[band], warned[band] += R.noise_warned;
       limited += R.limited, missed_limited += R.limited && q > 1.2, extended += R.extended;
-      worst = std::max(worst, q), worst_free = std::max(worst_free, qf);
       char line[480];
       std::snprintf(line, sizeof line,
                     "%s seed %-3llu | %7.3f%s%s %7.3f %7.3f | %8.4g %8.4g %8.4g | %5.2fx | pooled %7.3f %7.3f %8.4g %5.2fx | "
@@ -141,14 +142,14 @@ int main(int argc, char** argv) {
       "within 2x %d (%.1f %%), worst %.2fx\n"
       "# the pooled best cut-off on the test record alone (a choice knowing the scenario's best cut-off for its logs "
       "in general): within 1.2x of that record's best %d (%.1f %%), within 2x %d (%.1f %%), worst %.2fx\n",
-      total, within, 100.0 * within / total, within2, 100.0 * within2 / total, worst, extended, limited, missed_limited,
-      within_free, 100.0 * within_free / total, worst_free, secs, more_tests, pooled_within, 100.0 * pooled_within / total,
-      pooled_within2, 100.0 * pooled_within2 / total, worst_pooled, oracle_within, 100.0 * oracle_within / total, oracle_within2,
-      100.0 * oracle_within2 / total, worst_oracle);
+      total, single.within, 100.0 * single.within / total, single.within2, 100.0 * single.within2 / total, single.worst, extended,
+      limited, missed_limited, free_rule.within, 100.0 * free_rule.within / total, free_rule.worst, secs, more_tests,
+      pooled.within, 100.0 * pooled.within / total, pooled.within2, 100.0 * pooled.within2 / total, pooled.worst, oracle.within,
+      100.0 * oracle.within / total, oracle.within2, 100.0 * oracle.within2 / total, oracle.worst);
   std::printf(
       "# derivative-noise warning (W) at the default cut-off: where the pooled best fixed cut-off gives >= 2x the input "
       "noise %d of %d, 1.2-2x %d of %d, <= 1.2x %d of %d\n",
-      warned_limited, limited_fit, warned_middle, middle_fit, warned_clean, clean_fit);
+      warned[0], fits[0], warned[1], fits[1], warned[2], fits[2]);
   for (const std::string& m : misses) std::printf("# miss: %s\n", m.c_str());
   return 0;
 }
