@@ -8,7 +8,7 @@
 //   robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X]
 //                   [--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine]
 //                   [--keep-unreliable]
-//                   [--tolerance X] [--blocks N] [--folds N] [--more-tests K]
+//                   [--tolerance X] [--blocks N] [--folds N] [--more-tests K] [--train-records K]
 //     --quick  a CI-sized subset (seconds); --tune: the tuning seed 1 (default: report seeds
 //     101..102, never used for a choice); --seeds A B: seeds A..B; --only TEXT: scenarios whose
 //     name contains TEXT; the rest set the model-free criterion, the model-based search and score
@@ -23,6 +23,9 @@
 // record's best cut-off scatters with its trajectory draw; "oracle": the pooled best cut-off on
 // the one test record, over that record's best: what a rule that knew the scenario's best
 // cut-off would score on the single-record measure (its ceiling, not a rule one can run).
+// --train-records K (default 1): K independent training records, all fitted on and all seen by the
+// cut-off choice, as pgnn fit does with --data given K times; the best in hindsight is then that of
+// the fit on all K.
 #include <pgnn/preprocess/robustness.hpp>
 
 #include <algorithm>
@@ -49,7 +52,7 @@ int main(int argc, char** argv) {
   preprocess::RecordOptions base;
   SearchSettings ss;
   std::uint64_t seed_a = 0, seed_b = 0;
-  int more_tests = 4;
+  int more_tests = 4, train_records = 1;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--quick")) quick = true;
     else if (!std::strcmp(argv[i], "--tune")) tune = true;
@@ -66,6 +69,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--blocks") && i + 1 < argc) ss.blocks = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--folds") && i + 1 < argc) ss.folds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--more-tests") && i + 1 < argc) more_tests = std::max(0, std::atoi(argv[++i]));
+    else if (!std::strcmp(argv[i], "--train-records") && i + 1 < argc) train_records = std::max(1, std::atoi(argv[++i]));
     else if (!std::strcmp(argv[i], "--seeds") && i + 2 < argc)
       seed_a = std::strtoull(argv[i + 1], nullptr, 10), seed_b = std::strtoull(argv[i + 2], nullptr, 10), i += 2;
     else {
@@ -73,7 +77,7 @@ int main(int argc, char** argv) {
                    "usage: robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X] "
                    "[--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine] "
                    "[--keep-unreliable] "
-                   "[--tolerance X] [--blocks N] [--folds N] [--more-tests K]\n");
+                   "[--tolerance X] [--blocks N] [--folds N] [--more-tests K] [--train-records K]\n");
       return 2;
     }
   }
@@ -85,11 +89,11 @@ int main(int argc, char** argv) {
   std::printf(
       "# seeds %llu..%llu%s (tuning seed 1, report seeds 101..102); model-free criterion margin %g, scale %g; "
       "model-based search %d per octave, settling <= %g of the record (%g for a gain over %g), refine %s, tolerance %g, "
-      "%d blocks in %d folds, unreliable choices %s\n",
+      "%d blocks in %d folds, unreliable choices %s; %d training record%s per scenario\n",
       (unsigned long long)seeds.front(), (unsigned long long)seeds.back(), quick ? ", first only (--quick)" : "",
       base.criterion.margin, base.criterion.scale, ss.search.per_octave, ss.search.settling_fraction, ss.search.extended_fraction,
       ss.search.extension_gain, ss.search.refine ? "on" : "off", ss.search.tolerance, ss.blocks, ss.folds,
-      ss.unreliable_fallback ? "to the model-free rule" : "kept");
+      ss.unreliable_fallback ? "to the model-free rule" : "kept", train_records, train_records == 1 ? "" : "s");
   std::printf(
       "# held-out RMS / input noise: default (what pgnn fit and discover do without --cutoff: the model-based "
       "choice, the model-free rule where it fails, marked F; E: below the grid's floor, for a clear gain; L: the choice says the "
@@ -107,7 +111,7 @@ int main(int argc, char** argv) {
   for (std::uint64_t seed : seeds) {
     for (const Scenario& s : scenarios(quick, seed)) {
       if (!only.empty() && s.name().find(only) == std::string::npos) continue;
-      const Result R = evaluate_scenario(s, base, ss, more_tests);
+      const Result R = evaluate_scenario(s, base, ss, more_tests, train_records - 1);
       const double q = R.dflt / R.best, qf = R.free / R.best, qp = R.dflt_pooled / R.best_pooled;
       ++total;
       single.add(q), free_rule.add(qf), pooled.add(qp), oracle.add(R.oracle / R.best);

@@ -431,6 +431,41 @@ TEST_CASE("pgnn CLI: the automatic cut-off warns where derivative noise dominate
   CHECK(good.err.find("derivative noise") == std::string::npos);
 }
 
+TEST_CASE("pgnn CLI: the automatic cut-off is chosen on every training record, whatever their order", "[cli][records]") {
+  if (!binary_present()) return;
+  // Two logs of one linear axis (robustness_eval's scenarios, 1 kHz): slow sines on a coarse
+  // encoder, alone best smoothed at about 10 Hz, and a fast multisine that needs far more
+  // bandwidth. The cut-off for the pair must not depend on which file comes first.
+  pgnn::preprocess::robustness::Scenario slow, fast;
+  slow.traj = "sines", slow.fs = 1000, slow.duration = 10, slow.resolution = 1e-5, slow.pos_noise = 1e-6;
+  fast.traj = "multisine", fast.fs = 1000, fast.duration = 2, fast.resolution = 1e-8;
+  TempDir dir;
+  for (const auto& [name, sc] : {std::pair{"slow.csv", slow}, std::pair{"fast.csv", fast}}) {
+    const pgnn::preprocess::RawRecord raw = pgnn::preprocess::robustness::make_record(sc, 0);
+    std::string text = "t,q,u\n";
+    char buf[96];
+    for (std::size_t k = 0; k < raw.position.size(); ++k) {
+      std::snprintf(buf, sizeof buf, "%.9g,%.12g,%.12g\n", double(k) / sc.fs, raw.position[k], raw.input[k]);
+      text += buf;
+    }
+    write(dir / name, text);
+  }
+  const auto cutoff = [&](std::vector<std::string> files) {
+    std::vector<std::string> args{"fit"};
+    for (const std::string& f : files) args.push_back("--data"), args.push_back(dir / f);
+    for (const char* a : {"--method", "physical", "--v-eps", "1e-3", "--quiet"}) args.push_back(a);
+    args.push_back("--out"), args.push_back(dir / "m.json");
+    const Run r = run(dir, args);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    return pgnn::json::parse_file(dir / "m.report.json").at("data").at("preprocessing").at("cutoff_hz").as_number();
+  };
+  const double alone = cutoff({"slow.csv"}), pair = cutoff({"slow.csv", "fast.csv"}), swapped = cutoff({"fast.csv", "slow.csv"});
+  INFO("slow alone " << alone << " Hz, pair " << pair << " Hz, swapped " << swapped << " Hz");
+  CHECK(pair == Approx(swapped).epsilon(1e-9));
+  CHECK(pair > 2 * alone);
+}
+
 TEST_CASE("pgnn CLI: training divergence is reported with the setting to change", "[cli][reliability]") {
   if (!binary_present()) return;
   TempDir dir;

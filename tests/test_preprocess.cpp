@@ -472,6 +472,38 @@ TEST_CASE("physical validation score: every block is held out once and the RMS p
   CHECK(s == Approx(a / std::sqrt(10.0)).epsilon(0.05));
 }
 
+TEST_CASE("physical validation score over several records: the same folds of each, one fit, one pooled RMS",
+          "[preprocess][cutoff][model]") {
+  // Two exact linear-axis records of different motion; the disturbance (as above) in the first
+  // tenth of the second only. One record in a list scores as the record alone; the pair pools
+  // the held-out samples of both: RMS a sqrt(n/10 / (2 n)) = a / sqrt(20).
+  const Index n = 2000;
+  const double a = 0.1, fs = 1000;
+  AugmentedModel<LinearAxisModel<double>> model;
+  model.base.v_eps = 1e-3;
+  VectorX<double> zeta(4);
+  zeta << 2, 20, 1.5, 0.3;
+  const auto record = [&](double f_hz, double amp) {
+    PreparedRecord r;
+    r.motion.q.resize(n), r.motion.qd.resize(n), r.motion.qdd.resize(n);
+    for (Index k = 0; k < n; ++k) {
+      const double t = double(k) / fs, w = 2 * kPi * f_hz;
+      r.motion.q(k) = amp * std::sin(w * t), r.motion.qd(k) = amp * w * std::cos(w * t);
+      r.motion.qdd(k) = -amp * w * w * std::sin(w * t);
+    }
+    r.input = model.evaluate(r.motion, zeta);
+    return r;
+  };
+  const PreparedRecord clean = record(0.7, 0.05);
+  PreparedRecord disturbed = record(1.3, 0.03);
+  for (Index k = 0; k < n / 10; ++k) disturbed.input(k) += k % 2 ? a : -a;
+  const auto score = physical_validation_score(model, VectorX<double>::Zero(4));
+  CHECK(score(std::vector<PreparedRecord>{disturbed}) == score(disturbed));
+  CHECK(score(std::vector<PreparedRecord>{clean}) < 1e-6);
+  CHECK(score(std::vector<PreparedRecord>{clean, disturbed}) == Approx(a / std::sqrt(20.0)).epsilon(0.05));
+  CHECK(score(std::vector<PreparedRecord>{disturbed, clean}) == Approx(a / std::sqrt(20.0)).epsilon(0.05));
+}
+
 TEST_CASE("model-chosen cut-off: the highest cut-off within the tolerance of the smallest residual",
           "[preprocess][cutoff][model]") {
   // A score that is steep below 3 Hz and flat above (0.5 % per octave): the smallest residual is
@@ -493,6 +525,41 @@ TEST_CASE("model-chosen cut-off: the highest cut-off within the tolerance of the
           o.cutoff_hz = c.cutoff_hz;
           return o;
         }())) <= 1.02 * smallest);
+}
+
+TEST_CASE("model-chosen cut-off over several records: every record at each cut-off, the floor from the shortest",
+          "[preprocess][cutoff][model]") {
+  // Two records of 20,000 and 10,000 samples at 1 kHz. The score sees both at the same cut-off;
+  // each record alone would be best at its own cut-off (2 and 30 Hz), the pair at their compromise.
+  const auto sine = [](int n) {
+    RawRecord raw;
+    for (int k = 0; k < n; ++k) raw.time.push_back(k / 1000.0), raw.position.push_back(std::sin(k / 1000.0));
+    return raw;
+  };
+  const std::vector<RawRecord> raws{sine(20000), sine(10000)};
+  const auto bowl = [](double at, const PreparedRecord& r) { return 1 + std::pow(std::log2(r.cutoff_hz / at), 2); };
+  std::size_t calls = 0;
+  const auto pair = [&](const std::vector<PreparedRecord>& rs) {
+    REQUIRE(rs.size() == 2);
+    CHECK(rs[0].cutoff_hz == rs[1].cutoff_hz);
+    CHECK(rs[1].size() < rs[0].size());
+    ++calls;
+    return bowl(2, rs[0]) + bowl(30, rs[1]);
+  };
+  ModelCutoffOptions mo;
+  mo.extension_gain = 0;  // the grid alone
+  const ModelCutoffChoice both = choose_cutoff_by_model(raws, RecordOptions{}, pair, {}, mo);
+  INFO(both.reason);
+  CHECK(calls == both.table.size());
+  CHECK(both.cutoff_hz > 6);  // log-midpoint of 2 and 30 Hz: 7.7 Hz
+  CHECK(both.cutoff_hz < 10);
+  // The grid's floor is the shorter record's: settling at most a twentieth of 10,000 samples.
+  double lowest = INFINITY;
+  for (const CutoffScore& s : both.table) lowest = std::min(lowest, s.cutoff_hz);
+  CHECK(lowest == Approx(cutoff_grid(1000, 10000).front()));
+  const ModelCutoffChoice first = choose_cutoff_by_model(
+      raws.front(), RecordOptions{}, [&](const PreparedRecord& r) { return bowl(2, r); }, {}, mo);
+  CHECK(first.cutoff_hz < 3);
 }
 
 TEST_CASE("model-chosen cut-off: below the grid's floor only for a clear gain, and a note where the length limits it",

@@ -1,8 +1,8 @@
 #pragma once
 // The automatic derivative cut-off of `pgnn fit` and `pgnn discover`: chosen by the model, i.e. the
-// physical fit's cross-validated residual (contiguous blocks, each held out once) over a grid of
-// cut-offs on the first training record, the highest within a tolerance of the best
-// (preprocess/cutoff_search.hpp); every record then uses that cut-off. Where no cut-off gives a
+// physical fit's cross-validated residual (contiguous blocks, each held out once, of every training
+// record, one fit per fold over all of them) over a grid of cut-offs, the highest within a
+// tolerance of the best (preprocess/cutoff_search.hpp); every record then uses that cut-off. Where no cut-off gives a
 // finite residual, or fewer than half of them do (the choice is then unreliable, which
 // a warning says), the model-free noise-floor rule chooses. A given --cutoff, --filter-order 0 or a
 // preset leave the options alone. Below the grid's usual floor (longer edges) only for a clear
@@ -11,6 +11,7 @@
 // See docs/preprocessing.md.
 #include <pgnn/preprocess/cutoff_search.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -26,26 +27,32 @@ struct CutoffOutcome {
   std::vector<std::string> warnings;  // for the report's preprocessing warnings (also printed)
 };
 
-// Sets d.cutoff_hz when it is automatic, and says why; the cut-off used (given or automatic) is
-// checked: does derivative noise dominate the physical fit's residual on `file` at it?
+// Sets d.cutoff_hz when it is automatic (chosen on all of `files`, the training records), and says
+// why; the cut-off used (given or automatic) is checked: does derivative noise dominate the
+// physical fit's residual on the first file at it?
 template <class Entry>
-CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, const ModelOptions& mo, bool fix_mass, bool quiet,
-                                      const char* command) {
+CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::vector<std::string>& files, const ModelOptions& mo,
+                                      bool fix_mass, bool quiet, const char* command) {
   CutoffOutcome out;
   if (d.filter_order <= 0 || d.preset != "none") return out;
   AugmentedModel<typename Entry::Base> model(Entry::make(mo));
   PhysicalFitOptions<double> po;
   if (fix_mass) po.fixed = Entry::structurally_free();
-  const preprocess::RawRecord raw = read_record(d, file);
+  std::vector<preprocess::RawRecord> raws;
+  for (const std::string& f : files) raws.push_back(read_record(d, f));
+  const preprocess::RawRecord& raw = raws.front();
+  const std::string& file = files.front();
+  std::string all = file;  // the choice's warnings concern every training record
+  for (std::size_t i = 1; i < files.size(); ++i) all += ", " + files[i];
   const std::string who = "pgnn " + std::string(command) + ": ";
-  const auto warn = [&](const std::string& w) {
-    out.warnings.push_back(file + ": " + w);
-    print_note(quiet, who + "warning: " + file + ": " + w);
+  const auto warn = [&](const std::string& where, const std::string& w) {
+    out.warnings.push_back(where + ": " + w);
+    print_note(quiet, who + "warning: " + where + ": " + w);
   };
   if (!(d.cutoff_hz > 0)) {
     preprocess::ModelCutoffChoice choice;
     try {
-      choice = preprocess::choose_cutoff_by_model(raw, record_options(d),
+      choice = preprocess::choose_cutoff_by_model(raws, record_options(d),
                                                   preprocess::physical_validation_score(model, Entry::initial_guess(), po));
     } catch (const Error&) {
       // No cut-off gave a finite residual (a short record, data that cannot identify the model):
@@ -54,12 +61,14 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, c
     }
     if (!choice.reliable()) {
       // The model-free rule chooses; prepare_record's description gives its reason.
-      warn(choice.warning + "; the model-free noise-floor rule chooses the cut-off instead");
+      warn(all, choice.warning + "; the model-free noise-floor rule chooses the cut-off instead");
       return out;
     }
     d.cutoff_hz = choice.cutoff_hz;
     out.reason = choice.reason;
-    if (20 * choice.edge_samples > raw.position.size()) {
+    std::size_t shortest = raw.position.size();
+    for (const preprocess::RawRecord& r : raws) shortest = std::min(shortest, r.position.size());
+    if (20 * choice.edge_samples > shortest) {
       // Below the usual floor: the model then needs longer records in pgnn eval too.
       const std::string e = std::to_string(choice.edge_samples);
       out.reason += "; it drops " + e + " samples at each end, so records need more than 2 x " + e + " + 10 samples";
@@ -68,7 +77,7 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, c
       print_note(quiet, who + "note: the cut-off " + fc + " Hz drops " + e +
                             " samples at each end of every record (pgnn eval included)");
     }
-    if (!choice.limit.empty()) warn(choice.limit);
+    if (!choice.limit.empty()) warn(all, choice.limit);
   }
   // Does derivative noise dominate the residual at the cut-off used? A given one may be too high;
   // at the automatic one (the smallest cross-validated residual) the position's resolution or
@@ -78,9 +87,9 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::string& file, c
     char fc[32];
     std::snprintf(fc, sizeof fc, "%.4g", d.cutoff_hz);
     if (!w.empty())
-      warn(w + (out.reason.empty() ? std::string(", or a lower cut-off (at the given cut-off ") + fc + " Hz)"
-                                   : std::string(" (at the automatic cut-off ") + fc +
-                                         " Hz: the derivative estimate, not the model, limits this fit)"));
+      warn(file, w + (out.reason.empty() ? std::string(", or a lower cut-off (at the given cut-off ") + fc + " Hz)"
+                                         : std::string(" (at the automatic cut-off ") + fc +
+                                               " Hz: the derivative estimate, not the model, limits this fit)"));
   } catch (const Error&) {
     // The fit itself reports what is wrong with the data.
   }

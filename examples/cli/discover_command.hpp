@@ -448,7 +448,7 @@ inline int run_discover(int argc, char** argv) {
   // The automatic cut-off is chosen by the model, as in pgnn fit (the preset has its own).
   CutoffOutcome cutoff;
   with_model(o.model, [&](auto entry) {
-    cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, o.data.file, o.model_options, false, false, "discover");
+    cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, {o.data.file}, o.model_options, false, false, "discover");
     return 0;
   });
   LoadedData d = load_data(o.data);

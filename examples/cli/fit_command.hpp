@@ -738,8 +738,7 @@ inline int run_fit(int argc, char** argv) {
   finish_fit_options(p, o);
   o.command_line = join_args(argc, argv);
   with_model(o.model, [&](auto entry) {
-    o.cutoff =
-        choose_cutoff_for_model<decltype(entry)>(o.data, o.data_files.front(), o.model_options, o.fix_mass, o.quiet, "fit");
+    o.cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, o.data_files, o.model_options, o.fix_mass, o.quiet, "fit");
     return 0;
   });
   const FitData fd = load_records(o);

@@ -111,20 +111,30 @@ inline void note_limits(ModelCutoffChoice& c, const std::vector<double>& grid, c
 
 }  // namespace detail
 
+// Several records of one axis (pgnn fit's --data files): every record is prepared at each cut-off
+// and the score sees them all (PhysicalValidationScore pools its folds over them), so the choice
+// is made for the axis's logs in general rather than for one trajectory. The grid's floor and the
+// edge limits follow the shortest record. `score` takes const std::vector<PreparedRecord>&.
 template <class Score>
-ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptions& o, Score&& score,
+ModelCutoffChoice choose_cutoff_by_model(const std::vector<RawRecord>& raws, const RecordOptions& o, Score&& score,
                                          std::vector<double> grid = {}, const ModelCutoffOptions& mo = {}) {
+  if (raws.empty()) throw Error("choose_cutoff_by_model: no record");
+  const RawRecord& raw = raws.front();
   if (o.filter_order <= 0) throw Error(raw.source + ": choose_cutoff_by_model: needs a filter (filter order > 0)");
   const double Ts = o.dt > 0 ? o.dt : make_time_grid(raw.time, raw.source, raw.time_column, o.time).report.sample_time;
+  std::size_t n = raw.position.size();
+  for (const RawRecord& r : raws) n = std::min(n, r.position.size());
   const bool default_grid = grid.empty();
-  if (default_grid) grid = cutoff_grid(1 / Ts, raw.position.size(), mo.per_octave, mo.settling_fraction);
+  if (default_grid) grid = cutoff_grid(1 / Ts, n, mo.per_octave, mo.settling_fraction);
   ModelCutoffChoice c;
   const auto evaluate = [&](double fc) {
     RecordOptions oo = o;
     oo.cutoff_hz = fc;
     CutoffScore s{fc, std::numeric_limits<double>::infinity()};
     try {
-      s.score = score(prepare_record(raw, oo));
+      std::vector<PreparedRecord> prepared;
+      for (const RawRecord& r : raws) prepared.push_back(prepare_record(r, oo));
+      s.score = score(prepared);
     } catch (const Error&) {
       // Too few samples left at this cut-off (long settling) or a rank-deficient fit: skip it.
     }
@@ -151,7 +161,7 @@ ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptio
   }
   // Within an octave of the floor (not only at it): the score is noisy from one grid point to the next.
   const bool lower_tried = j < std::size_t(std::max(1, mo.per_octave)) && default_grid &&
-                           detail::extend_below_floor(grid, sc, j, best, mo, Ts, raw.position.size(), evaluate);
+                           detail::extend_below_floor(grid, sc, j, best, mo, Ts, n, evaluate);
   c.cutoff_hz = grid[j];
   // Between grid points: the residual can change by tens of percent over a grid step where the
   // derivative noise dominates (coarse encoders); the midpoints halve the step near the optimum.
@@ -188,14 +198,23 @@ ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptio
   return c;
 }
 
+// One record: `score` takes const PreparedRecord&.
+template <class Score>
+ModelCutoffChoice choose_cutoff_by_model(const RawRecord& raw, const RecordOptions& o, Score&& score,
+                                         std::vector<double> grid = {}, const ModelCutoffOptions& mo = {}) {
+  return choose_cutoff_by_model(
+      std::vector<RawRecord>{raw}, o, [&](const std::vector<PreparedRecord>& r) { return score(r.front()); }, std::move(grid),
+      mo);
+}
+
 // Cross-validated RMS of the physical fit: the record's kept samples in `blocks` contiguous blocks;
 // fold j holds out every block b with b % folds == j and fits on the others, so every sample is
 // held out once and the pooled RMS averages over the whole record (one held-out fold alone is
 // dominated by the few events it happens to contain, e.g. the starts and stops of point-to-point
 // moves). Contiguous blocks keep the filter's smoothing from leaking across. A decimated record is
 // fitted through its observation map, as pgnn fit fits it. At most
-// max_fit_samples are used per fit and per fold's validation (evenly thinned), so a long record
-// stays cheap.
+// max_fit_samples are used per fit and per fold's validation (evenly thinned, shared among the
+// records), so a long record stays cheap.
 template <class Base>
 struct PhysicalValidationScore {
   AugmentedModel<Base> model;
@@ -204,11 +223,24 @@ struct PhysicalValidationScore {
   int blocks = 10, folds = 5;
   Index max_fit_samples = 20000;
 
-  double operator()(const PreparedRecord& r) const {
-    const Index n = r.size();
-    if (!r.has_input() || n < 4 * blocks || folds < 2 || blocks < folds) return std::numeric_limits<double>::infinity();
+  double operator()(const PreparedRecord& r) const { return pooled({&r}); }
+  // Several records: fold j holds out the same blocks of every record and fits on the rest of all
+  // of them; the RMS is over every record's held-out samples.
+  double operator()(const std::vector<PreparedRecord>& rs) const {
+    std::vector<const PreparedRecord*> p;
+    for (const PreparedRecord& r : rs) p.push_back(&r);
+    return pooled(p);
+  }
+
+private:
+  double pooled(const std::vector<const PreparedRecord*>& rs) const {
+    const double inf = std::numeric_limits<double>::infinity();
+    if (rs.empty() || folds < 2 || blocks < folds) return inf;
+    for (const PreparedRecord* r : rs)
+      if (!r->has_input() || r->size() < 4 * blocks) return inf;
+    const std::size_t cap = std::size_t(std::max<Index>(1, max_fit_samples / Index(rs.size())));
     const auto thin = [&](const std::vector<Index>& idx) {
-      const std::size_t step = std::max<std::size_t>(1, idx.size() / std::size_t(max_fit_samples));
+      const std::size_t step = std::max<std::size_t>(1, idx.size() / cap);
       std::vector<Index> o;
       for (std::size_t i = 0; i < idx.size(); i += step) o.push_back(idx[i]);
       return o;
@@ -216,19 +248,34 @@ struct PhysicalValidationScore {
     double sse = 0;
     Index count = 0;
     for (int j = 0; j < folds; ++j) {
-      std::vector<Index> tr, va;
-      for (Index k = 0; k < n; ++k) ((k * blocks / n) % folds == j ? va : tr).push_back(k);
-      const std::vector<Index> tr_rows = thin(tr), va_rows = thin(va);
-      const Motion<double> mt = select_rows(r.motion, tr_rows), mv = select_rows(r.motion, va_rows);
-      const VectorX<double> ut = select_rows(r.input, tr_rows), uv = select_rows(r.input, va_rows);
-      // A decimated record is fitted and predicted as pgnn fit does: the model through the record's
-      // observation map (parallel decimation), not on the rows alone.
+      std::vector<Motion<double>> mt;
+      std::vector<ObservationMap<double>> ot;
+      std::vector<std::vector<Index>> va_rows;
+      VectorX<double> ut(0);
+      for (const PreparedRecord* r : rs) {
+        const Index n = r->size();
+        std::vector<Index> tr, va;
+        for (Index k = 0; k < n; ++k) ((k * blocks / n) % folds == j ? va : tr).push_back(k);
+        const std::vector<Index> tr_rows = thin(tr);
+        va_rows.push_back(thin(va));
+        mt.push_back(select_rows(r->motion, tr_rows));
+        // A decimated record is fitted and predicted as pgnn fit does: the model through the
+        // record's observation map (parallel decimation), not on the rows alone.
+        ot.push_back(select_observed_rows(r->observation, tr_rows));
+        const VectorX<double> u = select_rows(r->input, tr_rows);
+        ut.conservativeResize(ut.size() + u.size());
+        ut.tail(u.size()) = u;
+      }
       PhysicalFitOptions<double> fo = fit_options;
-      if (r.observation) fo.observation = select_observed_rows(r.observation, tr_rows);
-      const PhysicalFit<double> f = starting_fit(model, mt, ut, zeta0, fo);  // robust start (roll axis)
-      const VectorX<double> pred = observed_prediction(model, f.zeta, select_observed_rows(r.observation, va_rows), mv);
-      const VectorX<double> e = pred - uv;
-      sse += e.squaredNorm(), count += e.size();
+      fo.observation = join_observations(ot, mt);
+      const PhysicalFit<double> f = starting_fit(model, concatenate(mt), ut, zeta0, fo);  // robust start (roll axis)
+      for (std::size_t i = 0; i < rs.size(); ++i) {
+        const PreparedRecord& r = *rs[i];
+        const VectorX<double> pred = observed_prediction(model, f.zeta, select_observed_rows(r.observation, va_rows[i]),
+                                                         select_rows(r.motion, va_rows[i]));
+        const VectorX<double> e = pred - select_rows(r.input, va_rows[i]);
+        sse += e.squaredNorm(), count += e.size();
+      }
     }
     return std::sqrt(sse / double(count));
   }

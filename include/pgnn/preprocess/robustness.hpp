@@ -173,20 +173,29 @@ inline RawRecord make_record(const Scenario& s, std::uint64_t stream) {
 
 struct Log {
   RawRecord train, test;
-  std::vector<RawRecord> more;  // further independent test records (streams 2, 3, ...)
+  std::vector<RawRecord> more;        // further independent test records (streams 2, 3, ...)
+  std::vector<RawRecord> train_more;  // further training records (streams 1000, 1001, ...)
+  std::vector<RawRecord> training() const {
+    std::vector<RawRecord> t{train};
+    t.insert(t.end(), train_more.begin(), train_more.end());
+    return t;
+  }
 };
 
 // `more` further test records: one test record measures the error on one further trajectory draw,
 // which scatters with the draw (few moves in a short record); the pool of all of them estimates the
 // error on the scenario's logs in general.
-inline Log make_log(const Scenario& s, int more = 0) {
-  Log L{make_record(s, 0), make_record(s, 1), {}};
+// `train_more` further training records: the fit and the cut-off choice use all training records, as
+// pgnn fit does with --data given more than once.
+inline Log make_log(const Scenario& s, int more = 0, int train_more = 0) {
+  Log L{make_record(s, 0), make_record(s, 1), {}, {}};
   for (int k = 0; k < more; ++k) L.more.push_back(make_record(s, std::uint64_t(2 + k)));
+  for (int k = 0; k < train_more; ++k) L.train_more.push_back(make_record(s, std::uint64_t(1000 + k)));
   return L;
 }
 
 // Held-out RMS / input noise at one cut-off: the physical model fitted on every kept sample of the
-// training record, tested on each test record's rows [edge, n - edge), the same rows for every
+// training records, tested on each test record's rows [edge, n - edge), the same rows for every
 // cut-off compared (edge: the largest of their edges), so that cut-offs are not compared on
 // different samples. `first`: the test record; `pooled`: the RMS over it and the further ones.
 struct Heldout {
@@ -198,8 +207,8 @@ Heldout heldout_ratio(const Log& L, const RecordOptions& o, std::size_t edge, co
                       const VectorX<double>& z0, const PhysicalFitOptions<double>& fo, double noise) {
   Heldout h;
   try {
-    const PreparedRecord tr = prepare_record(L.train, o);
-    if (tr.size() < 20) return h;
+    const PreparedRecords tr = prepare_records(L.training(), o);
+    if (tr.motion.size() < 20) return h;
     const auto f = fit_physical(model, tr.motion, tr.input, z0, fo);
     double sse = 0, count = 0;
     for (std::size_t k = 0; k <= L.more.size(); ++k) {
@@ -248,8 +257,10 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
   o.dt = 1 / s.fs;
   Result R;
   // Best in hindsight: 4 per octave from an octave below the lowest cut-off either rule may choose.
-  const std::vector<double> grid =
-      cutoff_grid(s.fs, L.train.position.size(), 4, std::min(1.0, 2 * std::max(0.125, ss.search.settling_fraction)));
+  const std::vector<RawRecord> training = L.training();
+  std::size_t n = L.train.position.size();
+  for (const RawRecord& r : training) n = std::min(n, r.position.size());
+  const std::vector<double> grid = cutoff_grid(s.fs, n, 4, std::min(1.0, 2 * std::max(0.125, ss.search.settling_fraction)));
   const std::size_t edge = settling_samples(signal::butter_lowpass(o.filter_order, grid.front(), s.fs), 1e-3) + 2;
   const auto at = [&](double fc) {
     RecordOptions oo = o;
@@ -274,7 +285,7 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
   score.blocks = ss.blocks, score.folds = ss.folds;
   ModelCutoffChoice c;
   try {
-    c = choose_cutoff_by_model(L.train, o, score, {}, ss.search);
+    c = choose_cutoff_by_model(training, o, score, {}, ss.search);
   } catch (const Error&) {
     R.fallback = true;
   }
@@ -282,8 +293,7 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
   R.fc_default = R.fallback ? R.fc_free : c.cutoff_hz;
   if (!R.fallback) {
     R.limited = !c.limit.empty();
-    R.extended =
-        c.cutoff_hz < cutoff_grid(s.fs, L.train.position.size(), ss.search.per_octave, ss.search.settling_fraction).front();
+    R.extended = c.cutoff_hz < cutoff_grid(s.fs, n, ss.search.per_octave, ss.search.settling_fraction).front();
   }
   const Heldout h = at(R.fc_default);
   R.dflt = h.first, R.dflt_pooled = h.pooled;
@@ -340,9 +350,10 @@ inline std::vector<Scenario> scenarios(bool quick, std::uint64_t seed) {
 
 // One scenario end to end, with the model the log was made with.
 // more_tests: further test records pooled into Result's *_pooled figures (0: the test record alone).
+// train_more: further training records (Log::train_more).
 inline Result evaluate_scenario(const Scenario& s, const RecordOptions& base = {}, const SearchSettings& ss = {},
-                                int more_tests = 0) {
-  const Log L = make_log(s, more_tests);
+                                int more_tests = 0, int train_more = 0) {
+  const Log L = make_log(s, more_tests, train_more);
   if (s.axis == "roll") {
     AugmentedModel<RollAxisModel<double>> model;
     model.base.set_phi(20 * kPi / 180);
