@@ -22,7 +22,10 @@
 // ones (--more-tests K, default 4), i.e. on the scenario's logs in general, where one test
 // record's best cut-off scatters with its trajectory draw; "oracle": the pooled best cut-off on
 // the one test record, over that record's best: what a rule that knew the scenario's best
-// cut-off would score on the single-record measure (its ceiling, not a rule one can run).
+// cut-off would score on the single-record measure (its ceiling, not a rule one can run); "own":
+// the test record's own best cut-off on the pool, over the pooled best: what knowing one record's
+// best exactly buys on the scenario's logs in general (a ceiling for a rule that learns from one
+// record).
 // --train-records K (default 1): K independent training records, all fitted on and all seen by the
 // cut-off choice, as pgnn fit does with --data given K times; the best in hindsight is then that of
 // the fit on all K.
@@ -100,11 +103,11 @@ int main(int argc, char** argv) {
       "record's length limited it) | model-free "
       "rule alone | best fixed cut-off in "
       "hindsight; then the cut-offs [Hz] and default / best; pooled over %d further test records: default, best, its "
-      "cut-off [Hz], default / best; oracle: the pooled best cut-off on the test record / that record's best; W: the "
+      "cut-off [Hz], default / best; oracle: the pooled best cut-off on the test record / that record's best; own: the test record's best cut-off on the pool / the pooled best; W: the "
       "derivative-noise warning at the default cut-off\n",
       more_tests);
   int total = 0, limited = 0, missed_limited = 0, extended = 0;
-  Tally single, free_rule, pooled, oracle;
+  Tally single, free_rule, pooled, oracle, own;
   int fits[3] = {0, 0, 0}, warned[3] = {0, 0, 0};  // the pooled best leaves >= 2x, 1.2-2x, <= 1.2x the input noise
   std::vector<std::string> misses;
   const auto t0 = std::chrono::steady_clock::now();
@@ -114,7 +117,7 @@ int main(int argc, char** argv) {
       const Result R = evaluate_scenario(s, base, ss, more_tests, train_records - 1);
       const double q = R.dflt / R.best, qf = R.free / R.best, qp = R.dflt_pooled / R.best_pooled;
       ++total;
-      single.add(q), free_rule.add(qf), pooled.add(qp), oracle.add(R.oracle / R.best);
+      single.add(q), free_rule.add(qf), pooled.add(qp), oracle.add(R.oracle / R.best), own.add(R.own_pooled / R.best_pooled);
       // The derivative-noise warning against the best fixed cut-off's residual: where even that is
       // 2x the input noise, the derivative estimate limits the fit; near 1x, nothing does.
       const int band = R.best_pooled >= 2 ? 0 : R.best_pooled > 1.2 ? 1 : 2;
@@ -123,13 +126,13 @@ int main(int argc, char** argv) {
       char line[480];
       std::snprintf(line, sizeof line,
                     "%s seed %-3llu | %7.3f%s%s %7.3f %7.3f | %8.4g %8.4g %8.4g | %5.2fx | pooled %7.3f %7.3f %8.4g %5.2fx | "
-                    "oracle %5.2fx%s%s",
+                    "oracle %5.2fx | own %5.2fx%s%s",
                     s.name().c_str(), (unsigned long long)seed, R.dflt,
                     R.fallback   ? "F"
                     : R.extended ? "E"
                                  : " ",
                     R.limited ? "L" : " ", R.free, R.best, R.fc_default, R.fc_free, R.fc_best, q, R.dflt_pooled, R.best_pooled,
-                    R.fc_best_pooled, qp, R.oracle / R.best, R.noise_warned ? " W" : "",
+                    R.fc_best_pooled, qp, R.oracle / R.best, R.own_pooled / R.best_pooled, R.noise_warned ? " W" : "",
                     q > 1.2 || qp > 1.2 ? "  <- default > 1.2x best" : "");
       std::printf("%s\n", line);
       if (q > 1.2 || qp > 1.2) misses.push_back(line);
@@ -145,11 +148,14 @@ int main(int argc, char** argv) {
       "# pooled over the test record and %d further ones: default within 1.2x of the best fixed cut-off %d (%.1f %%), "
       "within 2x %d (%.1f %%), worst %.2fx\n"
       "# the pooled best cut-off on the test record alone (a choice knowing the scenario's best cut-off for its logs "
-      "in general): within 1.2x of that record's best %d (%.1f %%), within 2x %d (%.1f %%), worst %.2fx\n",
+      "in general): within 1.2x of that record's best %d (%.1f %%), within 2x %d (%.1f %%), worst %.2fx\n"
+      "# the test record's own best cut-off on the pool (knowing one record's best exactly): within 1.2x of the pooled "
+      "best %d (%.1f %%), within 2x %d (%.1f %%), worst %.2fx\n",
       total, single.within, 100.0 * single.within / total, single.within2, 100.0 * single.within2 / total, single.worst, extended,
       limited, missed_limited, free_rule.within, 100.0 * free_rule.within / total, free_rule.worst, secs, more_tests,
       pooled.within, 100.0 * pooled.within / total, pooled.within2, 100.0 * pooled.within2 / total, pooled.worst, oracle.within,
-      100.0 * oracle.within / total, oracle.within2, 100.0 * oracle.within2 / total, oracle.worst);
+      100.0 * oracle.within / total, oracle.within2, 100.0 * oracle.within2 / total, oracle.worst, own.within,
+      100.0 * own.within / total, own.within2, 100.0 * own.within2 / total, own.worst);
   std::printf(
       "# derivative-noise warning (W) at the default cut-off: where the pooled best fixed cut-off gives >= 2x the input "
       "noise %d of %d, 1.2-2x %d of %d, <= 1.2x %d of %d\n",

@@ -237,6 +237,10 @@ struct Result {
   // The test record's figure at fc_best_pooled: what a choice knowing the scenario's best fixed
   // cut-off for its logs in general scores on the one test record (compare with best).
   double oracle = 0;
+  // The pool's figure at fc_best, the test record's own best cut-off: what knowing one record's best
+  // exactly buys on the scenario's logs in general (compare with best_pooled): a ceiling for any
+  // rule that learns the cut-off from one record.
+  double own_pooled = 0;
   // check_derivative_noise warns at the default cut-off on the training record (as pgnn fit does).
   bool noise_warned = false;
   bool fallback = false;  // the model-based choice failed; the default is the model-free rule
@@ -270,7 +274,7 @@ Result evaluate(const Scenario& s, const Log& L, const AugmentedModel<Base>& mod
   R.best = R.best_pooled = INFINITY;
   for (double fc : grid) {
     const Heldout h = at(fc);
-    if (h.first < R.best) R.best = h.first, R.fc_best = fc;
+    if (h.first < R.best) R.best = h.first, R.fc_best = fc, R.own_pooled = h.pooled;
     if (h.pooled < R.best_pooled) R.best_pooled = h.pooled, R.fc_best_pooled = fc, R.oracle = h.first;
   }
   try {
