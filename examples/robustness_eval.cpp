@@ -103,7 +103,8 @@ int main(int argc, char** argv) {
       "record's length limited it) | model-free "
       "rule alone | best fixed cut-off in "
       "hindsight; then the cut-offs [Hz] and default / best; pooled over %d further test records: default, best, its "
-      "cut-off [Hz], default / best; oracle: the pooled best cut-off on the test record / that record's best; own: the test record's best cut-off on the pool / the pooled best; W: the "
+      "cut-off [Hz], default / best; oracle: the pooled best cut-off on the test record / that record's best; own: the test "
+      "record's best cut-off on the pool / the pooled best; W: the "
       "derivative-noise warning at the default cut-off\n",
       more_tests);
   int total = 0, limited = 0, missed_limited = 0, extended = 0;

@@ -444,9 +444,22 @@ TEST_CASE("robustness scenarios: further test records are independent draws pool
   CHECK(pooled.best == alone.best);
   CHECK(pooled.dflt == alone.dflt);
   CHECK(pooled.best_pooled != pooled.best);
-  // oracle: the test record at another grid cut-off than its own best, so never below that best.
+  // oracle: the test record at another grid cut-off than its own best, so never below that best;
+  // own: the pool at the test record's best, never below the pool's best (and the pool's best
+  // itself where the pool is the test record).
   CHECK(pooled.oracle >= pooled.best);
+  CHECK(pooled.own_pooled >= pooled.best_pooled);
+  CHECK(alone.own_pooled == alone.best_pooled);
   CHECK(std::isfinite(pooled.best_pooled));
+  // Further training records are draws of their own, and the fit on both changes the figures.
+  const robustness::Log T = robustness::make_log(s, 0, 1);
+  REQUIRE(T.training().size() == 2);
+  CHECK(T.train_more[0].position != T.train.position);
+  CHECK(T.train_more[0].position != T.test.position);
+  const robustness::Result two = robustness::evaluate_scenario(s, {}, {}, 0, 1);
+  CHECK(std::isfinite(two.best));
+  CHECK(two.best != alone.best);
+  CHECK(std::isfinite(two.dflt));
 }
 
 TEST_CASE("physical validation score: every block is held out once and the RMS pools them", "[preprocess][cutoff][model]") {
