@@ -8,7 +8,7 @@
 //   robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X]
 //                   [--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine]
 //                   [--keep-unreliable]
-//                   [--tolerance X] [--blocks N] [--folds N] [--more-tests K] [--train-records K]
+//                   [--tolerance X] [--max-rise OCTAVES] [--blocks N] [--folds N] [--more-tests K] [--train-records K]
 //     --quick  a CI-sized subset (seconds); --tune: the tuning seed 1 (default: report seeds
 //     101..102, never used for a choice); --seeds A B: seeds A..B; --only TEXT: scenarios whose
 //     name contains TEXT; the rest set the model-free criterion, the model-based search and score
@@ -69,6 +69,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--extended-fraction") && i + 1 < argc) ss.search.extended_fraction = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--extension-gain") && i + 1 < argc) ss.search.extension_gain = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--tolerance") && i + 1 < argc) ss.search.tolerance = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--max-rise") && i + 1 < argc) ss.search.max_rise_octaves = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--blocks") && i + 1 < argc) ss.blocks = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--folds") && i + 1 < argc) ss.folds = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--more-tests") && i + 1 < argc) more_tests = std::max(0, std::atoi(argv[++i]));
@@ -80,7 +81,7 @@ int main(int argc, char** argv) {
                    "usage: robustness_eval [--quick] [--tune] [--only TEXT] [--seeds A B] [--margin X] [--scale X] "
                    "[--per-octave N] [--settling-fraction X] [--extended-fraction X] [--extension-gain X] [--no-refine] "
                    "[--keep-unreliable] "
-                   "[--tolerance X] [--blocks N] [--folds N] [--more-tests K] [--train-records K]\n");
+                   "[--tolerance X] [--max-rise OCTAVES] [--blocks N] [--folds N] [--more-tests K] [--train-records K]\n");
       return 2;
     }
   }
@@ -91,12 +92,13 @@ int main(int argc, char** argv) {
   }
   std::printf(
       "# seeds %llu..%llu%s (tuning seed 1, report seeds 101..102); model-free criterion margin %g, scale %g; "
-      "model-based search %d per octave, settling <= %g of the record (%g for a gain over %g), refine %s, tolerance %g, "
+      "model-based search %d per octave, settling <= %g of the record (%g for a gain over %g), refine %s, tolerance %g up to %g "
+      "octaves, "
       "%d blocks in %d folds, unreliable choices %s; %d training record%s per scenario\n",
       (unsigned long long)seeds.front(), (unsigned long long)seeds.back(), quick ? ", first only (--quick)" : "",
       base.criterion.margin, base.criterion.scale, ss.search.per_octave, ss.search.settling_fraction, ss.search.extended_fraction,
-      ss.search.extension_gain, ss.search.refine ? "on" : "off", ss.search.tolerance, ss.blocks, ss.folds,
-      ss.unreliable_fallback ? "to the model-free rule" : "kept", train_records, train_records == 1 ? "" : "s");
+      ss.search.extension_gain, ss.search.refine ? "on" : "off", ss.search.tolerance, ss.search.max_rise_octaves, ss.blocks,
+      ss.folds, ss.unreliable_fallback ? "to the model-free rule" : "kept", train_records, train_records == 1 ? "" : "s");
   std::printf(
       "# held-out RMS / input noise: default (what pgnn fit and discover do without --cutoff: the model-based "
       "choice, the model-free rule where it fails, marked F; E: below the grid's floor, for a clear gain; L: the choice says the "

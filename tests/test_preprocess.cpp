@@ -517,27 +517,38 @@ TEST_CASE("physical validation score over several records: the same folds of eac
   CHECK(score(std::vector<PreparedRecord>{disturbed, clean}) == Approx(a / std::sqrt(20.0)).epsilon(0.05));
 }
 
-TEST_CASE("model-chosen cut-off: the highest cut-off within the tolerance of the smallest residual",
+TEST_CASE("model-chosen cut-off: the highest cut-off within the tolerance of the smallest residual, at most 0.75 octaves up",
           "[preprocess][cutoff][model]") {
   // A score that is steep below 3 Hz and flat above (0.5 % per octave): the smallest residual is
-  // at 3 Hz, the highest within 2 % four octaves above, at 48 Hz.
+  // at 3 Hz, the highest within 2 % four octaves above, at 48 Hz; the rise stops at 3 x 2^0.75 Hz.
   RawRecord raw;
   for (int k = 0; k < 20000; ++k) raw.time.push_back(k / 1000.0), raw.position.push_back(std::sin(k / 1000.0));
   const auto score = [](const PreparedRecord& r) {
     const double f = r.cutoff_hz;
     return f < 3 ? std::pow(3 / f, 4) : 1 + 0.005 * std::log2(f / 3);
   };
+  const auto smallest_of = [](const ModelCutoffChoice& c) {
+    double m = INFINITY;
+    for (const CutoffScore& s : c.table) m = std::min(m, s.score);
+    return m;
+  };
+  const auto score_at = [&](double fc) {
+    RecordOptions o;
+    o.cutoff_hz = fc;
+    return score(prepare_record(raw, o));
+  };
   const ModelCutoffChoice c = choose_cutoff_by_model(raw, RecordOptions{}, score);
   INFO(c.reason);
-  double smallest = INFINITY;
-  for (const CutoffScore& s : c.table) smallest = std::min(smallest, s.score);
-  CHECK(c.cutoff_hz > 30);
-  CHECK(c.cutoff_hz <= 48);
-  CHECK(score(prepare_record(raw, [&] {
-          RecordOptions o;
-          o.cutoff_hz = c.cutoff_hz;
-          return o;
-        }())) <= 1.02 * smallest);
+  CHECK(c.cutoff_hz > 3 * std::pow(2.0, 0.5));
+  CHECK(c.cutoff_hz <= 3 * std::pow(2.0, 0.75) * 1.05);  // the grid point below the bound, 3 % off 3 Hz
+  CHECK(score_at(c.cutoff_hz) <= 1.02 * smallest_of(c));
+  ModelCutoffOptions far;
+  far.max_rise_octaves = 8;
+  const ModelCutoffChoice f = choose_cutoff_by_model(raw, RecordOptions{}, score, {}, far);
+  INFO(f.reason);
+  CHECK(f.cutoff_hz > 30);
+  CHECK(f.cutoff_hz <= 48);
+  CHECK(score_at(f.cutoff_hz) <= 1.02 * smallest_of(f));
 }
 
 TEST_CASE("model-chosen cut-off over several records: every record at each cut-off, the floor from the shortest",

@@ -47,7 +47,8 @@ struct ModelCutoffOptions {
   int per_octave = 4;               // grid resolution
   double settling_fraction = 0.05;  // lowest cut-off: settling time at most this part of the record
   bool refine = true;               // also try the geometric midpoints next to the best grid point
-  double tolerance = 0.02;          // relative: the highest cut-off within it of the best is chosen
+  double tolerance = 0.02;          // relative: the highest cut-off within it of the best is chosen,
+  double max_rise_octaves = 0.75;   // at most this far above the best
   // Where the residual is smallest within an octave of that floor, the search goes on down to
   // settling times of `extended_fraction` of the record, and keeps a lower cut-off only if its
   // residual is at least `extension_gain` smaller: a record then needs more samples in pgnn eval,
@@ -177,20 +178,23 @@ ModelCutoffChoice choose_cutoff_by_model(const std::vector<RawRecord>& raws, con
   // Above the best, the highest cut-off whose residual stays within the tolerance: where the
   // residual is flat (the input noise dominates), the lowest cut-off sits just above the training
   // record's motion and smooths a record with faster motion (pgnn eval reuses the cut-off); a
-  // higher one costs no more than the tolerance here.
+  // higher one costs no more than the tolerance here. At most max_rise_octaves above: a flat
+  // residual on one record does not stay flat on the next one far above (the derivative noise of
+  // a fine encoder's steps at slow motion differs from record to record).
   std::vector<CutoffScore> by_f = c.table;
   std::sort(by_f.begin(), by_f.end(), [](const CutoffScore& a, const CutoffScore& b) { return a.cutoff_hz < b.cutoff_hz; });
-  const double chosen_best = c.cutoff_hz;
+  const double chosen_best = c.cutoff_hz, highest = chosen_best * std::pow(2.0, mo.max_rise_octaves) * (1 + 1e-9);
   for (const CutoffScore& s : by_f) {
     if (s.cutoff_hz <= chosen_best) continue;
-    if (!(s.score <= (1 + mo.tolerance) * best)) break;
+    if (!(s.score <= (1 + mo.tolerance) * best) || s.cutoff_hz > highest) break;
     c.cutoff_hz = s.cutoff_hz;
   }
-  char b[200];
+  char b[320];
   std::snprintf(b, sizeof b,
                 "model: the highest cut-off, %.4g Hz, whose cross-validated residual is within %.3g %% of the smallest, "
-                "%.4g at %.4g Hz, over %zu cut-offs from %.4g to %.4g Hz",
-                c.cutoff_hz, 100 * mo.tolerance, best, chosen_best, c.table.size(), grid.front(), grid.back());
+                "%.4g at %.4g Hz (at most %.3g octaves above it), over %zu cut-offs from %.4g to %.4g Hz",
+                c.cutoff_hz, 100 * mo.tolerance, best, chosen_best, mo.max_rise_octaves, c.table.size(), grid.front(),
+                grid.back());
   c.reason = b;
   if (lower_tried)
     c.reason += "; lower cut-offs (longer edges) gave less than " + std::to_string(int(100 * mo.extension_gain)) + " % gain";
