@@ -113,6 +113,18 @@ void write(const std::string& path, const std::string& text) {
   f << text;
 }
 
+// The training record of a robustness_eval scenario as a t,q,u CSV.
+std::string scenario_log(const pgnn::preprocess::robustness::Scenario& s) {
+  const pgnn::preprocess::RawRecord raw = pgnn::preprocess::robustness::make_record(s, 0);
+  std::string text = "t,q,u\n";
+  char buf[96];
+  for (std::size_t k = 0; k < raw.position.size(); ++k) {
+    std::snprintf(buf, sizeof buf, "%.9g,%.12g,%.12g\n", double(k) / s.fs, raw.position[k], raw.input[k]);
+    text += buf;
+  }
+  return text;
+}
+
 // A linear axis moving both ways: u = M qdd + Fv qd + Fc sgn(qd) + offset + a small unmodelled term.
 std::string synthetic_log(int n, double dt = 1e-3, const char* eol = "\n", double q0 = 0.0, const char* header = "t,q,u") {
   std::string s = std::string(header) + eol;
@@ -408,13 +420,7 @@ TEST_CASE("pgnn CLI: the automatic cut-off warns where derivative noise dominate
   // best fixed cut-off's residual is about 10x the input noise, most of it the second difference's.
   pgnn::preprocess::robustness::Scenario s;
   s.axis = "linear", s.traj = "multisine", s.fs = 1000, s.duration = 2, s.resolution = 1e-8, s.pos_noise = 1e-6;
-  const pgnn::preprocess::RawRecord raw = pgnn::preprocess::robustness::make_record(s, 0);
-  std::string noisy = "t,q,u\n";
-  char buf[96];
-  for (std::size_t k = 0; k < raw.position.size(); ++k) {
-    std::snprintf(buf, sizeof buf, "%.9g,%.12g,%.12g\n", double(k) / s.fs, raw.position[k], raw.input[k]);
-    noisy += buf;
-  }
+  const std::string noisy = scenario_log(s);
   TempDir dir;
   const auto fit = [&](const std::string& text) {
     write(dir / "log.csv", text);
@@ -440,16 +446,8 @@ TEST_CASE("pgnn CLI: the automatic cut-off is chosen on every training record, w
   slow.traj = "sines", slow.fs = 1000, slow.duration = 10, slow.resolution = 1e-5, slow.pos_noise = 1e-6;
   fast.traj = "multisine", fast.fs = 1000, fast.duration = 2, fast.resolution = 1e-8;
   TempDir dir;
-  for (const auto& [name, sc] : {std::pair{"slow.csv", slow}, std::pair{"fast.csv", fast}}) {
-    const pgnn::preprocess::RawRecord raw = pgnn::preprocess::robustness::make_record(sc, 0);
-    std::string text = "t,q,u\n";
-    char buf[96];
-    for (std::size_t k = 0; k < raw.position.size(); ++k) {
-      std::snprintf(buf, sizeof buf, "%.9g,%.12g,%.12g\n", double(k) / sc.fs, raw.position[k], raw.input[k]);
-      text += buf;
-    }
-    write(dir / name, text);
-  }
+  write(dir / "slow.csv", scenario_log(slow));
+  write(dir / "fast.csv", scenario_log(fast));
   const auto cutoff = [&](std::vector<std::string> files) {
     std::vector<std::string> args{"fit"};
     for (const std::string& f : files) args.push_back("--data"), args.push_back(dir / f);
