@@ -86,6 +86,13 @@ bool dropped_as_redundant(const Rep& rep, const std::string& name, const std::st
   return false;
 }
 
+// `name` was named and then replaced, with another spring, by one cubic stiffness.
+bool replaced_by_cubic(const Rep& rep, const std::string& name) {
+  for (const auto& e : rep.rejected)
+    if (e.name == name && e.rejected_because.rfind("replaced with the other spring by one cubic_stiffness", 0) == 0) return true;
+  return false;
+}
+
 }  // namespace
 
 TEMPLATE_TEST_CASE("identifiability: a column mostly in the span is testable when the data can estimate its outside part",
@@ -356,15 +363,15 @@ TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a linear s
 }
 
 TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a one-sided spring and a cubic") {
-  // The same family, seed 1000: a one-sided spring stands in for the hardening first; the cubic
-  // named after it (its centre refined against the model without the stand-in) is the same
-  // physical term (effect_same_term), and the one-sided spring is dropped.
+  // The same family, seed 1000: a one-sided spring stands in for the hardening first, and a
+  // linear spring next to it. Both are forms of one physical term (effect_same_term): the cubic
+  // named after them on the model without them takes their place.
   const SyntheticOptions so = hardening_options(1000);
   const Rep rep = run(hardening_record(so), hardening_discovery());
   INFO(names(rep));
   REQUIRE(rep.effects.size() == 1);
   CHECK(rep.effects[0].name == "cubic_stiffness");
-  CHECK(dropped_as_redundant(rep, "one_sided_spring", "cubic_stiffness"));
+  CHECK((dropped_as_redundant(rep, "one_sided_spring", "cubic_stiffness") || replaced_by_cubic(rep, "one_sided_spring")));
   CHECK(effect_same_term(EffectKind::one_sided_spring, EffectKind::cubic_stiffness));
   CHECK_FALSE(effect_same_term(EffectKind::offset, EffectKind::asymmetric_friction));
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
@@ -383,6 +390,26 @@ TEST_CASE("combinations: a one-sided spring standing in for part of a cubic is d
                                                     scaled(EffectKind::cubic_stiffness, {-0.1, 0, 0}, {0.5, 1.0}, 0.15, so)});
     check_named_exactly(rec, so, {"asymmetric_friction", "cubic_stiffness", "stribeck_friction"});
   }
+}
+
+TEST_CASE("combinations: a linear and a one-sided spring named for one cubic stiffness are replaced by the cubic") {
+  // A cubic stiffness and Stribeck friction of similar size (the evaluation's "two effects, shape
+  // variants", tuning seed 1035). The loop names a linear spring, then Stribeck, then a one-sided
+  // spring for the cubic's stiff end; the cubic named after them does not pass on its own. The two
+  // springs are one physical term, and the cubic, named afresh on the model without them, does as
+  // well on the held-out rows: it takes their place.
+  SyntheticOptions so;
+  so.seed = 1035;
+  const SyntheticRecord rec = make_synthetic(so, {scaled(EffectKind::cubic_stiffness, {-0.033945, 0, 0}, {0.5, 1.0}, 0.15, so),
+                                                  scaled(EffectKind::stribeck_friction, {0.074656, 0, 0}, {1.0}, 0.15, so)});
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  CHECK(sorted_effects(rep) == std::vector<std::string>{"cubic_stiffness", "stribeck_friction"});
+  CHECK(replaced_by_cubic(rep, "linear_spring"));
+  CHECK(replaced_by_cubic(rep, "one_sided_spring"));
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
 }
 
 TEST_CASE("combinations: hysteresis, a smooth Coulomb friction and a cubic stiffness of similar size are named together") {

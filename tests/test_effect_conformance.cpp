@@ -341,6 +341,13 @@ TEST_CASE("Plausibility rules that need the rest of the model") {
   range.q_hi = 1;
   CHECK(cubic.plausible(soft, range).empty());            // 3 - 2.7 >= 0
   CHECK_FALSE(cubic.plausible(unstable, range).empty());  // 3 - 3.6 < 0
+  // A hardening spring may have a slightly negative k1: it pushes away only within
+  // sqrt(-k1 / k3) of q0, which is k1 = 0 within a tenth of the range; a snap-through spring is not.
+  const S near_pure[2] = {-0.03, 1.0}, snap_through[2] = {-0.3, 1.0}, negative_soft[2] = {-0.03, -1.0};
+  CHECK(cubic.plausible(near_pure, range).empty());                                // sqrt(0.03) = 0.17 <= 0.2
+  CHECK_THAT(cubic.plausible(snap_through, range), Catch::Contains("k1 = -0.3"));  // 0.55 > 0.2
+  CHECK_FALSE(cubic.plausible(negative_soft, range).empty());
+  CHECK_FALSE(cubic.plausible(near_pure).empty());  // range unknown: no allowance
   // The linear axis model's context: M, Fc and Fv from its parameters, Coulomb terms added.
   AugmentedModel<LinearAxisModeld> model;
   model.add_effect(coulomb);

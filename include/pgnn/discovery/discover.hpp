@@ -11,7 +11,9 @@
 // physically plausible (plausibility.hpp; a ripple or a spring must also hold over its range) and
 // that it removes a meaningful share of the residual beyond noise (parsimony). Before every search
 // the shape parameters of the model (sign smoothing, Stribeck velocity, spring onset) are refined,
-// so a second effect never patches the shape of the first. A localised residual left at the end is
+// so a second effect never patches the shape of the first; an effect made redundant by a later one
+// of the same term is dropped, and two springs are replaced by one cubic where it does as well
+// (drop_redundant, merge_springs). A localised residual left at the end is
 // reported as "not in the library" (library_gap.hpp). The loop stops at the first step where nothing
 // is significant. Both gap views are reported: the equation error u - f_M and, when a loop simulator
 // is given, the simulation error, which then also vetoes an addition that makes it clearly worse
@@ -765,6 +767,97 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
   }
 }
 
+// The state without effect e: its columns taken out of the parameters and of the fixed list (not
+// refitted).
+template <class Base>
+LoopState<Base> without_effect(const LoopState<Base>& st, std::size_t e) {
+  LoopState<Base> out = st;
+  int c0 = Base::kLinear;
+  for (std::size_t j = 0; j < e; ++j) c0 += st.model.effects[j].columns();
+  const int cols = st.model.effects[e].columns();
+  out.model.effects.erase(out.model.effects.begin() + std::ptrdiff_t(e));
+  out.zeta.resize(out.model.num_params());
+  out.zeta.head(c0) = st.zeta.head(c0);
+  out.zeta.tail(out.model.num_params() - c0) = st.zeta.tail(st.zeta.size() - c0 - cols);
+  out.fixed.clear();
+  for (int k : st.fixed)
+    if (k < c0 || k >= c0 + cols) out.fixed.push_back(k < c0 ? k : k - cols);
+  return out;
+}
+
+// Two springs named side by side (a linear and a one-sided one) are often one hardening or
+// softening spring seen in two parts; the springs are one physical term (effect_same_term). The
+// pair is replaced by a cubic stiffness, named afresh on the model without them, unless the pair
+// passes the tests of an addition against the cubic (which has no more parameters). The cubic must be in
+// the candidate set: a user who left it out gets the pair.
+template <class Base>
+bool merge_springs(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep, std::size_t first_found,
+                   const std::vector<Candidate<typename Base::Scalar>>& all, const NamingOptions& no) {
+  using S = typename Base::Scalar;
+  std::vector<std::size_t> springs;
+  for (std::size_t j = first_found; j < st.model.effects.size(); ++j) {
+    const auto& e = st.model.effects[j];
+    if (e.is_user()) continue;
+    if (e.kind == EffectKind::cubic_stiffness) return false;
+    if (effect_same_term(e.kind, EffectKind::cubic_stiffness)) springs.push_back(j);
+  }
+  const Candidate<S>* cubic = nullptr;
+  for (const auto& c : all)
+    if (c.kind && *c.kind == EffectKind::cubic_stiffness) cubic = &c;
+  if (springs.size() < 2 || !cubic) return false;
+  LoopState<Base> red = st;
+  for (auto it = springs.rbegin(); it != springs.rend(); ++it) red = without_effect(red, *it);
+  PhysicalFit<S> rf;
+  try {
+    rf = cx.fit(red.model, red.zeta, red.fixed);
+  } catch (const Error&) {
+    return false;
+  }
+  red.zeta = rf.zeta;
+  red.se = rf.std_error;
+  red.r_all = cx.residual(red.model, red.zeta);
+  red.sim = cx.simulation_error(red.model, red.zeta);
+  std::vector<std::string> names;
+  const MatrixX<S> T = training_tangent(cx, red, names);
+  const NamingResult<S> nr =
+      name_missing_effect<S>(T, names, select_rows(red.r_all, cx.split.train), {*cubic}, cx.m, cx.split.train, no);
+  if (nr.winner < 0) return false;
+  DiscoveryReport<Base> scratch;
+  PartialRun run;
+  if (add_winner(cx, red, scratch, nr, *cubic, run) != AddOutcome::added) return false;
+  // Both with their shapes refined (the cubic's centre, the one-sided spring's onset), the pair
+  // stays only when it passes the tests of an addition against the cubic: it removes at least
+  // min_share of what the cubic leaves beyond noise, and the held-out rows confirm it.
+  LoopState<Base> both = st;
+  DiscoveryReport<Base> unused;
+  if (cx.opt.refine_shapes) {
+    refine_shapes(cx, red, scratch);
+    refine_shapes(cx, both, unused);
+  }
+  const auto& tr = cx.split.train;
+  const double rss_one = double(select_rows(red.r_all, tr).squaredNorm()),
+               rss_pair = double(select_rows(both.r_all, tr).squaredNorm());
+  const double excess_one = rss_one - nr.noise_energy;
+  if (excess_one > 0 && rss_one - rss_pair >= cx.opt.min_share * excess_one && cx.confirmed(cx.confirm(red.r_all, both.r_all)))
+    return false;
+  const double pair = rms(select_rows(both.r_all, cx.split.test)), one = rms(select_rows(red.r_all, cx.split.test));
+  for (auto it = springs.rbegin(); it != springs.rend(); ++it) {
+    FoundEffect<S> fe = rep.effects[*it - first_found];
+    fe.rejected_because = "replaced with the other spring by one cubic_stiffness: held-out RMS " +
+                          pgnn::detail::effect_number(one) + " against " + pgnn::detail::effect_number(pair) +
+                          " for the two springs";
+    rep.rejected.push_back(fe);
+    rep.effects.erase(rep.effects.begin() + std::ptrdiff_t(*it - first_found));
+  }
+  rep.effects.push_back(scratch.effects.back());
+  for (auto sr : scratch.refinements) {
+    sr.step = int(rep.effects.size());
+    rep.refinements.push_back(sr);
+  }
+  st = red;
+  return true;
+}
+
 template <class S>
 void record_identifiability(const NamingResult<S>& nr, std::vector<NotIdentifiable>& ni, std::vector<WeaklyIdentifiable>& wi) {
   for (const auto& sc : nr.scores) {
@@ -845,6 +938,8 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     if (outcome == detail::AddOutcome::implausible) retry.push_back(cand.name);
     if (outcome == detail::AddOutcome::added) {
       detail::drop_redundant(cx, st, rep, model0.effects.size());
+      if (detail::merge_springs(cx, st, rep, model0.effects.size(), all, no))
+        excluded.push_back(effect_name(EffectKind::cubic_stiffness));
       // The model changed: a pick rejected by its physical bound before is a candidate again.
       for (const auto& n : retry) excluded.erase(std::remove(excluded.begin(), excluded.end(), n), excluded.end());
       retry.clear();

@@ -440,7 +440,15 @@ struct cubic_stiffness {
   }
   static std::string plausible(const P<S>& p, const S* a, const PhysicalContext& c) {
     const double k1 = double(a[0]), k3 = double(a[1]);
-    if (k1 < 0) return "the linear stiffness k1 = " + detail::effect_number(k1) + " is negative: a spring restores";
+    if (k1 < 0) {
+      // Hardening with a slightly negative k1 pushes away only within |q - q0| < sqrt(-k1 / k3): a
+      // pure cubic (k1 = 0) is estimated so when a nearby term takes a little of its linear part.
+      // Within a tenth of the position range that is k1 = 0 in the data's terms; beyond it, it is
+      // a snap-through spring with two rest positions, which an axis does not have.
+      const double width = c.q_hi - c.q_lo;
+      if (k3 > 0 && std::isfinite(width) && width > 0 && std::sqrt(-k1 / k3) <= 0.1 * width) return {};
+      return "the linear stiffness k1 = " + detail::effect_number(k1) + " is negative: a spring restores";
+    }
     if (k3 < 0 && !std::isnan(c.q_lo) && !std::isnan(c.q_hi)) {
       // Softening: the stiffness k1 + 3 k3 (q - q0)^2 must stay >= 0 over the position range.
       const double e = std::max(std::abs(c.q_lo - double(p[0])), std::abs(c.q_hi - double(p[0])));
