@@ -685,6 +685,24 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
   return AddOutcome::added;
 }
 
+// The state without effect e: its columns taken out of the parameters and of the fixed list (not
+// refitted).
+template <class Base>
+LoopState<Base> without_effect(const LoopState<Base>& st, std::size_t e) {
+  LoopState<Base> out = st;
+  int c0 = Base::kLinear;
+  for (std::size_t j = 0; j < e; ++j) c0 += st.model.effects[j].columns();
+  const int cols = st.model.effects[e].columns();
+  out.model.effects.erase(out.model.effects.begin() + std::ptrdiff_t(e));
+  out.zeta.resize(out.model.num_params());
+  out.zeta.head(c0) = st.zeta.head(c0);
+  out.zeta.tail(out.model.num_params() - c0) = st.zeta.tail(st.zeta.size() - c0 - cols);
+  out.fixed.clear();
+  for (int k : st.fixed)
+    if (k < c0 || k >= c0 + cols) out.fixed.push_back(k < c0 ? k : k - cols);
+  return out;
+}
+
 // Backward check after an addition (and after a step's shape refinement): an effect named earlier
 // that is the same physical term as a later one (effect_same_term: a linear or one-sided spring
 // once a cubic stiffness is in) is dropped when the model no longer needs it, i.e. taking it out,
@@ -710,19 +728,11 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
       ++i;
       continue;
     }
-    int c0 = Base::kLinear;
-    for (std::size_t j = 0; j < e; ++j) c0 += st.model.effects[j].columns();
-    const int cols = st.model.effects[e].columns(), nl = st.model.num_linear();
-    AugmentedModel<Base> nm = st.model;
-    nm.effects.erase(nm.effects.begin() + std::ptrdiff_t(e));
-    VectorX<S> z(nm.num_params());
-    z.head(c0) = st.zeta.head(c0);
-    z.tail(nm.num_params() - c0) = st.zeta.tail(st.zeta.size() - c0 - cols);
     // The columns of a later effect that contains it (effect_contains) were absorbed by it when
     // added (fixed at 0): they carry its part now. Every other fixed column stays fixed.
-    std::vector<int> fx;
+    LoopState<Base> kept = st;
     {
-      std::vector<bool> frees(std::size_t(nl), false);
+      std::vector<bool> frees(std::size_t(st.model.num_linear()), false);
       int c = Base::kLinear;
       for (std::size_t j = 0; j < st.model.effects.size(); ++j) {
         const auto& ej = st.model.effects[j];
@@ -731,15 +741,16 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
         for (int k = 0; k < ej.columns(); ++k) frees[std::size_t(c + k)] = contains;
         c += ej.columns();
       }
-      for (int k : st.fixed) {
-        if (k >= c0 && k < c0 + cols) continue;
-        if (k < nl && frees[std::size_t(k)]) continue;
-        fx.push_back(k < c0 ? k : k - cols);
-      }
+      kept.fixed.clear();
+      for (int k : st.fixed)
+        if (k >= st.model.num_linear() || !frees[std::size_t(k)]) kept.fixed.push_back(k);
     }
+    const LoopState<Base> w = without_effect(kept, e);
+    const AugmentedModel<Base>& nm = w.model;
+    const std::vector<int>& fx = w.fixed;
     PhysicalFit<S> nf;
     try {
-      nf = cx.fit(nm, z, fx);
+      nf = cx.fit(nm, w.zeta, fx);
     } catch (const Error&) {
       ++i;  // the others cannot do without it
       continue;
@@ -765,24 +776,6 @@ void drop_redundant(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
     st.r_all = r_without;
     st.sim = cx.simulation_error(st.model, st.zeta);
   }
-}
-
-// The state without effect e: its columns taken out of the parameters and of the fixed list (not
-// refitted).
-template <class Base>
-LoopState<Base> without_effect(const LoopState<Base>& st, std::size_t e) {
-  LoopState<Base> out = st;
-  int c0 = Base::kLinear;
-  for (std::size_t j = 0; j < e; ++j) c0 += st.model.effects[j].columns();
-  const int cols = st.model.effects[e].columns();
-  out.model.effects.erase(out.model.effects.begin() + std::ptrdiff_t(e));
-  out.zeta.resize(out.model.num_params());
-  out.zeta.head(c0) = st.zeta.head(c0);
-  out.zeta.tail(out.model.num_params() - c0) = st.zeta.tail(st.zeta.size() - c0 - cols);
-  out.fixed.clear();
-  for (int k : st.fixed)
-    if (k < c0 || k >= c0 + cols) out.fixed.push_back(k < c0 ? k : k - cols);
-  return out;
 }
 
 // Two springs named side by side (a linear and a one-sided one) are often one hardening or
