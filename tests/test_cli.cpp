@@ -607,6 +607,10 @@ TEST_CASE("pgnn CLI: --test-data and --validation-data hold whole records out", 
   CHECK(sp.at("validation").as_number() == 1900);
   CHECK(sp.at("test").as_number() == 2400 + 2900);
   CHECK(rep.at("norms_on").as_string() == "test");
+  // The automatic cut-off is chosen on the training and validation records, never on a test record.
+  const std::string why = rep.at("data").at("preprocessing").at("cutoff_reason").as_string();
+  INFO(why);
+  CHECK(why.find("on 2 records") != std::string::npos);
   const auto& tests = rep.at("test_records");
   REQUIRE(tests.size() == 2);
   CHECK(tests.at(0).at("file").as_string() == dir / "b.csv");
@@ -616,6 +620,14 @@ TEST_CASE("pgnn CLI: --test-data and --validation-data hold whole records out", 
     CHECK(tests.at(i).at("residual").at("relative").as_number() < 0.2);
     CHECK(tests.at(i).at("physical_residual").at("relative").as_number() < 0.2);
   }
+
+  // On one record the reason says what would make the choice hold for the axis's other logs.
+  const Run one = run(dir, {"fit", "--data", dir / "a.csv", "--method", "physical", "--out", dir / "one.json", "--quiet"});
+  REQUIRE(one.exit_code == 0);
+  const std::string why1 =
+      pgnn::json::parse_file(dir / "one.report.json").at("data").at("preprocessing").at("cutoff_reason").as_string();
+  INFO(why1);
+  CHECK(why1.find("on 1 record; a second record of another trajectory (--data or --validation-data)") != std::string::npos);
 
   // --test and --test-data together are a usage error.
   const Run bad =

@@ -27,9 +27,9 @@ struct CutoffOutcome {
   std::vector<std::string> warnings;  // for the report's preprocessing warnings (also printed)
 };
 
-// Sets d.cutoff_hz when it is automatic (chosen on all of `files`, the training records), and says
-// why; the cut-off used (given or automatic) is checked: does derivative noise dominate the
-// physical fit's residual on the first file at it?
+// Sets d.cutoff_hz when it is automatic (chosen on all of `files`: pgnn fit's training and
+// validation records), and says why; the cut-off used (given or automatic) is checked: does
+// derivative noise dominate the physical fit's residual on the first file at it?
 template <class Entry>
 CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::vector<std::string>& files, const ModelOptions& mo,
                                       bool fix_mass, bool quiet, const char* command) {
@@ -66,6 +66,12 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::vector<std::str
     }
     d.cutoff_hz = choice.cutoff_hz;
     out.reason = choice.reason;
+    // One record's best cut-off scatters with its trajectory (docs/preprocessing.md, "Several
+    // training records"): say what would make the choice hold for the axis's other logs.
+    if (raws.size() == 1 && std::string(command) == "fit")
+      out.reason +=
+          "; a second record of another trajectory (--data or --validation-data) makes the choice hold better "
+          "for the axis's other logs";
     std::size_t shortest = raw.position.size();
     for (const preprocess::RawRecord& r : raws) shortest = std::min(shortest, r.position.size());
     if (20 * choice.edge_samples > shortest) {

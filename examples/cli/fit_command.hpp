@@ -738,7 +738,11 @@ inline int run_fit(int argc, char** argv) {
   finish_fit_options(p, o);
   o.command_line = join_args(argc, argv);
   with_model(o.model, [&](auto entry) {
-    o.cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, o.data_files, o.model_options, o.fix_mass, o.quiet, "fit");
+    // Chosen on the training and the validation records (never the test records): every record
+    // of the axis that the fit may see makes the choice hold better for its other logs.
+    std::vector<std::string> seen = o.data_files;
+    seen.insert(seen.end(), o.validation_files.begin(), o.validation_files.end());
+    o.cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, seen, o.model_options, o.fix_mass, o.quiet, "fit");
     return 0;
   });
   const FitData fd = load_records(o);

@@ -189,12 +189,12 @@ ModelCutoffChoice choose_cutoff_by_model(const std::vector<RawRecord>& raws, con
     if (!(s.score <= (1 + mo.tolerance) * best) || s.cutoff_hz > highest) break;
     c.cutoff_hz = s.cutoff_hz;
   }
-  char b[320];
+  char b[400];
   std::snprintf(b, sizeof b,
                 "model: the highest cut-off, %.4g Hz, whose cross-validated residual is within %.3g %% of the smallest, "
-                "%.4g at %.4g Hz (at most %.3g octaves above it), over %zu cut-offs from %.4g to %.4g Hz",
+                "%.4g at %.4g Hz (at most %.3g octaves above it), over %zu cut-offs from %.4g to %.4g Hz, on %zu record%s",
                 c.cutoff_hz, 100 * mo.tolerance, best, chosen_best, mo.max_rise_octaves, c.table.size(), grid.front(),
-                grid.back());
+                grid.back(), raws.size(), raws.size() == 1 ? "" : "s");
   c.reason = b;
   if (lower_tried)
     c.reason += "; lower cut-offs (longer edges) gave less than " + std::to_string(int(100 * mo.extension_gain)) + " % gain";
