@@ -14,7 +14,8 @@
 //   discovery_eval --unseen [--quick] [--base SEED] [--null N] [--seeds N] [--out DIR] [--only TEXT]
 // --unseen runs scenario families unlike the first evaluation's (shape variants, rates,
 // combinations, nulls, library gaps) and writes DIR/unseen.md; seeds base, base + 1, ...; --only runs
-// the families whose name contains TEXT. PGNN_EVAL_TRACE=1 adds the decisions behind every miss.
+// the families whose name contains TEXT. PGNN_EVAL_TRACE=1 adds the decisions behind every miss;
+// PGNN_EVAL_ALL=1 with it lists every testable candidate of a step, not only the significant ones.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -374,6 +375,17 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
     return scaled_effect(e, shape, size * so.noise_std, motion());
   };
   const double vmax = motion().qd.cwiseAbs().maxCoeff();
+  // A one-sided spring (side -1) acts below its onset. Drawn in rad alone, the onset can lie below
+  // a short record's travel, or where only a few samples reach it, or only within the edges that the
+  // derivative filter drops: then no spring, or one of a few samples scaled to the size, is hidden.
+  // The onset is moved up to where at least 5 % of the record's middle 80 % deflect it.
+  auto onset = [&](double q0) {
+    const Motion<double> m = motion();
+    const Index n = m.q.size();
+    std::vector<double> q(m.q.data() + n / 10, m.q.data() + n - n / 10);
+    std::nth_element(q.begin(), q.begin() + std::ptrdiff_t(q.size() / 20), q.end());
+    return std::max(q0, q[q.size() / 20]);
+  };
   auto pick_single = [&](int i, double size) -> HiddenEffect {
     switch (i) {
       case 0:
@@ -383,7 +395,7 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
       case 2:
         return effect(EffectKind::configuration_dependent_friction, {0, 0, -0.5 + rng.uniform()}, {1.0}, size);
       case 3:
-        return effect(EffectKind::one_sided_spring, {-0.4 - 0.4 * rng.uniform(), -1, 0}, {1.0}, size);
+        return effect(EffectKind::one_sided_spring, {onset(-0.4 - 0.4 * rng.uniform()), -1, 0}, {1.0}, size);
       case 4:
         return effect(EffectKind::position_ripple, {0.1 + 0.4 * rng.uniform(), 0, 0}, {1.0, 0.5}, size);
       case 5:
@@ -427,7 +439,7 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
       h.push_back(effect(EffectKind::coulomb_friction, {vmax * (0.01 + 0.04 * rng.uniform()), 0, 0}, {1.0}, size));
       sc.expect.push_back("coulomb_friction");
     } else if (i == 12) {
-      const double q0 = -0.4 - 0.4 * rng.uniform(), w = 0.02 + 0.08 * rng.uniform();
+      const double q0 = onset(-0.4 - 0.4 * rng.uniform()), w = 0.02 + 0.08 * rng.uniform();
       add_term(with_rms(smooth_spring(m, q0, w), size * so.noise_std));
       sc.expect.push_back("one_sided_spring");
     } else {
@@ -552,9 +564,12 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
         for (const auto& e : rep.effects) {
           log << "    named " << e.name << " share " << e.share << " held-out z " << e.heldout_z;
           for (const auto& a : e.amplitudes) log << " " << a.name << " " << a.value;
+          for (const auto& a : e.parameters) log << " " << a.name << " " << a.value;
           log << "\n";
         }
-        for (const auto& e : rep.rejected) log << "    rejected " << e.name << ": " << e.rejected_because << "\n";
+        for (const auto& e : rep.rejected)
+          log << "    rejected " << e.name << ": " << e.rejected_because << " (held-out z " << e.heldout_z << " gain "
+              << e.heldout_gain << " share " << e.share << ")\n";
         if (fr.is_gap) {
           log << "    gap scores (critical " << rep.gap.z_critical << "):";
           for (const auto& [v, z] : rep.gap.scores) log << " " << v << " " << z;
@@ -566,7 +581,8 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
           log << "    step: excess " << st.excess() << " of " << st.residual_energy << ", family critical " << st.family_critical
               << ";";
           for (const auto& c : st.scores)
-            if (c.score > 0) log << " " << c.name << " (fraction " << c.fraction << ", z " << c.z << ", score " << c.score << ")";
+            if (c.score > 0 || (std::getenv("PGNN_EVAL_ALL") && c.identifiable))
+              log << " " << c.name << " (fraction " << c.fraction << ", z " << c.z << ", score " << c.score << ")";
           log << "\n";
         }
       }

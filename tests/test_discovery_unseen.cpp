@@ -412,6 +412,30 @@ TEST_CASE("combinations: a linear and a one-sided spring named for one cubic sti
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
 }
 
+TEST_CASE("combinations: a pick the held-out rows do not confirm while another effect is missing is tried again") {
+  // Configuration-dependent friction and a hardening spring (q / q0)^3 of similar size (the
+  // evaluation's "two effects, shape variants", tuning seed 1039). The friction is picked first; with
+  // the spring unmodelled, the held-out rows do not confirm it. The cubic is named next, and the
+  // friction, tried again on the model that has it, is confirmed.
+  SyntheticOptions so;
+  so.seed = 1039;
+  SyntheticRecord rec =
+      make_synthetic(so, {scaled(EffectKind::configuration_dependent_friction, {0, 0, -0.40825513898489219}, {1.0}, 0.15, so)});
+  VectorX<double> x = (rec.m.q.array() / 0.68618447431664098).cube().matrix();
+  x.array() -= x.mean();
+  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  CHECK(sorted_effects(rep) == std::vector<std::string>{"configuration_dependent_friction", "cubic_stiffness"});
+  bool unconfirmed_first = false;
+  for (const auto& e : rep.rejected)
+    unconfirmed_first |= e.name == "configuration_dependent_friction" && e.rejected_because == "not confirmed on held-out data";
+  CHECK(unconfirmed_first);
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+}
+
 TEST_CASE("combinations: hysteresis, a smooth Coulomb friction and a cubic stiffness of similar size are named together") {
   // Hysteresis, a smooth Coulomb friction (the model's Fc fixed at 0) and a cubic stiffness of
   // similar size (seed 30). At the starting rules the loop ended at a second partial match and left

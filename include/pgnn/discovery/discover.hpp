@@ -530,8 +530,10 @@ std::string stiffness_holds(const VectorX<S>& c, const VectorX<S>& y, double min
          pgnn::detail::effect_number(k_out) + " beyond";
 }
 
-// implausible: rejected by its physical bound, judged against a model that may still miss
-// another effect biasing its amplitudes; the loop tries it again after the next addition.
+// implausible: rejected by its physical bound; rejected: by the held-out rows (or the simulation
+// view, or a rank deficiency). Both were judged against a model that may still miss another effect
+// (biasing its amplitudes, or leaving a structured held-out residual that hides its gain): the loop
+// tries such a pick again after the next addition. stop: it failed on parsimony.
 enum class AddOutcome { added, rejected, implausible, stop };
 
 // Add the named winner, refit, and keep it when it is plausible, explains enough of the residual
@@ -897,7 +899,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   rep.before = localise<S>(select_rows(st.r_all, tr), cx.mtr, opt.localisation);
   rep.sim_error_before = st.sim = cx.simulation_error(st.model, st.zeta);
 
-  std::vector<std::string> excluded, retry;  // retry: excluded for a violated physical bound (tried again after an addition)
+  std::vector<std::string> excluded, retry;  // retry: excluded as implausible or rejected (tried again after an addition)
   const std::vector<Candidate<S>> all = cx.library();
   detail::PartialRun partial_run;
   rep.stop = "at most " + std::to_string(opt.max_effects) + " effects";
@@ -928,12 +930,12 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
     excluded.push_back(cand.name);
     const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_run);
-    if (outcome == detail::AddOutcome::implausible) retry.push_back(cand.name);
+    if (outcome == detail::AddOutcome::implausible || outcome == detail::AddOutcome::rejected) retry.push_back(cand.name);
     if (outcome == detail::AddOutcome::added) {
       detail::drop_redundant(cx, st, rep, model0.effects.size());
       if (detail::merge_springs(cx, st, rep, model0.effects.size(), all, no))
         excluded.push_back(effect_name(EffectKind::cubic_stiffness));
-      // The model changed: a pick rejected by its physical bound before is a candidate again.
+      // The model changed: a pick rejected by its bound or its held-out rows is a candidate again.
       for (const auto& n : retry) excluded.erase(std::remove(excluded.begin(), excluded.end(), n), excluded.end());
       retry.clear();
     }
