@@ -65,13 +65,17 @@ SyntheticOptions hardening_options(std::uint64_t seed) {
   so.seed = seed;
   return so;
 }
+// Adds the hardening term (q / q0)^3, its mean taken out, at RMS 0.15 to the record's input.
+void add_hardening(SyntheticRecord& rec, double q0) {
+  VectorX<double> x = (rec.m.q.array() / q0).cube().matrix();
+  x.array() -= x.mean();
+  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+}
 SyntheticRecord hardening_record(const SyntheticOptions& so) {
   SplitMix64 rng(so.seed * 7919 + 3);
   const double q0 = 0.6 + 0.3 * rng.uniform();
   SyntheticRecord rec = make_synthetic(so, {});
-  VectorX<double> x = (rec.m.q.array() / q0).cube().matrix();
-  x.array() -= x.mean();
-  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+  add_hardening(rec, q0);
   return rec;
 }
 DiscoveryOptions<double> hardening_discovery() {
@@ -421,9 +425,7 @@ TEST_CASE("combinations: a pick the held-out rows do not confirm while another e
   so.seed = 1039;
   SyntheticRecord rec =
       make_synthetic(so, {scaled(EffectKind::configuration_dependent_friction, {0, 0, -0.40825513898489219}, {1.0}, 0.15, so)});
-  VectorX<double> x = (rec.m.q.array() / 0.68618447431664098).cube().matrix();
-  x.array() -= x.mean();
-  rec.u += x * (0.15 / std::sqrt(x.squaredNorm() / double(x.size())));
+  add_hardening(rec, 0.68618447431664098);  // the seed's q0 (drawn after the family's picks)
   DiscoveryOptions<double> opt;
   opt.naming.replicates = 99;
   const Rep rep = run(rec, opt);
