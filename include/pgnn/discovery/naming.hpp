@@ -244,6 +244,8 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
       sc.outside_fraction = std::max(sc.outside_fraction, pr.outside);
       Qs[c].push_back(std::move(pr.Q));
     }
+    // Its full bases are not needed again: on a long record they are most of the memory.
+    std::vector<detail::ProjectedFull<S>>().swap(full[c]);
     sc.identifiable = sc.fraction >= 0;
     if (!sc.identifiable) {
       sc.fraction = 0;
@@ -290,21 +292,8 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
   res.block_length = L;
   res.replicates = o.replicates;
 
-  // Stack the bases for a fast replicate loop.
-  Index K = 0;
-  for (const auto& v : Qs)
-    for (const auto& Q : v) K += Q.cols();
-  MatrixX<S> G(N, K);
-  std::vector<std::vector<std::pair<Index, Index>>> where(cands.size());
-  {
-    Index c0 = 0;
-    for (std::size_t c = 0; c < Qs.size(); ++c)
-      for (const auto& Q : Qs[c]) {
-        if (Q.cols() > 0) G.middleCols(c0, Q.cols()) = Q;
-        where[c].push_back({c0, Q.cols()});
-        c0 += Q.cols();
-      }
-  }
+  // The replicates, against every candidate's bases where they are (one stacked copy would double
+  // the memory of a long record).
   const int B = o.replicates;
   std::vector<std::vector<double>> Tstar(cands.size(), std::vector<double>(std::size_t(B), 0.0));
   SplitMix64 rng(o.seed);
@@ -316,11 +305,10 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
     }
     if (U.cols() > 0) rs -= U * (U.transpose() * rs);
     const double rrs = double(rs.squaredNorm());
-    const VectorX<S> g = G.transpose() * rs;
     for (std::size_t c = 0; c < cands.size(); ++c) {
       double mx = 0;
-      for (const auto& w : where[c])
-        if (w.second > 0) mx = std::max(mx, double(g.segment(w.first, w.second).squaredNorm()) / rrs);
+      for (const auto& Q : Qs[c])
+        if (Q.cols() > 0) mx = std::max(mx, double((Q.transpose() * rs).squaredNorm()) / rrs);
       Tstar[c][std::size_t(b)] = mx;
     }
   }
