@@ -65,6 +65,24 @@ TEST_CASE("csv tolerates CRLF, BOM, missing or extra trailing newlines, whitespa
   CHECK(csv::read("x\n1\n", "one.csv").rows() == 1);
 }
 
+TEST_CASE("csv takes the header's separator, and names a decimal comma", "[csv]") {
+  const std::vector<double> expected{1.0, 3.0};
+  CHECK(csv::read("t;u\n1;2\n3;4\n", "log.csv").column("t") == expected);
+  CHECK(csv::read("\xEF\xBB\xBFt;u\r\n1;2\r\n3;4\r\n", "log.csv").column("u") == std::vector<double>{2.0, 4.0});
+  CHECK(csv::read("t\tu\n1\t2\n3\t4\n", "log.csv").column("t") == expected);
+  // A comma in the header decides for ',' (a ';' inside a quoted name is part of the name).
+  const auto quoted = csv::read("\"a;b\",c\n1,2\n", "log.csv");
+  CHECK(quoted.names == std::vector<std::string>{"a;b", "c"});
+  CHECK(csv::read("x\n1\n2\n", "one.csv").rows() == 2);
+  CHECK_THAT(read_error("t;q\n0;0,5\n"),
+             Contains("log.csv:2:2: column 'q': expected a number, got '0,5' (a decimal comma: numbers need a decimal point)"));
+  CHECK_THAT(read_error("t;q\n0;1,2,3\n"), !Contains("decimal comma"));
+  // An explicit separator is used as given.
+  csv::Options comma;
+  comma.separator = ',';
+  CHECK_THAT(read_error("t;u\n1;2\n", comma), Contains("log.csv:2:1: column 't;u': expected a number, got '1;2'"));
+}
+
 TEST_CASE("csv structural errors name file and line", "[csv]") {
   CHECK_THAT(read_error(""), Contains("log.csv: empty file (expected a header line with column names)"));
   CHECK_THAT(read_error("\xEF\xBB\xBF\r\n\n  \n"), Contains("log.csv: empty file"));

@@ -11,14 +11,14 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   // The first byte picks the options, the rest is the file: ',' ';' or a tab selects that
-  // separator with default limits; any other byte a separator and max_abs = 1e6.
+  // separator with default limits; any other byte a separator (0: the header's) and max_abs = 1e6.
   pgnn::csv::Options options;
   const char first = static_cast<char>(data[0]);
   if (first == ',' || first == ';' || first == '\t') {
     options.separator = first;
   } else {
-    const char separators[] = {',', ';', '\t'};
-    options.separator = separators[data[0] % 3];
+    const char separators[] = {0, ',', ';', '\t'};
+    options.separator = separators[data[0] % 4];
     options.max_abs = 1e6;
   }
   const std::string_view text(reinterpret_cast<const char*>(data + 1), size - 1);

@@ -18,7 +18,7 @@
 namespace pgnn::csv {
 
 struct Options {
-  char separator = ',';                      // ',', ';' or '\t'
+  char separator = 0;                        // ',', ';' or '\t'; 0: the header's (',', or ';' or a tab in a header without ',')
   double max_abs = 1e100;                    // larger magnitudes are treated as corrupt data
   std::size_t max_file_bytes = 1024u << 20;  // read_file limit (1 GiB)
 };
@@ -84,14 +84,24 @@ inline std::string name_list(const std::vector<std::string>& names) {
 
 }  // namespace detail
 
+// The separator of a header line: ',' if it has one, else ';' or a tab (spreadsheet exports in
+// locales with a decimal comma use ';'), else ',' (one column).
+inline char detect_separator(std::string_view header) {
+  header = header.substr(0, header.find('\n'));
+  if (header.find(',') != std::string_view::npos) return ',';
+  if (header.find(';') != std::string_view::npos) return ';';
+  if (header.find('\t') != std::string_view::npos) return '\t';
+  return ',';
+}
+
 // Parses CSV text; `source` (usually the file name) starts every error message.
 inline Table read(std::string_view text, const std::string& source, const Options& options = {}) {
-  const char sep = options.separator;
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 BOM from spreadsheet tools
+  const char sep = options.separator == 0 ? detect_separator(text) : options.separator;
   if (sep != ',' && sep != ';' && sep != '\t') {
-    throw Error(source + ": csv::Options::separator must be ',', ';' or a tab");
+    throw Error(source + ": csv::Options::separator must be ',', ';', a tab or 0 (the header's)");
   }
   if (!(options.max_abs > 0.0)) throw Error(source + ": csv::Options::max_abs must be positive");
-  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 BOM from spreadsheet tools
 
   // Split into lines, dropping a trailing '\r' (CRLF) from each.
   std::vector<std::string_view> lines;
@@ -158,7 +168,13 @@ inline Table read(std::string_view text, const std::string& source, const Option
                     " (csv::Options::max_abs), got " + detail::excerpt(field) + ", beyond the range of a double");
       }
       if (r != pgnn::detail::NumberStatus::ok) {
-        throw Error(prefix + "expected a number, got " + detail::excerpt(field));
+        std::string point(digits);
+        std::replace(point.begin(), point.end(), ',', '.');
+        double y = 0.0;
+        const bool decimal_comma =
+            sep != ',' && point != digits && pgnn::detail::parse_decimal(point, y) == pgnn::detail::NumberStatus::ok;
+        throw Error(prefix + "expected a number, got " + detail::excerpt(field) +
+                    (decimal_comma ? " (a decimal comma: numbers need a decimal point)" : ""));
       }
       if (!std::isfinite(x)) throw Error(prefix + "expected a finite number, got " + detail::excerpt(field));
       if (std::fabs(x) > options.max_abs) {
