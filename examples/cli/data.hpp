@@ -108,8 +108,10 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
   p.add_int("--filter-order", "N", &d.filter_order,
             "order of the zero-phase Butterworth low-pass on the position before differentiation; 0: no filter", 0, 8);
   p.add_double("--cutoff", "HZ", &d.cutoff_hz,
-               "cut-off of that filter (default: chosen from the log, where the position's spectrum meets its noise floor)", 0.0,
-               kInf, true, false);
+               "cut-off of that filter (default: fit and discover choose it by the physical model's cross-validated "
+               "residual on the log, or where the position's spectrum meets its noise floor when that fails; eval takes "
+               "the model file's)",
+               0.0, kInf, true, false);
   p.add_int("--edge-samples", "N", &d.edge_samples, "samples dropped at each end (default: the settling time of the filters)", 0,
             100000000, false);
   p.add_int("--decimate", "N", &d.decimate,
