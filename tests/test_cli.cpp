@@ -9,6 +9,7 @@
 #include <pgnn/models/linear_axis_model.hpp>
 #include <pgnn/preprocess/robustness.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -667,6 +668,51 @@ TEST_CASE("pgnn CLI: eval reuses the model's preprocessing; options given overri
   CHECK(contains(ev.at("preprocessing_source").at("overridden"), "--cutoff"));
   CHECK(!contains(ev.at("preprocessing_source").at("from_model"), "--cutoff"));
   CHECK(r.err.find("overridden on the command line: --cutoff") != std::string::npos);
+}
+
+TEST_CASE("pgnn CLI: a ';' log and a time column in ms (--time-unit ms) give the seconds log's model", "[cli][reliability]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  const std::string csv = synthetic_log(3000);
+  std::string semicolon = csv, ms = "t,q,u\n";
+  std::replace(semicolon.begin(), semicolon.end(), ',', ';');
+  for (std::size_t a = csv.find('\n') + 1; a < csv.size();) {
+    const std::size_t c = csv.find(',', a), e = csv.find('\n', a);
+    char t[64];
+    std::snprintf(t, sizeof t, "%.9g", 1000 * std::stod(csv.substr(a, c - a)));
+    ms += t + csv.substr(c, e + 1 - c);
+    a = e + 1;
+  }
+  write(dir / "s.csv", csv);
+  write(dir / "semi.csv", semicolon);
+  write(dir / "ms.csv", ms);
+  const auto fit = [&](const std::string& log, std::vector<std::string> extra, const char* cutoff = "30") {
+    std::vector<std::string> args{"fit",      "--data", dir / log,        "--out", dir / (log + ".json"), "--method", "physical",
+                                  "--cutoff", cutoff,   "--edge-samples", "20"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const Run r = run(dir, args);
+    INFO(log << ": " << r.err);
+    REQUIRE(r.exit_code == 0);
+    return std::make_pair(pgnn::json::parse_file(dir / (log + ".report.json")).at("parameters").at("M").as_number(), r.err);
+  };
+  const double M = fit("s.csv", {}).first;
+  CHECK(std::abs(M - 20) < 0.5);
+  CHECK(fit("semi.csv", {}).first == M);
+  const auto scaled = fit("ms.csv", {"--time-unit", "ms"});
+  CHECK(std::abs(scaled.first - M) <= 1e-6 * M);
+  CHECK(scaled.second.find("slow for a motion log") == std::string::npos);
+  // Read as seconds the sample time is 1 s: the mass comes out 10^6 x larger, and stderr says why.
+  const auto unscaled = fit("ms.csv", {}, "0.03");
+  CHECK(unscaled.first > 1e5 * M);
+  CHECK(unscaled.second.find("pgnn fit: warning: " + (dir / "ms.csv") +
+                             ": time column 't': the sample time is 1 s, slow for a motion log") != std::string::npos);
+  // eval takes the unit from the model file.
+  const Run e = run(dir, {"eval", "--model", dir / "ms.csv.json", "--data", dir / "ms.csv", "--out", dir / "ff.csv"});
+  INFO(e.err);
+  REQUIRE(e.exit_code == 0);
+  const pgnn::json::Value ev = pgnn::json::parse_file(dir / "ff.report.json");
+  CHECK(contains(ev.at("preprocessing_source").at("from_model"), "--time-unit"));
+  CHECK(ev.at("residual").at("relative").as_number() < 0.2);
 }
 
 TEST_CASE("pgnn CLI: --preset idim-ls fits the published EMPS IDIM-LS model; eval reuses the preset", "[cli][records][emps]") {

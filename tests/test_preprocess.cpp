@@ -158,6 +158,47 @@ TEST_CASE("records of one loop agree on the sample time within a tolerance", "[p
   CHECK_NOTHROW(check_same_sample_time({1e-3, 1.01e-3}, {"a.csv", "b.csv"}, 0.02));
 }
 
+TEST_CASE("a time column in ms: time_scale gives the record in seconds; unscaled, a slow sample time is warned",
+          "[preprocess][time]") {
+  RollLog L = slow_roll_log(3);
+  L.raw.time.resize(3000), L.raw.position.resize(3000), L.raw.input.resize(3000);
+  RawRecord ms = L.raw;
+  for (double& t : ms.time) t *= 1000;
+  RecordOptions o;
+  o.cutoff_hz = 5;
+  const PreparedRecord s = prepare_record(L.raw, o);
+  RecordOptions oms = o;
+  oms.time_scale = 1e-3;
+  const PreparedRecord r = prepare_record(ms, oms);
+  CHECK(std::abs(r.sample_time - 0.002) < 1e-15);
+  REQUIRE(r.size() == s.size());
+  CHECK((r.motion.qdd - s.motion.qdd).norm() <= 1e-9 * s.motion.qdd.norm());
+  CHECK(r.warnings.empty());
+  // The grid's sample time (and so the cut-off search's) is in seconds too.
+  CHECK(choose_cutoff_by_model(ms, oms, [](const PreparedRecord& p) { return 1 + std::abs(p.cutoff_hz - 2.0); }).cutoff_hz ==
+        choose_cutoff_by_model(L.raw, o, [](const PreparedRecord& p) { return 1 + std::abs(p.cutoff_hz - 2.0); }).cutoff_hz);
+  // Read as seconds, the ms column gives Ts = 2 s, which a warning questions.
+  RecordOptions as_seconds = o;
+  as_seconds.cutoff_hz = 0.005;
+  const PreparedRecord wrong = prepare_record(ms, as_seconds);
+  CHECK(wrong.sample_time == 2.0);
+  REQUIRE(wrong.warnings.size() == 1);
+  CHECK(contains(wrong.warnings[0], "roll.csv: time column 't': the sample time is 2 s, slow for a motion log"));
+  CHECK(contains(wrong.warnings[0], "--time-unit ms|us"));
+  // Stored with the options; a file written before time_scale existed reads as seconds.
+  const json::Value j = to_json(r.resolved_options());
+  CHECK(record_options_from_json(j).time_scale == 1e-3);
+  json::Value older = json::Value::object();
+  for (const auto& [key, value] : j.as_object())
+    if (key != "time_scale") older[key] = value;
+  CHECK(record_options_from_json(older).time_scale == 1.0);
+  for (double bad : {0.0, -1e-3, std::nan("")}) {
+    RecordOptions ob = o;
+    ob.time_scale = bad;
+    CHECK(contains(error_of([&] { prepare_record(ms, ob); }), "expected a positive time scale"));
+  }
+}
+
 TEST_CASE("the default cut-off and edges fit a slow, coarse roll-axis log (fs/10 and 50 edges did not)", "[preprocess][cutoff]") {
   const RollLog L = slow_roll_log(11);
   RecordOptions o;  // defaults: cut-off from the noise floor, edges by settling time

@@ -66,6 +66,12 @@ inline void print_note(bool quiet, const std::string& text) {
   if (!quiet) std::fprintf(stderr, "%s\n", text.c_str());
 }
 
+// The library's warnings on a loaded record (a repaired time grid, a slow sample time): on stderr
+// as well as in the report.
+inline void print_preprocessing_warnings(bool quiet, const char* command, const LoadedData& d) {
+  for (const std::string& w : d.prepared.warnings) print_note(quiet, "pgnn " + std::string(command) + ": warning: " + w);
+}
+
 // Provenance::options of a model written by `pgnn fit`: a JSON object
 //   {"command_line": "...", "preprocessing": {"--time": "t", "--cutoff": 100, ...}}
 // keyed by the option that sets each value, so eval can reuse it. The cut-off stored is the one
@@ -75,6 +81,7 @@ inline std::string provenance_options(const std::string& command_line, const Loa
   json::Value pre = json::Value::object();
   pre["--time"] = o.time_column;
   pre["--dt"] = o.dt;
+  pre["--time-unit"] = o.time_unit;
   pre["--time-tolerance"] = o.time_tolerance;
   pre["--position"] = o.position_column;
   pre["--input"] = o.input_column;
@@ -149,6 +156,11 @@ inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const 
   };
   take("--time", [&](const json::Value& v) { d.time_column = v.as_string(); });
   take("--dt", [&](const json::Value& v) { d.dt = v.as_number(); });
+  take("--time-unit", [&](const json::Value& v) {
+    d.time_unit = v.as_string();
+    if (d.time_unit != "s" && d.time_unit != "ms" && d.time_unit != "us")
+      throw Error(source + ": provenance.options: --time-unit: expected s, ms or us, got '" + d.time_unit + "'");
+  });
   take("--time-tolerance", [&](const json::Value& v) { d.time_tolerance = v.as_number(); });
   take("--position", [&](const json::Value& v) { d.position_column = v.as_string(); });
   take("--input", [&](const json::Value& v) { d.input_column = v.as_string(); });

@@ -48,6 +48,7 @@ struct DataOptions {
   std::string input_column = "u";
   std::string reference_column;  // empty: none
   std::string position_unit = "rad";
+  std::string time_unit = "s";  // --time-unit: of the time column (--dt is in seconds)
   double input_scale = 1.0;
   std::string preset = "none";  // --preset none|idim-ls
   int filter_order = 4;         // 0: no filter
@@ -88,6 +89,7 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
   p.add_string("--time", "NAME", &d.time_column,
                "time column [s]; put on a uniform grid (jitter, dropped and doubled samples repaired)");
   p.add_double("--dt", "SECONDS", &d.dt, "sample time; replaces the time column", 0.0, kInf, true, false);
+  p.add_choice("--time-unit", &d.time_unit, {"s", "ms", "us"}, "unit of the time column (--dt is in seconds)");
   p.add_double("--time-tolerance", "FRACTION", &d.time_tolerance,
                "timestamps within this fraction of the sample time of the uniform grid are used as they are; "
                "otherwise the log is interpolated onto the grid",
@@ -148,6 +150,7 @@ inline preprocess::RecordOptions record_options(const DataOptions& o) {
   r.pick_every = o.pick_every;
   r.position_scale = o.position_unit == "deg" ? 3.14159265358979323846 / 180.0 : 1.0;
   r.input_scale = o.input_scale;
+  r.time_scale = o.time_unit == "ms" ? 1e-3 : o.time_unit == "us" ? 1e-6 : 1.0;
   r.dt = o.dt;
   r.time.on_grid_tolerance = o.time_tolerance;
   r.time.max_gap_samples = o.max_gap;
@@ -262,6 +265,7 @@ inline json::Value LoadedData::describe() const {
   j["sample_time"] = sample_time;
   j["time_source"] = options.dt > 0 ? "--dt" : "column '" + options.time_column + "'";
   j["position_unit"] = options.position_unit;
+  j["time_unit"] = options.time_unit;
   j["features"] = features;
   j["position_column"] = position_column;
   j["input_column"] = has_input() ? json::Value(options.input_column) : json::Value();

@@ -452,6 +452,7 @@ inline int run_discover(int argc, char** argv) {
     return 0;
   });
   LoadedData d = load_data(o.data);
+  print_preprocessing_warnings(false, "discover", d);
   if (!cutoff.reason.empty()) d.prepared.cutoff_reason = cutoff.reason;
   for (const std::string& w : cutoff.warnings) d.prepared.warnings.push_back(w);
   return with_model(o.model, [&](auto entry) { return discover_detail::discover_with<decltype(entry)>(p, o, d); });

@@ -236,6 +236,7 @@ inline int run_eval(int argc, char** argv) {
   prepare_output(p, "--report", o.report);
   check_given_sample_time(o.model_file, o.data.dt, o.data.sample_time_tolerance);
   const LoadedData d = load_data(o.data);
+  print_preprocessing_warnings(o.quiet, "eval", d);
   return with_model(kind, [&](auto entry) { return eval_with<typename decltype(entry)::Base>(o, d); });
 }
 

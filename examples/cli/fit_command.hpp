@@ -228,6 +228,7 @@ inline FitData load_records(const FitOptions& o) {
       d.file = f;
       FitRecord r;
       r.data = load_data(d);
+      print_preprocessing_warnings(o.quiet, "fit", r.data);
       r.role = role;
       fd.records.push_back(std::move(r));
     }

@@ -33,6 +33,9 @@
 
 namespace pgnn::preprocess {
 
+// Sample times from this on [s] draw a warning that the time column may not be in seconds.
+constexpr double kSlowSampleTime = 0.05;
+
 struct RecordOptions {
   std::string preset = "none";  // "none" | "idim-ls"
   int filter_order = 4;         // 0: no filter
@@ -42,7 +45,8 @@ struct RecordOptions {
   int pick_every = 1;           // without filter
   double position_scale = 1;    // e.g. pi/180 for degrees
   double input_scale = 1;
-  double dt = 0;  // > 0: sample time given, the time column is not used
+  double time_scale = 1;  // seconds per unit of the time column, e.g. 1e-3 for ms
+  double dt = 0;          // > 0: sample time given [s], the time column is not used
   TimeGridOptions time;
   CutoffCriterion criterion;
 };
@@ -114,12 +118,23 @@ inline double acceleration_noise_std(const signal::SosFilter& f, double N, doubl
 
 }  // namespace detail
 
+// The record's time column in seconds (RecordOptions::time_scale).
+inline std::vector<double> time_in_seconds(const RawRecord& raw, const RecordOptions& o) {
+  std::vector<double> t = raw.time;
+  if (o.time_scale != 1)
+    for (double& x : t) x *= o.time_scale;
+  return t;
+}
+
 inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& o) {
   const std::string& src = raw.source;
   if (o.preset != "none" && o.preset != "idim-ls")
     throw Error(src + ": preprocessing preset '" + o.preset + "': expected none or idim-ls");
   if (o.decimate < 0 || o.pick_every < 1 || o.filter_order < 0 || o.filter_order > 8)
     throw Error(src + ": preprocessing: expected decimate >= 0, pick_every >= 1 and a filter order 0..8");
+  if (!(o.time_scale > 0) || !std::isfinite(o.time_scale))
+    throw Error(src + ": preprocessing: expected a positive time scale (seconds per unit of the time column), got " +
+                detail::fmt(o.time_scale));
   const bool idim = o.preset == "idim-ls";
   PreparedRecord r;
   r.options = o;
@@ -137,13 +152,20 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     if (raw.time.size() != q.size())
       throw Error(src + ": the time column '" + raw.time_column + "' has " + std::to_string(raw.time.size()) +
                   " values, the position column " + std::to_string(q.size()));
-    const TimeGrid g = make_time_grid(raw.time, src, raw.time_column, o.time);
+    const TimeGrid g = make_time_grid(time_in_seconds(raw, o), src, raw.time_column, o.time);
     r.time_report = g.report;
     r.sample_time = g.report.sample_time;
     time = g.time;
     q = g.apply(q);
     if (!u.empty()) u = g.apply(u);
     if (g.report.resampled) r.warnings.push_back(src + ": time column '" + raw.time_column + "': " + g.report.summary());
+    // A motion log sampled this slowly is more likely a time column in ms read as seconds (the
+    // model's mass would come out 10^6 times too large).
+    if (r.sample_time >= kSlowSampleTime)
+      r.warnings.push_back(src + ": time column '" + raw.time_column + "': the sample time is " +
+                           detail::fmt(r.sample_time, "%.6g") +
+                           " s, slow for a motion log: if the column is not in seconds, give its unit "
+                           "(pgnn --time-unit ms|us, RecordOptions::time_scale)");
   }
   const double fs = 1 / r.sample_time;
   const std::size_t n = q.size();
@@ -321,6 +343,7 @@ inline json::Value to_json(const RecordOptions& o) {
   j["pick_every"] = o.pick_every;
   j["position_scale"] = o.position_scale;
   j["input_scale"] = o.input_scale;
+  j["time_scale"] = o.time_scale;
   j["dt"] = o.dt;
   j["on_grid_tolerance"] = o.time.on_grid_tolerance;
   j["max_gap_samples"] = double(o.time.max_gap_samples);
@@ -329,8 +352,9 @@ inline json::Value to_json(const RecordOptions& o) {
   return j;
 }
 
-// Every field is required: a stored model must say exactly how its data were prepared. Errors name
-// the field (and the file and line when j came from a parsed file).
+// Every field is required (but time_scale, newer than some stored models): a stored model must say
+// exactly how its data were prepared. Errors name the field (and the file and line when j came
+// from a parsed file).
 inline RecordOptions record_options_from_json(const json::Value& j) {
   // A value built in memory has no path: name the field ourselves.
   const auto field = [&j](const char* name, auto read) {
@@ -357,6 +381,8 @@ inline RecordOptions record_options_from_json(const json::Value& j) {
   o.pick_every = field("pick_every", integer(1, 100000));
   o.position_scale = field("position_scale", num);
   o.input_scale = field("input_scale", num);
+  // Optional: files written before it existed have seconds.
+  if (j.contains("time_scale")) o.time_scale = field("time_scale", num);
   o.dt = field("dt", num);
   o.time.on_grid_tolerance = field("on_grid_tolerance", num);
   o.time.max_gap_samples = field("max_gap_samples", integer(1, 1 << 30));
