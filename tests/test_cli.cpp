@@ -670,22 +670,26 @@ TEST_CASE("pgnn CLI: eval reuses the model's preprocessing; options given overri
   CHECK(r.err.find("overridden on the command line: --cutoff") != std::string::npos);
 }
 
-TEST_CASE("pgnn CLI: a ';' log and a time column in ms (--time-unit ms) give the seconds log's model", "[cli][reliability]") {
+TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give the same model (--time-unit, --position-unit)",
+          "[cli][reliability]") {
   if (!binary_present()) return;
   TempDir dir;
   const std::string csv = synthetic_log(3000);
-  std::string semicolon = csv, ms = "t,q,u\n";
+  std::string semicolon = csv, ms = "t,q,u\n", mm = ms;
   std::replace(semicolon.begin(), semicolon.end(), ',', ';');
   for (std::size_t a = csv.find('\n') + 1; a < csv.size();) {
-    const std::size_t c = csv.find(',', a), e = csv.find('\n', a);
-    char t[64];
+    const std::size_t c = csv.find(',', a), c2 = csv.find(',', c + 1), e = csv.find('\n', a);
+    char t[64], q[64];
     std::snprintf(t, sizeof t, "%.9g", 1000 * std::stod(csv.substr(a, c - a)));
+    std::snprintf(q, sizeof q, "%.12g", 1000 * std::stod(csv.substr(c + 1, c2 - c - 1)));
     ms += t + csv.substr(c, e + 1 - c);
+    mm += csv.substr(a, c + 1 - a) + q + csv.substr(c2, e + 1 - c2);
     a = e + 1;
   }
   write(dir / "s.csv", csv);
   write(dir / "semi.csv", semicolon);
   write(dir / "ms.csv", ms);
+  write(dir / "mm.csv", mm);
   const auto fit = [&](const std::string& log, std::vector<std::string> extra, const char* cutoff = "30") {
     std::vector<std::string> args{"fit",      "--data", dir / log,        "--out", dir / (log + ".json"), "--method", "physical",
                                   "--cutoff", cutoff,   "--edge-samples", "20"};
@@ -701,6 +705,8 @@ TEST_CASE("pgnn CLI: a ';' log and a time column in ms (--time-unit ms) give the
   const auto scaled = fit("ms.csv", {"--time-unit", "ms"});
   CHECK(std::abs(scaled.first - M) <= 1e-6 * M);
   CHECK(scaled.second.find("slow for a motion log") == std::string::npos);
+  // A position in mm: --position-unit mm gives the model in m.
+  CHECK(std::abs(fit("mm.csv", {"--position-unit", "mm"}).first - M) <= 1e-6 * M);
   // Read as seconds the sample time is 1 s: the mass comes out 10^6 x larger, and stderr says why.
   const auto unscaled = fit("ms.csv", {}, "0.03");
   CHECK(unscaled.first > 1e5 * M);

@@ -165,7 +165,12 @@ inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const 
   take("--position", [&](const json::Value& v) { d.position_column = v.as_string(); });
   take("--input", [&](const json::Value& v) { d.input_column = v.as_string(); });
   take("--reference", [&](const json::Value& v) { d.reference_column = v.as_string(); });
-  take("--position-unit", [&](const json::Value& v) { d.position_unit = v.as_string(); });
+  take("--position-unit", [&](const json::Value& v) {
+    d.position_unit = v.as_string();
+    if (d.position_unit != "rad" && d.position_unit != "deg" && !linear_unit(d.position_unit))
+      throw Error(source + ": provenance.options: --position-unit: expected rad, deg, m, mm or um, got '" + d.position_unit +
+                  "'");
+  });
   take("--input-scale", [&](const json::Value& v) { d.input_scale = v.as_number(); });
   take("--filter-order", [&](const json::Value& v) { d.filter_order = v.as_int(0, 8); });
   take("--cutoff", [&](const json::Value& v) { d.cutoff_hz = v.as_number(); });

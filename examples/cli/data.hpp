@@ -101,7 +101,8 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
   p.add_string("--position", "NAME", &d.position_column, "measured position column");
   p.add_string("--input", "NAME", &d.input_column, "input column (actuator command: force, torque, voltage)");
   p.add_string("--reference", "NAME", &d.reference_column, "reference position column (optional)");
-  p.add_choice("--position-unit", &d.position_unit, {"rad", "deg", "m"}, "unit of the position columns; deg is converted to rad");
+  p.add_choice("--position-unit", &d.position_unit, {"rad", "deg", "m", "mm", "um"},
+               "unit of the position columns; deg is converted to rad, mm and um to m");
   p.add_double("--input-scale", "K", &d.input_scale,
                "constant factor on the input, e.g. 35.15 N/V to turn the EMPS voltage into force", -1e12, 1e12);
   p.add_choice("--preset", &d.preset, {"none", "idim-ls"},
@@ -139,6 +140,17 @@ inline void finish_data_options(const ArgParser& p, DataOptions& d) {
   d.input_explicit = p.given("--input");
 }
 
+// A linear position unit (m, mm, um), as opposed to an angle (rad, deg).
+inline bool linear_unit(const std::string& unit) { return unit == "m" || unit == "mm" || unit == "um"; }
+
+// rad or m per unit of the position columns.
+inline double position_scale(const std::string& unit) {
+  if (unit == "deg") return 3.14159265358979323846 / 180.0;
+  if (unit == "mm") return 1e-3;
+  if (unit == "um") return 1e-6;
+  return 1.0;
+}
+
 // The library's options for these data options.
 inline preprocess::RecordOptions record_options(const DataOptions& o) {
   preprocess::RecordOptions r;
@@ -148,7 +160,7 @@ inline preprocess::RecordOptions record_options(const DataOptions& o) {
   r.edge_samples = o.edge_samples;
   r.decimate = o.decimate;
   r.pick_every = o.pick_every;
-  r.position_scale = o.position_unit == "deg" ? 3.14159265358979323846 / 180.0 : 1.0;
+  r.position_scale = position_scale(o.position_unit);
   r.input_scale = o.input_scale;
   r.time_scale = o.time_unit == "ms" ? 1e-3 : o.time_unit == "us" ? 1e-6 : 1.0;
   r.dt = o.dt;

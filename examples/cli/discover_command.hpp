@@ -289,7 +289,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   if (!o.report.empty()) write_file_atomic(o.report, json::dump(j) + "\n");
 
   // Text summary.
-  const bool angular = Entry::kAngular || o.data.position_unit != "m";
+  const bool angular = Entry::kAngular || !linear_unit(o.data.position_unit);
   std::ostringstream os;
   if (rep.effects.empty()) os << "nothing missing: no effect is significant (family-wise alpha " << o.alpha << ")\n";
   for (const auto& e : rep.effects) {

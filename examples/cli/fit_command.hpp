@@ -164,8 +164,8 @@ inline void finish_fit_options(const ArgParser& p, FitOptions& o) {
     if (p.given("--fix-mass") && E::structurally_free().empty())
       p.bad("--fix-mass",
             "goes with a model that has a structurally free mass (" + std::string(RollAxisEntry::kName) + "), not " + o.model);
-    if (E::kAngular && o.data.position_unit == "m")
-      p.bad("--position-unit", "m is a linear position; the " + o.model + " model needs rad or deg");
+    if (E::kAngular && linear_unit(o.data.position_unit))
+      p.bad("--position-unit", o.data.position_unit + " is a linear position; the " + o.model + " model needs rad or deg");
     return 0;
   });
   if (p.given("--segments") && o.split != "interleaved") p.bad("--segments", "goes with --split interleaved only");
