@@ -438,6 +438,33 @@ TEST_CASE("combinations: a pick the held-out rows do not confirm while another e
   CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
 }
 
+TEST_CASE("combinations: an effect named as a stand-in while others were missing is dropped once they are named") {
+  // A smooth Coulomb friction (the model's Fc fixed at 0) and a cubic stiffness (the evaluation's
+  // "two effects, shape variants", tuning seed 1008). Configuration-dependent friction is named
+  // first, for parts of both; once the two are in, nothing significant is left without it.
+  SyntheticOptions so;
+  so.seed = 1008;
+  so.Fc = 0;
+  const SyntheticRecord rec =
+      make_synthetic(so, {scaled(EffectKind::coulomb_friction, {0.03777450224881735, 0, 0}, {1.0}, 0.15, so),
+                          scaled(EffectKind::cubic_stiffness, {0.14324364483342195, 0, 0}, {0.5, 1.0}, 0.15, so)});
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  opt.fit.fixed = {2};
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  CHECK(sorted_effects(rep) == std::vector<std::string>{"coulomb_friction", "cubic_stiffness"});
+  bool dropped = false;
+  for (const auto& e : rep.rejected) dropped |= e.rejected_because.find("not needed once the others are named") == 0;
+  CHECK(dropped);
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+  // Without the check the stand-in stays.
+  opt.backward_alpha = 0;
+  const Rep kept = run(rec, opt);
+  INFO(names(kept));
+  CHECK(sorted_effects(kept).size() == 3);
+}
+
 TEST_CASE("combinations: hysteresis, a smooth Coulomb friction and a cubic stiffness of similar size are named together") {
   // Hysteresis, a smooth Coulomb friction (the model's Fc fixed at 0) and a cubic stiffness of
   // similar size (seed 30). At the starting rules the loop ended at a second partial match and left

@@ -74,7 +74,8 @@ struct DiscoveryOptions {
   double ripple_repeat = 0.5;       // a ripple's or linear spring's amplitude on each half of the range, relative to the other
   double spring_holds = 0.75;       // a one-sided spring's stiffness beyond its median deflection, relative to nearer
   double simulation_worse = 0.25;   // with a loop simulator: an addition raising its error by more than this share is not named
-  GapOptions gap{};                 // the "not in the library" analysis of the final residual
+  double backward_alpha = 0.1;  // at the end, drop a named effect without which the family test's p exceeds this (0: no check)
+  GapOptions gap{};             // the "not in the library" analysis of the final residual
 };
 
 // The simulation view: RMS of (simulated - measured) position for a model and its parameters.
@@ -853,6 +854,47 @@ bool merge_springs(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryRe
   return true;
 }
 
+// At the end of the loop: an effect named while others were still missing can be a stand-in for
+// them. Each named effect is taken out in turn (the rest refitted) and the whole library searched
+// again; where nothing is significant without it even at backward_alpha (looser than the naming's
+// alpha, so that a true effect is not tested out by a second draw of the same test), the others
+// explain the data and it goes.
+template <class Base>
+void backward_check(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep, std::size_t first_found,
+                    const std::vector<Candidate<typename Base::Scalar>>& all, NamingOptions no) {
+  using S = typename Base::Scalar;
+  for (std::size_t i = 0; rep.effects.size() >= 2 && i < rep.effects.size();) {
+    LoopState<Base> w = without_effect(st, first_found + i);
+    PhysicalFit<S> f;
+    try {
+      f = cx.fit(w.model, w.zeta, w.fixed);
+    } catch (const Error&) {
+      ++i;
+      continue;
+    }
+    w.zeta = f.zeta;
+    w.se = f.std_error;
+    w.r_all = cx.residual(w.model, w.zeta);
+    std::vector<std::string> names;
+    const MatrixX<S> T = training_tangent(cx, w, names);
+    no.seed += 104729u;
+    const NamingResult<S> nr =
+        name_missing_effect<S>(T, names, select_rows(w.r_all, cx.split.train), all, cx.m, cx.split.train, no);
+    if (!(nr.family_p > cx.opt.backward_alpha)) {
+      ++i;
+      continue;
+    }
+    FoundEffect<S> fe = rep.effects[i];
+    fe.rejected_because = "not needed once the others are named: without it nothing is significant (family p " +
+                          pgnn::detail::effect_number(nr.family_p) + ")";
+    rep.rejected.push_back(fe);
+    rep.effects.erase(rep.effects.begin() + std::ptrdiff_t(i));
+    w.sim = cx.simulation_error(w.model, w.zeta);
+    st = w;
+    i = 0;
+  }
+}
+
 template <class S>
 void record_identifiability(const NamingResult<S>& nr, std::vector<NotIdentifiable>& ni, std::vector<WeaklyIdentifiable>& wi) {
   for (const auto& sc : nr.scores) {
@@ -945,6 +987,7 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
     }
   }
   if (opt.refine_shapes && !rep.effects.empty()) detail::refine_shapes(cx, st, rep);
+  if (opt.backward_alpha > 0) detail::backward_check(cx, st, rep, model0.effects.size(), all, opt.naming);
   rep.model = st.model;
   rep.zeta = st.zeta;
   rep.fixed = st.fixed;
