@@ -9,6 +9,7 @@
 #include <pgnn/models/linear_axis_model.hpp>
 #include <pgnn/models/roll_axis_model.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -128,6 +129,17 @@ struct PreprocessingSource {
   }
 };
 
+// A stored option's value, which must be one of `choices` (a model file written by another version
+// or edited by hand).
+inline std::string stored_choice(const std::string& source, const char* option, const json::Value& v,
+                                 const std::vector<std::string>& choices) {
+  const std::string x = v.as_string();
+  if (std::find(choices.begin(), choices.end(), x) != choices.end()) return x;
+  std::string list;
+  for (const auto& c : choices) list += (list.empty() ? "" : ", ") + c;
+  throw Error(source + ": provenance.options: " + option + ": expected one of " + list + ", got '" + x + "'");
+}
+
 // Sets every data option not given on the command line from the model file's stored
 // preprocessing. `options` is Provenance::options; `source` names the model file for errors.
 inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const std::string& options, const std::string& source,
@@ -156,21 +168,13 @@ inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const 
   };
   take("--time", [&](const json::Value& v) { d.time_column = v.as_string(); });
   take("--dt", [&](const json::Value& v) { d.dt = v.as_number(); });
-  take("--time-unit", [&](const json::Value& v) {
-    d.time_unit = v.as_string();
-    if (d.time_unit != "s" && d.time_unit != "ms" && d.time_unit != "us")
-      throw Error(source + ": provenance.options: --time-unit: expected s, ms or us, got '" + d.time_unit + "'");
-  });
+  take("--time-unit", [&](const json::Value& v) { d.time_unit = stored_choice(source, "--time-unit", v, kTimeUnits); });
   take("--time-tolerance", [&](const json::Value& v) { d.time_tolerance = v.as_number(); });
   take("--position", [&](const json::Value& v) { d.position_column = v.as_string(); });
   take("--input", [&](const json::Value& v) { d.input_column = v.as_string(); });
   take("--reference", [&](const json::Value& v) { d.reference_column = v.as_string(); });
-  take("--position-unit", [&](const json::Value& v) {
-    d.position_unit = v.as_string();
-    if (d.position_unit != "rad" && d.position_unit != "deg" && !linear_unit(d.position_unit))
-      throw Error(source + ": provenance.options: --position-unit: expected rad, deg, m, mm or um, got '" + d.position_unit +
-                  "'");
-  });
+  take("--position-unit",
+       [&](const json::Value& v) { d.position_unit = stored_choice(source, "--position-unit", v, kPositionUnits); });
   take("--input-scale", [&](const json::Value& v) { d.input_scale = v.as_number(); });
   take("--filter-order", [&](const json::Value& v) { d.filter_order = v.as_int(0, 8); });
   take("--cutoff", [&](const json::Value& v) { d.cutoff_hz = v.as_number(); });

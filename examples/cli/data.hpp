@@ -37,6 +37,10 @@
 
 namespace pgnn::cli {
 
+// The units --time-unit and --position-unit take (also checked where eval reads them from a model).
+inline const std::vector<std::string> kTimeUnits = {"s", "ms", "us"};
+inline const std::vector<std::string> kPositionUnits = {"rad", "deg", "m", "mm", "um"};
+
 struct DataOptions {
   std::string file;                     // --data
   std::string time_column = "t";        // --time
@@ -89,7 +93,7 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
   p.add_string("--time", "NAME", &d.time_column,
                "time column [s]; put on a uniform grid (jitter, dropped and doubled samples repaired)");
   p.add_double("--dt", "SECONDS", &d.dt, "sample time; replaces the time column", 0.0, kInf, true, false);
-  p.add_choice("--time-unit", &d.time_unit, {"s", "ms", "us"}, "unit of the time column (--dt is in seconds)");
+  p.add_choice("--time-unit", &d.time_unit, kTimeUnits, "unit of the time column (--dt is in seconds)");
   p.add_double("--time-tolerance", "FRACTION", &d.time_tolerance,
                "timestamps within this fraction of the sample time of the uniform grid are used as they are; "
                "otherwise the log is interpolated onto the grid",
@@ -101,7 +105,7 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
   p.add_string("--position", "NAME", &d.position_column, "measured position column");
   p.add_string("--input", "NAME", &d.input_column, "input column (actuator command: force, torque, voltage)");
   p.add_string("--reference", "NAME", &d.reference_column, "reference position column (optional)");
-  p.add_choice("--position-unit", &d.position_unit, {"rad", "deg", "m", "mm", "um"},
+  p.add_choice("--position-unit", &d.position_unit, kPositionUnits,
                "unit of the position columns; deg is converted to rad, mm and um to m");
   p.add_double("--input-scale", "K", &d.input_scale,
                "constant factor on the input, e.g. 35.15 N/V to turn the EMPS voltage into force", -1e12, 1e12);
@@ -140,6 +144,9 @@ inline void finish_data_options(const ArgParser& p, DataOptions& d) {
   d.input_explicit = p.given("--input");
 }
 
+// seconds per unit of the time column.
+inline double time_scale(const std::string& unit) { return unit == "ms" ? 1e-3 : unit == "us" ? 1e-6 : 1.0; }
+
 // A linear position unit (m, mm, um), as opposed to an angle (rad, deg).
 inline bool linear_unit(const std::string& unit) { return unit == "m" || unit == "mm" || unit == "um"; }
 
@@ -162,7 +169,7 @@ inline preprocess::RecordOptions record_options(const DataOptions& o) {
   r.pick_every = o.pick_every;
   r.position_scale = position_scale(o.position_unit);
   r.input_scale = o.input_scale;
-  r.time_scale = o.time_unit == "ms" ? 1e-3 : o.time_unit == "us" ? 1e-6 : 1.0;
+  r.time_scale = time_scale(o.time_unit);
   r.dt = o.dt;
   r.time.on_grid_tolerance = o.time_tolerance;
   r.time.max_gap_samples = o.max_gap;
