@@ -465,6 +465,35 @@ TEST_CASE("combinations: an effect named as a stand-in while others were missing
   CHECK(sorted_effects(kept).size() == 3);
 }
 
+TEST_CASE("combinations: a Stribeck term standing in for a smooth Coulomb friction is exchanged for it once the drag is named") {
+  // A smooth Coulomb friction (the model's Fc fixed at 0) and a velocity-squared drag (the
+  // evaluation's "two effects, shape variants", tuning seed 8111). Stribeck friction, decaying with
+  // speed, is named first for parts of both, and stays after the drag: without it something is
+  // significant. Coulomb friction in its place fits as well with fewer parameters.
+  SyntheticOptions so;
+  so.seed = 8111;
+  so.Fc = 0;
+  const SyntheticRecord rec =
+      make_synthetic(so, {scaled(EffectKind::coulomb_friction, {0.040535664541553697, 0, 0}, {1.0}, 0.15, so),
+                          scaled(EffectKind::velocity_squared_drag, {0, 0, 0}, {1.0}, 0.15, so)});
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  opt.fit.fixed = {2};
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  CHECK(sorted_effects(rep) == std::vector<std::string>{"coulomb_friction", "velocity_squared_drag"});
+  bool exchanged = false;
+  for (const auto& e : rep.rejected)
+    exchanged |= e.name == "stribeck_friction" && e.rejected_because.find("replaced by coulomb_friction") == 0;
+  CHECK(exchanged);
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+  // Without the exchange the stand-in stays.
+  opt.exchange = false;
+  const Rep kept = run(rec, opt);
+  INFO(names(kept));
+  CHECK(sorted_effects(kept) == std::vector<std::string>{"stribeck_friction", "velocity_squared_drag"});
+}
+
 TEST_CASE("combinations: hysteresis, a smooth Coulomb friction and a cubic stiffness of similar size are named together") {
   // Hysteresis, a smooth Coulomb friction (the model's Fc fixed at 0) and a cubic stiffness of
   // similar size (seed 30). At the starting rules the loop ended at a second partial match and left

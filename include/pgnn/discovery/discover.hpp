@@ -13,10 +13,11 @@
 // the shape parameters of the model (sign smoothing, Stribeck velocity, spring onset) are refined,
 // so a second effect never patches the shape of the first; an effect made redundant by a later one
 // of the same term is dropped, and two springs are replaced by one cubic where it does as well
-// (drop_redundant, merge_springs). A localised residual left at the end is
-// reported as "not in the library" (library_gap.hpp). The loop stops at the first step where nothing
-// is significant. Both gap views are reported: the equation error u - f_M and, when a loop simulator
-// is given, the simulation error, which then also vetoes an addition that makes it clearly worse
+// (drop_redundant, merge_springs). At the end, a named effect the others make unnecessary is
+// dropped (backward_check) and one another kind does better is exchanged (exchange_check). A
+// localised residual left at the end is reported as "not in the library" (library_gap.hpp). The
+// loop stops at the first step where nothing is significant. Both gap views are reported: the equation error u - f_M and, when a
+// loop simulator is given, the simulation error, which then also vetoes an addition that makes it clearly worse
 // (DiscoveryOptions::simulation_worse).
 #include <algorithm>
 #include <cmath>
@@ -75,7 +76,8 @@ struct DiscoveryOptions {
   double spring_holds = 0.75;       // a one-sided spring's stiffness beyond its median deflection, relative to nearer
   double simulation_worse = 0.25;   // with a loop simulator: an addition raising its error by more than this share is not named
   double backward_alpha = 0.1;  // at the end, drop a named effect without which the family test's p exceeds this (0: no check)
-  GapOptions gap{};             // the "not in the library" analysis of the final residual
+  bool exchange = true;  // at the end, exchange a named effect for a kind that does better, or as well with fewer parameters
+  GapOptions gap{};      // the "not in the library" analysis of the final residual
 };
 
 // The simulation view: RMS of (simulated - measured) position for a model and its parameters.
@@ -895,6 +897,85 @@ void backward_check(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
   }
 }
 
+// At the end of the loop, after the backward check: an effect named early can stand in for another
+// kind that fits better once the rest is named (a Stribeck term, decaying with speed, for Coulomb
+// friction and a velocity-squared drag together, until the drag is named). Each named effect is
+// taken out in turn (the rest refitted) and the library without the model's kinds searched again.
+// The winner, added by the tests of an addition, replaces it when it passes them against the
+// incumbent too (it removes at least min_share of what the incumbent leaves beyond noise, and the
+// held-out rows confirm it), or when it has fewer parameters and the incumbent does not pass them
+// against it: where the data cannot tell two kinds apart, the simpler is named. Returns whether an
+// effect was exchanged.
+template <class Base>
+bool exchange_check(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep, std::size_t first_found,
+                    const std::vector<Candidate<typename Base::Scalar>>& all, NamingOptions no) {
+  using S = typename Base::Scalar;
+  const auto& tr = cx.split.train;
+  const auto complexity = [](const Candidate<S>& c) { return c.columns + int(c.report_parameters.size()); };
+  bool exchanged = false;
+  for (std::size_t i = 0, swaps = 0; i < rep.effects.size() && swaps < 2 * rep.effects.size(); ++i) {
+    LoopState<Base> w = without_effect(st, first_found + i);
+    PhysicalFit<S> f;
+    try {
+      f = cx.fit(w.model, w.zeta, w.fixed);
+    } catch (const Error&) {
+      continue;
+    }
+    w.zeta = f.zeta;
+    w.se = f.std_error;
+    w.r_all = cx.residual(w.model, w.zeta);
+    w.sim = cx.simulation_error(w.model, w.zeta);
+    std::vector<Candidate<S>> cands;
+    for (const auto& c : all) {
+      bool named = false;
+      for (const auto& e : rep.effects) named = named || e.name == c.name;
+      if (!named && c.addable()) cands.push_back(c);
+    }
+    std::vector<std::string> names;
+    const MatrixX<S> T = training_tangent(cx, w, names);
+    no.seed += 15485863u;
+    const NamingResult<S> nr = name_missing_effect<S>(T, names, select_rows(w.r_all, tr), cands, cx.m, tr, no);
+    if (nr.winner < 0) continue;
+    const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
+    LoopState<Base> alt = w;
+    DiscoveryReport<Base> scratch;
+    PartialRun run;
+    if (add_winner(cx, alt, scratch, nr, cand, run) != AddOutcome::added) continue;
+    if (cx.opt.refine_shapes) refine_shapes(cx, alt, scratch);
+    const double rss_in = double(select_rows(st.r_all, tr).squaredNorm()),
+                 rss_alt = double(select_rows(alt.r_all, tr).squaredNorm());
+    const double excess_in = rss_in - nr.noise_energy, excess_alt = rss_alt - nr.noise_energy;
+    const auto c = cx.confirm(st.r_all, alt.r_all);
+    // Occam: a kind with fewer parameters replaces one that is not clearly better than it.
+    const Candidate<S>* inc = nullptr;
+    for (const auto& a : all)
+      if (a.name == rep.effects[i].name) inc = &a;
+    const bool better = excess_in > 0 && rss_in - rss_alt >= cx.opt.min_share * excess_in && cx.confirmed(c);
+    const bool simpler =
+        inc && complexity(cand) < complexity(*inc) &&
+        !(excess_alt > 0 && rss_alt - rss_in >= cx.opt.min_share * excess_alt && cx.confirmed(cx.confirm(alt.r_all, st.r_all)));
+    if (!better && !simpler) continue;
+    FoundEffect<S> fe = rep.effects[i];
+    fe.rejected_because =
+        "replaced by " + cand.name +
+        (better ? ", which fits better once the others are named" : ", which has fewer parameters and fits as well") +
+        ": training RSS " + pgnn::detail::effect_number(rss_alt) + " against " + pgnn::detail::effect_number(rss_in) +
+        " (held-out z " + pgnn::detail::effect_number(c.z) + ")";
+    rep.rejected.push_back(fe);
+    rep.effects.erase(rep.effects.begin() + std::ptrdiff_t(i));
+    rep.effects.push_back(scratch.effects.back());
+    for (auto sr : scratch.refinements) {
+      sr.step = int(rep.effects.size());
+      rep.refinements.push_back(sr);
+    }
+    st = alt;
+    exchanged = true;
+    ++swaps;
+    i = std::size_t(-1);  // every effect is checked again against the new model
+  }
+  return exchanged;
+}
+
 template <class S>
 void record_identifiability(const NamingResult<S>& nr, std::vector<NotIdentifiable>& ni, std::vector<WeaklyIdentifiable>& wi) {
   for (const auto& sc : nr.scores) {
@@ -906,6 +987,59 @@ void record_identifiability(const NamingResult<S>& nr, std::vector<NotIdentifiab
       bool seen = false;
       for (const auto& x : wi) seen = seen || x.name == sc.name;
       if (!seen) wi.push_back({sc.name, sc.outside_fraction, sc.absorbed_by});
+    }
+  }
+}
+
+// The forward loop: name the missing effect, add it, refit, until nothing significant is left.
+// excluded: candidates not searched (grows with every pick); step counts the searches over calls
+// (each draws its own bootstrap seed).
+template <class Base>
+void add_effects(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep, std::size_t first_found,
+                 const std::vector<Candidate<typename Base::Scalar>>& all, std::vector<std::string> excluded, int& step) {
+  using S = typename Base::Scalar;
+  const auto& tr = cx.split.train;
+  std::vector<std::string> retry;  // excluded as implausible or rejected: tried again after an addition
+  PartialRun partial_run;
+  rep.stop = "at most " + std::to_string(cx.opt.max_effects) + " effects";
+  for (int steps = 0; steps < cx.opt.max_effects + 4 && int(rep.effects.size()) < cx.opt.max_effects; ++steps, ++step) {
+    if (cx.opt.refine_shapes) {
+      refine_shapes(cx, st, rep);
+      // A refined shape (a cubic's centre) can make an earlier spring of the same term redundant.
+      if (!rep.effects.empty()) drop_redundant(cx, st, rep, first_found);
+    }
+    std::vector<Candidate<S>> cands;
+    for (const auto& c : all)
+      if (std::find(excluded.begin(), excluded.end(), c.name) == excluded.end()) cands.push_back(c);
+    if (cands.empty()) {
+      rep.stop = "no candidates left";
+      break;
+    }
+    std::vector<std::string> names;
+    const MatrixX<S> T = training_tangent(cx, st, names);
+    NamingOptions no = cx.opt.naming;
+    no.seed = cx.opt.naming.seed + std::uint64_t(step) * 7919u;
+    const NamingResult<S> nr = name_missing_effect<S>(T, names, select_rows(st.r_all, tr), cands, cx.m, tr, no);
+    rep.steps.push_back(nr);
+    record_identifiability(nr, rep.not_identifiable, rep.weakly_identifiable);
+    if (nr.winner < 0) {
+      rep.stop = "nothing significant left";
+      break;
+    }
+    const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
+    excluded.push_back(cand.name);
+    const auto outcome = add_winner(cx, st, rep, nr, cand, partial_run);
+    if (outcome == AddOutcome::implausible || outcome == AddOutcome::rejected) retry.push_back(cand.name);
+    if (outcome == AddOutcome::added) {
+      drop_redundant(cx, st, rep, first_found);
+      if (merge_springs(cx, st, rep, first_found, all, no)) excluded.push_back(effect_name(EffectKind::cubic_stiffness));
+      // The model changed: a pick rejected by its bound or its held-out rows is a candidate again.
+      for (const auto& n : retry) excluded.erase(std::remove(excluded.begin(), excluded.end(), n), excluded.end());
+      retry.clear();
+    }
+    if (outcome == AddOutcome::stop) {
+      rep.stop = rep.rejected.empty() || !cand.addable() ? "a report-only candidate" : rep.rejected.back().rejected_because;
+      break;
     }
   }
 }
@@ -941,53 +1075,18 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   rep.before = localise<S>(select_rows(st.r_all, tr), cx.mtr, opt.localisation);
   rep.sim_error_before = st.sim = cx.simulation_error(st.model, st.zeta);
 
-  std::vector<std::string> excluded, retry;  // retry: excluded as implausible or rejected (tried again after an addition)
   const std::vector<Candidate<S>> all = cx.library();
-  detail::PartialRun partial_run;
-  rep.stop = "at most " + std::to_string(opt.max_effects) + " effects";
-  for (int step = 0; step < opt.max_effects + 4 && int(rep.effects.size()) < opt.max_effects; ++step) {
-    if (opt.refine_shapes) {
-      detail::refine_shapes(cx, st, rep);
-      // A refined shape (a cubic's centre) can make an earlier spring of the same term redundant.
-      if (!rep.effects.empty()) detail::drop_redundant(cx, st, rep, model0.effects.size());
-    }
-    std::vector<Candidate<S>> cands;
-    for (const auto& c : all)
-      if (std::find(excluded.begin(), excluded.end(), c.name) == excluded.end()) cands.push_back(c);
-    if (cands.empty()) {
-      rep.stop = "no candidates left";
-      break;
-    }
-    std::vector<std::string> names;
-    const MatrixX<S> T = detail::training_tangent(cx, st, names);
-    NamingOptions no = opt.naming;
-    no.seed = opt.naming.seed + std::uint64_t(step) * 7919u;
-    const NamingResult<S> nr = name_missing_effect<S>(T, names, select_rows(st.r_all, tr), cands, m, tr, no);
-    rep.steps.push_back(nr);
-    detail::record_identifiability(nr, rep.not_identifiable, rep.weakly_identifiable);
-    if (nr.winner < 0) {
-      rep.stop = "nothing significant left";
-      break;
-    }
-    const Candidate<S>& cand = cands[std::size_t(nr.scores[std::size_t(nr.winner)].candidate)];
-    excluded.push_back(cand.name);
-    const auto outcome = detail::add_winner(cx, st, rep, nr, cand, partial_run);
-    if (outcome == detail::AddOutcome::implausible || outcome == detail::AddOutcome::rejected) retry.push_back(cand.name);
-    if (outcome == detail::AddOutcome::added) {
-      detail::drop_redundant(cx, st, rep, model0.effects.size());
-      if (detail::merge_springs(cx, st, rep, model0.effects.size(), all, no))
-        excluded.push_back(effect_name(EffectKind::cubic_stiffness));
-      // The model changed: a pick rejected by its bound or its held-out rows is a candidate again.
-      for (const auto& n : retry) excluded.erase(std::remove(excluded.begin(), excluded.end(), n), excluded.end());
-      retry.clear();
-    }
-    if (outcome == detail::AddOutcome::stop) {
-      rep.stop = rep.rejected.empty() || !cand.addable() ? "a report-only candidate" : rep.rejected.back().rejected_because;
-      break;
-    }
+  int step = 0;
+  detail::add_effects(cx, st, rep, model0.effects.size(), all, {}, step);
+  for (int round = 0;; ++round) {
+    if (opt.refine_shapes && !rep.effects.empty()) detail::refine_shapes(cx, st, rep);
+    if (opt.backward_alpha > 0) detail::backward_check(cx, st, rep, model0.effects.size(), all, opt.naming);
+    // After an exchange the loop goes on once more: the new effect can make a pick that failed pass.
+    if (!opt.exchange || round > 0 || !detail::exchange_check(cx, st, rep, model0.effects.size(), all, opt.naming)) break;
+    std::vector<std::string> named;
+    for (const auto& e : rep.effects) named.push_back(e.name);
+    detail::add_effects(cx, st, rep, model0.effects.size(), all, named, step);
   }
-  if (opt.refine_shapes && !rep.effects.empty()) detail::refine_shapes(cx, st, rep);
-  if (opt.backward_alpha > 0) detail::backward_check(cx, st, rep, model0.effects.size(), all, opt.naming);
   rep.model = st.model;
   rep.zeta = st.zeta;
   rep.fixed = st.fixed;
