@@ -815,6 +815,31 @@ TEST_CASE("pgnn CLI: one model registry; both spellings of a model work", "[cli]
   CHECK(r.exit_code == 2);
 }
 
+TEST_CASE("pgnn CLI: an input of the opposite sign to the motion is named, not fitted silently with M = 0",
+          "[cli][reliability]") {
+  // The same log with its input negated (--input-scale -1): inertia and friction go to their bound 0
+  // and the physical model explains nothing. fit and discover say that the sign looks reversed.
+  if (!binary_present()) return;
+  TempDir dir;
+  write(dir / "log.csv", synthetic_log(3000));
+  for (const char* scale : {"1", "-1"}) {
+    const bool reversed = std::string(scale) == "-1";
+    Run r = run(dir, {"fit", "--data", dir / "log.csv", "--input-scale", scale, "--method", "physical", "--out", dir / "m.json",
+                      "--quiet"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK((r.err.find("the input's sign looks reversed") != std::string::npos) == reversed);
+    const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
+    CHECK(rep.at("physical_fit").at("input_sign").at("reversed").as_bool() == reversed);
+    if (reversed) CHECK(r.err.find("--input-scale") != std::string::npos);
+    r = run(dir, {"discover", "--data", dir / "log.csv", "--input-scale", scale, "--max-effects", "1", "--replicates", "19",
+                  "--report", dir / "d.json"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK((r.err.find("the input's sign looks reversed") != std::string::npos) == reversed);
+  }
+}
+
 TEST_CASE("pgnn CLI: fit and discover share the robust starting fit (pendulum-like roll axis)", "[cli][records]") {
   if (!binary_present()) return;
   TempDir dir;

@@ -1,10 +1,13 @@
 // The robust starting fit (fit/starting_fit.hpp): on a pendulum-like roll-axis record (phi = 0,
 // y = 0) the default initial guess alone leaves fit_physical rank-deficient at y = z = 0; the start
 // from the linear sub-problem in (M, d, m y, m z) recovers the identifiable combinations exactly,
-// with J_xx >= 0, for float and double, with and without m held.
+// with J_xx >= 0, for float and double, with and without m held. The check of the input's sign
+// (fit/input_sign.hpp) on the same records.
 #include <catch2/catch.hpp>
 
+#include <pgnn/fit/input_sign.hpp>
 #include <pgnn/fit/starting_fit.hpp>
+#include <pgnn/models/linear_axis_model.hpp>
 
 #include <cmath>
 
@@ -72,5 +75,45 @@ TEMPLATE_TEST_CASE("starting_fit recovers a pendulum-like roll axis from the def
     CHECK(start(0) > S(0.01));
     CHECK(start(1) >= S(0));
     CHECK(double(start(0) * (start(3) * start(3) + start(4) * start(4)) + start(1)) == Approx(0.0626).epsilon(tol));
+  }
+}
+
+TEMPLATE_TEST_CASE("check_input_sign flags a logged input of the opposite sign, and only that", "[fit][input_sign]", float,
+                   double) {
+  // A log whose input has the opposite sign to the motion fits with every inertia and friction
+  // parameter at its bound 0 and no error; the fit to the negated input is the real one.
+  using S = TestType;
+  const auto m = swing<S>(2000, S(0.002));
+  pgnn::VectorX<S> noise(m.size());
+  for (pgnn::Index k = 0; k < m.size(); ++k) noise(k) = S(0.01 * std::sin(0.37 * double(k * k)));
+  SECTION("linear axis") {
+    pgnn::AugmentedModel<pgnn::LinearAxisModel<S>> model;
+    pgnn::VectorX<S> truth(4);
+    truth << S(2), S(0.5), S(0.3), S(0.1);
+    const pgnn::VectorX<S> u = model.evaluate(m, truth) + noise;
+    const pgnn::VectorX<S> z0 = pgnn::VectorX<S>::Zero(4);
+    for (const S sign : {S(1), S(-1)}) {
+      const pgnn::VectorX<S> us = sign * u;
+      const auto fit = pgnn::starting_fit(model, m, us, z0);
+      const auto c = pgnn::check_input_sign(model, m, us, fit, z0);
+      INFO("sign " << sign << " energy ratio " << c.energy_ratio);
+      CHECK(c.reversed == (sign < 0));
+      if (sign < 0) CHECK(c.energy_ratio < 1e-3);
+      if (sign > 0) CHECK(c.energy_ratio > 100);
+    }
+  }
+  SECTION("roll axis (a pendulum: the gravity term's sign is free, the inertia's is not)") {
+    pgnn::AugmentedModel<pgnn::RollAxisModel<S>> model;
+    pgnn::VectorX<S> truth(5);
+    truth << S(0.6), S(0.0626 - 0.6 * 0.17 * 0.17), S(0.047), S(0), S(-0.17);
+    const pgnn::VectorX<S> u = model.evaluate(m, truth) + noise;
+    const pgnn::VectorX<S> z0 = pgnn::RollAxisModel<S>::initial_guess();
+    for (const S sign : {S(1), S(-1)}) {
+      const pgnn::VectorX<S> us = sign * u;
+      const auto fit = pgnn::starting_fit(model, m, us, z0);
+      const auto c = pgnn::check_input_sign(model, m, us, fit, z0);
+      INFO("sign " << sign << " energy ratio " << c.energy_ratio);
+      CHECK(c.reversed == (sign < 0));
+    }
   }
 }

@@ -2,6 +2,7 @@
 // Pieces shared by the `pgnn` subcommands: exit codes, report helpers, and the preprocessing
 // stored in a model file's provenance (written by fit, reused by eval).
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
+#include <pgnn/fit/input_sign.hpp>
 #include <pgnn/io/atomic_file.hpp>
 #include <pgnn/io/json.hpp>
 #include <pgnn/metrics.hpp>
@@ -71,6 +72,18 @@ inline void print_note(bool quiet, const std::string& text) {
 // as well as in the report.
 inline void print_preprocessing_warnings(bool quiet, const char* command, const LoadedData& d) {
   for (const std::string& w : d.prepared.warnings) print_note(quiet, "pgnn " + std::string(command) + ": warning: " + w);
+}
+
+// A reversed input (fit/input_sign.hpp): what the fit on -u does better, and what to do.
+inline std::string input_sign_message(const std::string& files, const InputSignCheck<double>& c,
+                                      const std::vector<std::string>& names, const std::vector<bool>& at_bound) {
+  std::string bound;
+  for (std::size_t i = 0; i < names.size() && i < at_bound.size(); ++i)
+    if (at_bound[i]) bound += (bound.empty() ? "" : ", ") + names[i];
+  return files + ": the input's sign looks reversed: the physical model fitted to the negated input leaves " +
+         format_number(100 * c.energy_ratio) + " % of the residual energy of the fit to the input" +
+         (bound.empty() ? std::string() : " (" + bound + " held at the bound 0)") +
+         "; if the log's input has the opposite sign to the motion, negate it with --input-scale (-1, or minus the factor given)";
 }
 
 // Provenance::options of a model written by `pgnn fit`: a JSON object

@@ -158,11 +158,19 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       };
     }
   }
-  // The same robust start as pgnn fit, on the training rows.
+  // The same robust start as pgnn fit, on the training rows, and the same check of the input's sign.
+  InputSignCheck<double> sign;
   {
     std::vector<Index> tr(split.train.begin(), split.train.end());
     const Motion<double> mtr = select_rows(d.motion, tr);
-    z0 = starting_point(model, mtr, VectorX<double>(select_rows(d.input, tr)), z0, opt.fit.fixed);
+    const VectorX<double> utr = select_rows(d.input, tr);
+    const VectorX<double> guess = z0;
+    z0 = starting_point(model, mtr, utr, guess, opt.fit.fixed);
+    const PhysicalFit<double> f0 = fit_physical(model, mtr, utr, z0, opt.fit);
+    sign = check_input_sign(model, mtr, utr, f0, guess, opt.fit);
+    if (sign.reversed)
+      std::fprintf(stderr, "pgnn discover: warning: %s\n",
+                   input_sign_message(o.data.file, sign, model.parameter_names(), f0.at_bound).c_str());
   }
   const auto rep = discovery::discover(model, z0, d.motion, d.input, split, opt, simerr);
 
@@ -232,6 +240,10 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   j["heldout_rms_after"] = rep.heldout_rms_after;
   j["relative_error_before"] = rep.relative_error_before;
   j["relative_error_after"] = rep.relative_error_after;
+  json::Value sg = json::Value::object();
+  sg["reversed"] = sign.reversed;
+  sg["energy_ratio"] = number_or_null(sign.energy_ratio);
+  j["input_sign"] = sg;
   j["simulation_error_before"] = number_or_null(rep.sim_error_before);
   j["simulation_error_after"] = number_or_null(rep.sim_error_after);
   json::Value rej = json::Value::array();

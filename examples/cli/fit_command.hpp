@@ -11,6 +11,7 @@
 // input restarts. Whole records given with --validation-data / --test-data are the validation /
 // test set; the --split method then splits each --data record on its own into the remaining parts.
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
+#include <pgnn/fit/input_sign.hpp>
 #include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/io/model_file.hpp>
 #include <pgnn/preprocess/time_grid.hpp>
@@ -340,9 +341,10 @@ inline FitData with_input_corrected(FitData fd, const VectorX<double>& correctio
 // Step 3: the physical fit on the training samples, from the entry's initial guess (with
 // --initial) through the robust start of fit/starting_fit.hpp. With decimation the model's columns
 // go through the same anti-alias filter as the input (parallel decimation, IDIM-LS practice).
+// sign: the same fit on the negated input (fit/input_sign.hpp).
 template <class Entry>
 PhysicalFit<double> fit_physical_model(const ArgParser& p, const FitOptions& o, const FitData& fd, const Split& split,
-                                       const AugmentedModel<typename Entry::Base>& model) {
+                                       const AugmentedModel<typename Entry::Base>& model, InputSignCheck<double>& sign) {
   VectorX<double> z0 = Entry::initial_guess();
   std::vector<bool> nonneg;
   for (int i = 0; i < model.num_params(); ++i) nonneg.push_back(model.nonnegative(i));
@@ -353,7 +355,9 @@ PhysicalFit<double> fit_physical_model(const ArgParser& p, const FitOptions& o, 
   const Motion<double> mtr = select_rows(fd.motion, split.train);
   const VectorX<double> utr = select_rows(fd.input, split.train);
   try {
-    return starting_fit(model, mtr, utr, z0, po);
+    const PhysicalFit<double> fit = starting_fit(model, mtr, utr, z0, po);
+    sign = check_input_sign(model, mtr, utr, fit, z0, po);
+    return fit;
   } catch (const Error& e) {
     throw Error(detail::files_of(fd) + ": " + e.what());
   }
@@ -450,6 +454,7 @@ template <class Base>
 struct FitResult {
   PgnnFeedforward<Base> ff, phys;  // the model written, and the physical model alone
   PhysicalFit<double> fit;
+  InputSignCheck<double> input_sign;                     // the fit on -u (a reversed input's sign)
   typename PgnnFeedforward<Base>::Output out, out_phys;  // over all samples
   VectorX<double> share;                                 // the network's share in out (faded outside the training envelope)
   bool trained = false;
@@ -540,6 +545,13 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   pf["identifiability"] = R.fit.identifiability.report();
   pf["iterations"] = R.fit.iterations;
   pf["parallel_decimation"] = bool(fd.observation);
+  json::Value sg = json::Value::object();
+  sg["reversed"] = R.input_sign.reversed;
+  sg["energy_ratio"] = number_or_null(R.input_sign.energy_ratio);
+  sg["note"] =
+      "training residual energy of the physical fit to the negated input, relative to the fit to the input (null: the negated "
+      "input does not identify the model)";
+  pf["input_sign"] = sg;
   r["physical_fit"] = pf;
   if (fd.observation) {
     json::Value pd = json::Value::object();
@@ -660,6 +672,10 @@ int fit_summary(const FitOptions& o, const FitData& fd, const FitResult<Base>& R
     if (!o.plot_dir.empty()) s += " and figures in " + o.plot_dir;
     std::fprintf(stderr, "%s\n", s.c_str());
   }
+  // So does a reversed input: the physical parameters at their bounds explain nothing, with no error.
+  if (R.input_sign.reversed)
+    std::fprintf(stderr, "pgnn fit: warning: %s\n",
+                 input_sign_message(detail::files_of(fd), R.input_sign, names, R.fit.at_bound).c_str());
   // The guard speaks even with --quiet: a model file without the network asked for is news.
   if (R.trained && status == "ok") {
     const TrainResult& tr = R.training.result;
@@ -697,7 +713,7 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   ff.provenance.options = provenance_options(o.command_line, fd.first());
   ff.provenance.version = kVersion;
 
-  R.fit = fit_physical_model<Entry>(p, o, fd, split, ff.model);
+  R.fit = fit_physical_model<Entry>(p, o, fd, split, ff.model, R.input_sign);
   ff.zeta = R.fit.zeta;
   ff.method = "physical";
   ff.envelope = Envelope<double>::of(fd.motion, split.train);

@@ -25,6 +25,7 @@
 
 #include "op/op_regularizer.hpp"
 #include "fit/identifiability.hpp"
+#include "fit/input_sign.hpp"
 #include "fit/physical_fit.hpp"
 
 #include "train/adam.hpp"

@@ -1080,6 +1080,8 @@ DiscoveryReport<Base> discover(const AugmentedModel<Base>& model0, const VectorX
   detail::add_effects(cx, st, rep, model0.effects.size(), all, {}, step);
   for (int round = 0;; ++round) {
     if (opt.refine_shapes && !rep.effects.empty()) detail::refine_shapes(cx, st, rep);
+    // A report-only candidate ends the loop named but not in the model: nothing to take out then.
+    if (rep.effects.size() != st.model.effects.size() - model0.effects.size()) break;
     if (opt.backward_alpha > 0) detail::backward_check(cx, st, rep, model0.effects.size(), all, opt.naming);
     // After an exchange the loop goes on once more: the new effect can make a pick that failed pass.
     if (!opt.exchange || round > 0 || !detail::exchange_check(cx, st, rep, model0.effects.size(), all, opt.naming)) break;
