@@ -9,6 +9,7 @@
 #include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/models/linear_axis_model.hpp>
 
+#include <array>
 #include <cmath>
 
 namespace {
@@ -86,34 +87,32 @@ TEMPLATE_TEST_CASE("check_input_sign flags a logged input of the opposite sign, 
   const auto m = swing<S>(2000, S(0.002));
   pgnn::VectorX<S> noise(m.size());
   for (pgnn::Index k = 0; k < m.size(); ++k) noise(k) = S(0.01 * std::sin(0.37 * double(k * k)));
+  // The check on u and on -u: flagged exactly for -u. Returns the energy ratios (u, -u).
+  const auto both_signs = [&](const auto& model, const pgnn::VectorX<S>& u, const pgnn::VectorX<S>& z0) {
+    std::array<double, 2> ratio{};
+    for (int i = 0; i < 2; ++i) {
+      const pgnn::VectorX<S> us = i == 0 ? u : pgnn::VectorX<S>(-u);
+      const auto c = pgnn::check_input_sign(model, m, us, pgnn::starting_fit(model, m, us, z0), z0);
+      INFO("sign " << (i == 0 ? "+" : "-") << " energy ratio " << c.energy_ratio);
+      CHECK(c.reversed == (i == 1));
+      ratio[std::size_t(i)] = c.energy_ratio;
+    }
+    return ratio;
+  };
   SECTION("linear axis") {
     pgnn::AugmentedModel<pgnn::LinearAxisModel<S>> model;
     pgnn::VectorX<S> truth(4);
     truth << S(2), S(0.5), S(0.3), S(0.1);
     const pgnn::VectorX<S> u = model.evaluate(m, truth) + noise;
-    const pgnn::VectorX<S> z0 = pgnn::VectorX<S>::Zero(4);
-    for (const S sign : {S(1), S(-1)}) {
-      const pgnn::VectorX<S> us = sign * u;
-      const auto fit = pgnn::starting_fit(model, m, us, z0);
-      const auto c = pgnn::check_input_sign(model, m, us, fit, z0);
-      INFO("sign " << sign << " energy ratio " << c.energy_ratio);
-      CHECK(c.reversed == (sign < 0));
-      if (sign < 0) CHECK(c.energy_ratio < 1e-3);
-      if (sign > 0) CHECK(c.energy_ratio > 100);
-    }
+    const std::array<double, 2> ratio = both_signs(model, u, pgnn::VectorX<S>::Zero(4));
+    CHECK(ratio[0] > 100);
+    CHECK(ratio[1] < 1e-3);
   }
   SECTION("roll axis (a pendulum: the gravity term's sign is free, the inertia's is not)") {
     pgnn::AugmentedModel<pgnn::RollAxisModel<S>> model;
     pgnn::VectorX<S> truth(5);
     truth << S(0.6), S(0.0626 - 0.6 * 0.17 * 0.17), S(0.047), S(0), S(-0.17);
     const pgnn::VectorX<S> u = model.evaluate(m, truth) + noise;
-    const pgnn::VectorX<S> z0 = pgnn::RollAxisModel<S>::initial_guess();
-    for (const S sign : {S(1), S(-1)}) {
-      const pgnn::VectorX<S> us = sign * u;
-      const auto fit = pgnn::starting_fit(model, m, us, z0);
-      const auto c = pgnn::check_input_sign(model, m, us, fit, z0);
-      INFO("sign " << sign << " energy ratio " << c.energy_ratio);
-      CHECK(c.reversed == (sign < 0));
-    }
+    both_signs(model, u, pgnn::RollAxisModel<S>::initial_guess());
   }
 }

@@ -86,6 +86,17 @@ inline std::string input_sign_message(const std::string& files, const InputSignC
          "; if the log's input has the opposite sign to the motion, negate it with --input-scale (-1, or minus the factor given)";
 }
 
+// The report's "input_sign" object.
+inline json::Value input_sign_json(const InputSignCheck<double>& c) {
+  json::Value sg = json::Value::object();
+  sg["reversed"] = c.reversed;
+  sg["energy_ratio"] = number_or_null(c.energy_ratio);
+  sg["note"] =
+      "training residual energy of the physical fit to the negated input, relative to the fit to the input (null: the "
+      "negated input does not identify the model)";
+  return sg;
+}
+
 // Provenance::options of a model written by `pgnn fit`: a JSON object
 //   {"command_line": "...", "preprocessing": {"--time": "t", "--cutoff": 100, ...}}
 // keyed by the option that sets each value, so eval can reuse it. The cut-off stored is the one

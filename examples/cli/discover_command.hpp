@@ -240,10 +240,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   j["heldout_rms_after"] = rep.heldout_rms_after;
   j["relative_error_before"] = rep.relative_error_before;
   j["relative_error_after"] = rep.relative_error_after;
-  json::Value sg = json::Value::object();
-  sg["reversed"] = sign.reversed;
-  sg["energy_ratio"] = number_or_null(sign.energy_ratio);
-  j["input_sign"] = sg;
+  j["input_sign"] = input_sign_json(sign);
   j["simulation_error_before"] = number_or_null(rep.sim_error_before);
   j["simulation_error_after"] = number_or_null(rep.sim_error_after);
   json::Value rej = json::Value::array();

@@ -545,13 +545,7 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   pf["identifiability"] = R.fit.identifiability.report();
   pf["iterations"] = R.fit.iterations;
   pf["parallel_decimation"] = bool(fd.observation);
-  json::Value sg = json::Value::object();
-  sg["reversed"] = R.input_sign.reversed;
-  sg["energy_ratio"] = number_or_null(R.input_sign.energy_ratio);
-  sg["note"] =
-      "training residual energy of the physical fit to the negated input, relative to the fit to the input (null: the negated "
-      "input does not identify the model)";
-  pf["input_sign"] = sg;
+  pf["input_sign"] = input_sign_json(R.input_sign);
   r["physical_fit"] = pf;
   if (fd.observation) {
     json::Value pd = json::Value::object();

@@ -708,6 +708,22 @@ LoopState<Base> without_effect(const LoopState<Base>& st, std::size_t e) {
   return out;
 }
 
+// The state without effect e, refitted, with its residual (not its simulation error); nothing where
+// the others cannot be fitted without it.
+template <class Base>
+std::optional<LoopState<Base>> refitted_without(const LoopContext<Base>& cx, const LoopState<Base>& st, std::size_t e) {
+  LoopState<Base> w = without_effect(st, e);
+  try {
+    const PhysicalFit<typename Base::Scalar> f = cx.fit(w.model, w.zeta, w.fixed);
+    w.zeta = f.zeta;
+    w.se = f.std_error;
+  } catch (const Error&) {
+    return std::nullopt;
+  }
+  w.r_all = cx.residual(w.model, w.zeta);
+  return w;
+}
+
 // Backward check after an addition (and after a step's shape refinement): an effect named earlier
 // that is the same physical term as a later one (effect_same_term: a linear or one-sided spring
 // once a cubic stiffness is in) is dropped when the model no longer needs it, i.e. taking it out,
@@ -866,17 +882,12 @@ void backward_check(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
                     const std::vector<Candidate<typename Base::Scalar>>& all, NamingOptions no) {
   using S = typename Base::Scalar;
   for (std::size_t i = 0; rep.effects.size() >= 2 && i < rep.effects.size();) {
-    LoopState<Base> w = without_effect(st, first_found + i);
-    PhysicalFit<S> f;
-    try {
-      f = cx.fit(w.model, w.zeta, w.fixed);
-    } catch (const Error&) {
+    std::optional<LoopState<Base>> wo = refitted_without(cx, st, first_found + i);
+    if (!wo) {
       ++i;
       continue;
     }
-    w.zeta = f.zeta;
-    w.se = f.std_error;
-    w.r_all = cx.residual(w.model, w.zeta);
+    LoopState<Base>& w = *wo;
     std::vector<std::string> names;
     const MatrixX<S> T = training_tangent(cx, w, names);
     no.seed += 104729u;
@@ -914,16 +925,9 @@ bool exchange_check(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryR
   const auto complexity = [](const Candidate<S>& c) { return c.columns + int(c.report_parameters.size()); };
   bool exchanged = false;
   for (std::size_t i = 0, swaps = 0; i < rep.effects.size() && swaps < 2 * rep.effects.size(); ++i) {
-    LoopState<Base> w = without_effect(st, first_found + i);
-    PhysicalFit<S> f;
-    try {
-      f = cx.fit(w.model, w.zeta, w.fixed);
-    } catch (const Error&) {
-      continue;
-    }
-    w.zeta = f.zeta;
-    w.se = f.std_error;
-    w.r_all = cx.residual(w.model, w.zeta);
+    std::optional<LoopState<Base>> wo = refitted_without(cx, st, first_found + i);
+    if (!wo) continue;
+    LoopState<Base>& w = *wo;
     w.sim = cx.simulation_error(w.model, w.zeta);
     std::vector<Candidate<S>> cands;
     for (const auto& c : all) {
