@@ -521,7 +521,8 @@ namespace {
 // A pendulum-like roll axis (phi = 0, y = 0): u = M qdd + m z g (-sin q) + d qd with M = 0.0626,
 // m z = -0.1022, d = 0.047 (the published values of a real pendulum), a swing growing to 3 rad, at
 // 500 Hz, with deterministic pseudo-noise on the input.
-std::string pendulum_log(int n = 3000, double dt = 2e-3) {
+// q_scale: the unit of the logged angle (180 / pi: degrees).
+std::string pendulum_log(int n = 3000, double dt = 2e-3, double q_scale = 1) {
   std::string s = "t,q,u\n";
   char buf[128];
   const double T = n * dt, w = 2 * M_PI * 0.9, amp = 3.0;
@@ -531,7 +532,7 @@ std::string pendulum_log(int n = 3000, double dt = 2e-3) {
     const double qd = amp / T * std::sin(w * t) + A * w * std::cos(w * t);
     const double qdd = 2 * amp / T * w * std::cos(w * t) - A * w * w * std::sin(w * t);
     const double u = 0.0626 * qdd + 9.81 * 0.1022 * std::sin(q) + 0.047 * qd + 0.02 * std::sin(997.0 * k);
-    std::snprintf(buf, sizeof buf, "%.9g,%.12g,%.12g\n", t, q, u);
+    std::snprintf(buf, sizeof buf, "%.9g,%.12g,%.12g\n", t, q_scale * q, u);
     s += buf;
   }
   return s;
@@ -837,6 +838,35 @@ TEST_CASE("pgnn CLI: an input of the opposite sign to the motion is named, not f
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
     CHECK((r.err.find("the input's sign looks reversed") != std::string::npos) == reversed);
+  }
+}
+
+TEST_CASE("pgnn CLI: an angle logged in degrees is named, not fitted silently as radians", "[cli][reliability]") {
+  // A pendulum's angle in degrees read as radians: the gravity term turns 57 times too fast and the
+  // fit explains little, with no error. fit and discover say that the position looks like degrees;
+  // with --position-unit deg the fit is the real one and nothing is said.
+  if (!binary_present()) return;
+  TempDir dir;
+  write(dir / "deg.csv", pendulum_log(3000, 2e-3, 180 / M_PI));
+  for (const bool given : {false, true}) {
+    std::vector<std::string> args = {"fit",      "--data",   dir / "deg.csv", "--model",      "roll-axis",
+                                     "--method", "physical", "--out",         dir / "m.json", "--quiet"};
+    if (given) args.insert(args.end(), {"--position-unit", "deg"});
+    Run r = run(dir, args);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK((r.err.find("the position looks like degrees") != std::string::npos) == !given);
+    if (!given) CHECK(r.err.find("--position-unit deg") != std::string::npos);
+    const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
+    CHECK(rep.at("physical_fit").at("position_unit").at("degrees").as_bool() == !given);
+    if (given) CHECK(rep.at("combinations").at("M").as_number() == Approx(0.0626).epsilon(0.02));
+    std::vector<std::string> dargs = {"discover",     "--data", dir / "deg.csv", "--model",     "roll-axis", "--max-effects", "1",
+                                      "--replicates", "19",     "--report",      dir / "d.json"};
+    if (given) dargs.insert(dargs.end(), {"--position-unit", "deg"});
+    r = run(dir, dargs);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK((r.err.find("the position looks like degrees") != std::string::npos) == !given);
   }
 }
 

@@ -2,10 +2,11 @@
 // y = 0) the default initial guess alone leaves fit_physical rank-deficient at y = z = 0; the start
 // from the linear sub-problem in (M, d, m y, m z) recovers the identifiable combinations exactly,
 // with J_xx >= 0, for float and double, with and without m held. The check of the input's sign
-// (fit/input_sign.hpp) on the same records.
+// (fit/input_sign.hpp) and of an angle logged in degrees (fit/position_unit.hpp) on the same records.
 #include <catch2/catch.hpp>
 
 #include <pgnn/fit/input_sign.hpp>
+#include <pgnn/fit/position_unit.hpp>
 #include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/models/linear_axis_model.hpp>
 
@@ -114,5 +115,43 @@ TEMPLATE_TEST_CASE("check_input_sign flags a logged input of the opposite sign, 
     truth << S(0.6), S(0.0626 - 0.6 * 0.17 * 0.17), S(0.047), S(0), S(-0.17);
     const pgnn::VectorX<S> u = model.evaluate(m, truth) + noise;
     both_signs(model, u, pgnn::RollAxisModel<S>::initial_guess());
+  }
+}
+
+TEMPLATE_TEST_CASE("check_position_unit flags an angle logged in degrees, and only that", "[fit][position_unit]", float, double) {
+  // A pendulum's angle logged in degrees and read as radians: the gravity term turns 57 times too
+  // fast and the fit explains little, with no error; read as degrees it is the real fit.
+  using S = TestType;
+  const auto m = swing<S>(2000, S(0.002));
+  pgnn::Motion<S> deg = m;
+  const S k = S(180 / M_PI);
+  deg.q *= k, deg.qd *= k, deg.qdd *= k;
+  pgnn::VectorX<S> noise(m.size());
+  for (pgnn::Index i = 0; i < m.size(); ++i) noise(i) = S(0.01 * std::sin(0.37 * double(i * i)));
+  const auto check = [&](const auto& model, const pgnn::Motion<S>& mm, const pgnn::VectorX<S>& u, const pgnn::VectorX<S>& z0) {
+    return pgnn::check_position_unit(model, mm, u, pgnn::starting_fit(model, mm, u, z0), z0);
+  };
+  SECTION("roll axis") {
+    pgnn::AugmentedModel<pgnn::RollAxisModel<S>> model;
+    pgnn::VectorX<S> truth(5);
+    truth << S(0.6), S(0.0626 - 0.6 * 0.17 * 0.17), S(0.047), S(0), S(-0.17);
+    const pgnn::VectorX<S> u = model.evaluate(m, truth) + noise;
+    const auto z0 = pgnn::RollAxisModel<S>::initial_guess();
+    const auto as_logged = check(model, m, u, z0), in_degrees = check(model, deg, u, z0);
+    INFO("energy ratios: rad " << as_logged.energy_ratio << ", deg " << in_degrees.energy_ratio);
+    CHECK_FALSE(as_logged.degrees);
+    CHECK(as_logged.energy_ratio > 1);
+    CHECK(in_degrees.degrees);
+    CHECK(in_degrees.energy_ratio < 0.01);
+    CHECK(in_degrees.range == Approx(double(k) * as_logged.range).epsilon(1e-5));
+  }
+  SECTION("linear axis: the model does not depend on the position's scale") {
+    pgnn::AugmentedModel<pgnn::LinearAxisModel<S>> model;
+    pgnn::VectorX<S> truth(4);
+    truth << S(2), S(0.5), S(0.3), S(0.1);
+    const pgnn::VectorX<S> u = model.evaluate(deg, truth) + noise;  // a range of many turns
+    const auto c = check(model, deg, u, pgnn::VectorX<S>::Zero(4));
+    CHECK_FALSE(c.degrees);
+    CHECK(c.energy_ratio == Approx(1).epsilon(std::is_same<S, float>::value ? 1e-3 : 1e-9));
   }
 }

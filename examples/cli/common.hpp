@@ -3,6 +3,7 @@
 // stored in a model file's provenance (written by fit, reused by eval).
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
 #include <pgnn/fit/input_sign.hpp>
+#include <pgnn/fit/position_unit.hpp>
 #include <pgnn/io/atomic_file.hpp>
 #include <pgnn/io/json.hpp>
 #include <pgnn/metrics.hpp>
@@ -95,6 +96,27 @@ inline json::Value input_sign_json(const InputSignCheck<double>& c) {
       "training residual energy of the physical fit to the negated input, relative to the fit to the input (null: the "
       "negated input does not identify the model)";
   return sg;
+}
+
+// An angle logged in degrees (fit/position_unit.hpp): what the fit in degrees does better, and what to do.
+inline std::string position_unit_message(const std::string& files, const PositionUnitCheck<double>& c) {
+  return files + ": the position looks like degrees: it spans " + format_number(c.range) +
+         " as logged, and the physical model fitted with it read as degrees (times pi/180) leaves " +
+         format_number(100 * c.energy_ratio) +
+         " % of the residual energy of the fit as logged; if the log's angle is in degrees, add --position-unit deg";
+}
+
+// The report's "position_unit" object.
+inline json::Value position_unit_json(const PositionUnitCheck<double>& c) {
+  json::Value pu = json::Value::object();
+  pu["degrees"] = c.degrees;
+  pu["energy_ratio"] = number_or_null(c.energy_ratio);
+  pu["range"] = c.range;
+  pu["note"] =
+      "energy_ratio: training residual energy of the physical fit with the position read as degrees, relative to the fit as "
+      "logged (null: read as degrees the motion does not identify the model); degrees where it is at most 0.25, or at most "
+      "0.95 with a range (as logged) of more than two turns";
+  return pu;
 }
 
 // Provenance::options of a model written by `pgnn fit`: a JSON object

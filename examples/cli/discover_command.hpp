@@ -158,8 +158,10 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       };
     }
   }
-  // The same robust start as pgnn fit, on the training rows, and the same check of the input's sign.
+  // The same robust start as pgnn fit, on the training rows, and the same checks of the input's sign
+  // and the angle's unit.
   InputSignCheck<double> sign;
+  PositionUnitCheck<double> unit;
   {
     std::vector<Index> tr(split.train.begin(), split.train.end());
     const Motion<double> mtr = select_rows(d.motion, tr);
@@ -171,6 +173,8 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     if (sign.reversed)
       std::fprintf(stderr, "pgnn discover: warning: %s\n",
                    input_sign_message(o.data.file, sign, model.parameter_names(), f0.at_bound).c_str());
+    unit = check_position_unit(model, mtr, utr, f0, guess, opt.fit);
+    if (unit.degrees) std::fprintf(stderr, "pgnn discover: warning: %s\n", position_unit_message(o.data.file, unit).c_str());
   }
   const auto rep = discovery::discover(model, z0, d.motion, d.input, split, opt, simerr);
 
@@ -241,6 +245,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   j["relative_error_before"] = rep.relative_error_before;
   j["relative_error_after"] = rep.relative_error_after;
   j["input_sign"] = input_sign_json(sign);
+  j["position_unit"] = position_unit_json(unit);
   j["simulation_error_before"] = number_or_null(rep.sim_error_before);
   j["simulation_error_after"] = number_or_null(rep.sim_error_after);
   json::Value rej = json::Value::array();

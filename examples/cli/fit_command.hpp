@@ -12,6 +12,7 @@
 // test set; the --split method then splits each --data record on its own into the remaining parts.
 #include <pgnn/feedforward/pgnn_feedforward.hpp>
 #include <pgnn/fit/input_sign.hpp>
+#include <pgnn/fit/position_unit.hpp>
 #include <pgnn/fit/starting_fit.hpp>
 #include <pgnn/io/model_file.hpp>
 #include <pgnn/preprocess/time_grid.hpp>
@@ -341,10 +342,12 @@ inline FitData with_input_corrected(FitData fd, const VectorX<double>& correctio
 // Step 3: the physical fit on the training samples, from the entry's initial guess (with
 // --initial) through the robust start of fit/starting_fit.hpp. With decimation the model's columns
 // go through the same anti-alias filter as the input (parallel decimation, IDIM-LS practice).
-// sign: the same fit on the negated input (fit/input_sign.hpp).
+// sign, unit: the same fit on the negated input and on the motion read as degrees
+// (fit/input_sign.hpp, fit/position_unit.hpp).
 template <class Entry>
 PhysicalFit<double> fit_physical_model(const ArgParser& p, const FitOptions& o, const FitData& fd, const Split& split,
-                                       const AugmentedModel<typename Entry::Base>& model, InputSignCheck<double>& sign) {
+                                       const AugmentedModel<typename Entry::Base>& model, InputSignCheck<double>& sign,
+                                       PositionUnitCheck<double>& unit) {
   VectorX<double> z0 = Entry::initial_guess();
   std::vector<bool> nonneg;
   for (int i = 0; i < model.num_params(); ++i) nonneg.push_back(model.nonnegative(i));
@@ -357,6 +360,7 @@ PhysicalFit<double> fit_physical_model(const ArgParser& p, const FitOptions& o, 
   try {
     const PhysicalFit<double> fit = starting_fit(model, mtr, utr, z0, po);
     sign = check_input_sign(model, mtr, utr, fit, z0, po);
+    unit = check_position_unit(model, mtr, utr, fit, z0, po);
     return fit;
   } catch (const Error& e) {
     throw Error(detail::files_of(fd) + ": " + e.what());
@@ -455,6 +459,7 @@ struct FitResult {
   PgnnFeedforward<Base> ff, phys;  // the model written, and the physical model alone
   PhysicalFit<double> fit;
   InputSignCheck<double> input_sign;                     // the fit on -u (a reversed input's sign)
+  PositionUnitCheck<double> position_unit;               // the fit on the motion read as degrees
   typename PgnnFeedforward<Base>::Output out, out_phys;  // over all samples
   VectorX<double> share;                                 // the network's share in out (faded outside the training envelope)
   bool trained = false;
@@ -546,6 +551,7 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
   pf["iterations"] = R.fit.iterations;
   pf["parallel_decimation"] = bool(fd.observation);
   pf["input_sign"] = input_sign_json(R.input_sign);
+  pf["position_unit"] = position_unit_json(R.position_unit);
   r["physical_fit"] = pf;
   if (fd.observation) {
     json::Value pd = json::Value::object();
@@ -670,6 +676,8 @@ int fit_summary(const FitOptions& o, const FitData& fd, const FitResult<Base>& R
   if (R.input_sign.reversed)
     std::fprintf(stderr, "pgnn fit: warning: %s\n",
                  input_sign_message(detail::files_of(fd), R.input_sign, names, R.fit.at_bound).c_str());
+  if (R.position_unit.degrees)
+    std::fprintf(stderr, "pgnn fit: warning: %s\n", position_unit_message(detail::files_of(fd), R.position_unit).c_str());
   // The guard speaks even with --quiet: a model file without the network asked for is news.
   if (R.trained && status == "ok") {
     const TrainResult& tr = R.training.result;
@@ -707,7 +715,7 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   ff.provenance.options = provenance_options(o.command_line, fd.first());
   ff.provenance.version = kVersion;
 
-  R.fit = fit_physical_model<Entry>(p, o, fd, split, ff.model, R.input_sign);
+  R.fit = fit_physical_model<Entry>(p, o, fd, split, ff.model, R.input_sign, R.position_unit);
   ff.zeta = R.fit.zeta;
   ff.method = "physical";
   ff.envelope = Envelope<double>::of(fd.motion, split.train);

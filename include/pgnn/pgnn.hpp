@@ -27,6 +27,7 @@
 #include "fit/identifiability.hpp"
 #include "fit/input_sign.hpp"
 #include "fit/physical_fit.hpp"
+#include "fit/position_unit.hpp"
 
 #include "train/adam.hpp"
 #include "train/split.hpp"
