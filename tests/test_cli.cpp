@@ -841,6 +841,33 @@ TEST_CASE("pgnn CLI: an input of the opposite sign to the motion is named, not f
   }
 }
 
+TEST_CASE("pgnn CLI: a physical model that explains almost nothing of the input is said so (a wrong input column)",
+          "[cli][reliability]") {
+  // The position column given as the input: inertia and friction go to their bound 0, an offset
+  // takes the mean, and the relative error alone (its share of the input's norm) looks moderate.
+  if (!binary_present()) return;
+  TempDir dir;
+  write(dir / "log.csv", synthetic_log(3000));
+  for (const char* input : {"u", "q"}) {
+    const bool wrong = std::string(input) == "q";
+    Run r = run(dir,
+                {"fit", "--data", dir / "log.csv", "--input", input, "--method", "physical", "--out", dir / "m.json", "--quiet"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK((r.err.find("the physical model explains only") != std::string::npos) == wrong);
+    const pgnn::json::Value rep = pgnn::json::parse_file(dir / "m.report.json");
+    const double explained = rep.at("physical_fit").at("residual").at("explained_variance").as_number();
+    CHECK((explained < 0.2) == wrong);
+    if (!wrong) CHECK(explained > 0.99);
+    r = run(dir, {"discover", "--data", dir / "log.csv", "--input", input, "--max-effects", "1", "--replicates", "19", "--report",
+                  dir / "d.json"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK((r.err.find("the physical model explains only") != std::string::npos) == wrong);
+    CHECK((pgnn::json::parse_file(dir / "d.json").at("explained_variance_before").as_number() < 0.2) == wrong);
+  }
+}
+
 TEST_CASE("pgnn CLI: an angle logged in degrees is named, not fitted silently as radians", "[cli][reliability]") {
   // A pendulum's angle in degrees read as radians: the gravity term turns 57 times too fast and the
   // fit explains little, with no error. fit and discover say that the position looks like degrees;

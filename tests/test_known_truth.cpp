@@ -1,7 +1,8 @@
 // Known-truth recovery of the whole PGNN: data from the roll-axis model plus unmodelled effects
 // (a one-sided cable spring below q0 and configuration-dependent Coulomb friction). PGNN-OP must
 // cut the test residual to at most 1/5 of the physical model's, and keep its network output out
-// of span(U1) (below 10 % of the default PGNN's part there).
+// of span(U1) (below 10 % of the default PGNN's part there). Also the share of the variation a
+// prediction explains (metrics.hpp), which the reports give beside these norms.
 #include <catch2/catch.hpp>
 
 #include <pgnn/fit/physical_fit.hpp>
@@ -82,4 +83,23 @@ TEST_CASE("PGNN-OP recovers the unmodelled effects and stays out of the physical
   CHECK(rms_fc[1] < rms_fc[0]);
   WARN("known-truth: residual ratio physical/PGNN-OP = " << rms_phys / rms_res[1]
                                                          << ", OP inside ratio = " << inside[1] / inside[0]);
+}
+
+TEMPLATE_TEST_CASE("explained_variance: 1 for the truth, 0 for the mean alone, the variance share otherwise", "[metrics]", float,
+                   double) {
+  using S = TestType;
+  const Index n = 1000;
+  VectorX<S> u(n), g(n);
+  for (Index k = 0; k < n; ++k) {
+    g(k) = S(std::sin(0.01 * double(k)) + 0.5 * std::cos(0.037 * double(k)));
+    u(k) = S(3) + g(k);  // a mean of 3 beside the variation g
+  }
+  const double tol = std::is_same<S, float>::value ? 1e-4 : 1e-12;
+  CHECK(explained_variance(u, u) == Approx(1).margin(tol));
+  CHECK(explained_variance(u, VectorX<S>::Constant(n, S(u.mean()))) == Approx(0).margin(tol));
+  // Half the variation predicted: the residual is g / 2 about the mean, a quarter of the variance.
+  CHECK(explained_variance(u, VectorX<S>(VectorX<S>::Constant(n, S(u.mean())) + (g.array() - g.mean()).matrix() / S(2))) ==
+        Approx(0.75).margin(10 * tol));
+  CHECK(explained_variance(u, VectorX<S>::Zero(n)) < 0);  // worse than the mean
+  CHECK(explained_variance(VectorX<S>::Constant(n, S(2)), VectorX<S>::Zero(n)) == 0);
 }

@@ -177,6 +177,11 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     if (unit.degrees) std::fprintf(stderr, "pgnn discover: warning: %s\n", position_unit_message(o.data.file, unit).c_str());
   }
   const auto rep = discovery::discover(model, z0, d.motion, d.input, split, opt, simerr);
+  // The initial model's share of the input's variation: a residual it hardly touched is not a
+  // missing effect's.
+  const double explained = explained_variance(d.input, VectorX<double>(d.input - rep.residual_before));
+  if (explained < kExplainsLittle)
+    std::fprintf(stderr, "pgnn discover: warning: %s\n", explains_little_message(o.data.file, explained, "record").c_str());
 
   // JSON report (the schema, plus details).
   json::Value j = json::Value::object();
@@ -243,6 +248,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   j["heldout_rms_before"] = rep.heldout_rms_before;
   j["heldout_rms_after"] = rep.heldout_rms_after;
   j["relative_error_before"] = rep.relative_error_before;
+  j["explained_variance_before"] = explained;
   j["relative_error_after"] = rep.relative_error_after;
   j["input_sign"] = input_sign_json(sign);
   j["position_unit"] = position_unit_json(unit);

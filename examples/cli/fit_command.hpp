@@ -678,6 +678,13 @@ int fit_summary(const FitOptions& o, const FitData& fd, const FitResult<Base>& R
                  input_sign_message(detail::files_of(fd), R.input_sign, names, R.fit.at_bound).c_str());
   if (R.position_unit.degrees)
     std::fprintf(stderr, "pgnn fit: warning: %s\n", position_unit_message(detail::files_of(fd), R.position_unit).c_str());
+  // A physical fit that explains almost nothing is written too, but not without saying so.
+  const double explained = r.at("physical_fit").at("residual").at("explained_variance").as_number();
+  if (explained < kExplainsLittle)
+    std::fprintf(stderr, "pgnn fit: warning: %s\n",
+                 explains_little_message(detail::files_of(fd), explained,
+                                         r.at("norms_on").as_string() == "test" ? "test samples" : "training samples")
+                     .c_str());
   // The guard speaks even with --quiet: a model file without the network asked for is news.
   if (R.trained && status == "ok") {
     const TrainResult& tr = R.training.result;
