@@ -866,6 +866,17 @@ TEST_CASE("pgnn CLI: a physical model that explains almost nothing of the input 
     CHECK((r.err.find("the physical model explains only") != std::string::npos) == wrong);
     CHECK((pgnn::json::parse_file(dir / "d.json").at("explained_variance_before").as_number() < 0.2) == wrong);
   }
+  // pgnn eval: the model fitted on the right column, applied with the wrong one.
+  REQUIRE(run(dir, {"fit", "--data", dir / "log.csv", "--method", "physical", "--out", dir / "m.json", "--quiet"}).exit_code ==
+          0);
+  for (const char* input : {"u", "q"}) {
+    const bool wrong = std::string(input) == "q";
+    const Run r = run(
+        dir, {"eval", "--model", dir / "m.json", "--data", dir / "log.csv", "--input", input, "--out", dir / "f.csv", "--quiet"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK((r.err.find("the model as written explains only") != std::string::npos) == wrong);
+  }
 }
 
 TEST_CASE("pgnn CLI: an angle logged in degrees is named, not fitted silently as radians", "[cli][reliability]") {

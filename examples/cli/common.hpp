@@ -49,8 +49,9 @@ inline json::Value residual_json(const VectorX<double>& u, const VectorX<double>
 // model that does not suit the axis, or a log that does not excite it (the mean alone explains 0).
 constexpr double kExplainsLittle = 0.2;
 
-inline std::string explains_little_message(const std::string& files, double explained, const std::string& rows) {
-  return files + ": the physical model explains only " + format_number(100 * std::max(0.0, explained)) +
+inline std::string explains_little_message(const std::string& files, const std::string& model, double explained,
+                                           const std::string& rows) {
+  return files + ": the " + model + " explains only " + format_number(100 * std::max(0.0, explained)) +
          " % of the input's variation about its mean on the " + rows +
          " (an offset alone explains 0 %); check that --input and --position name the right columns, that the model suits "
          "the axis and that the log excites it";

@@ -181,7 +181,8 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   // missing effect's.
   const double explained = explained_variance(d.input, VectorX<double>(d.input - rep.residual_before));
   if (explained < kExplainsLittle)
-    std::fprintf(stderr, "pgnn discover: warning: %s\n", explains_little_message(o.data.file, explained, "record").c_str());
+    std::fprintf(stderr, "pgnn discover: warning: %s\n",
+                 explains_little_message(o.data.file, "physical model", explained, "record").c_str());
 
   // JSON report (the schema, plus details).
   json::Value j = json::Value::object();

@@ -182,6 +182,13 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
   }
   r["plots"] = files;
   json::write_file(o.report, r);
+  // A model that explains almost nothing of this log's input: the wrong column, another unit or
+  // another axis than it was fitted on. Said even with --quiet.
+  if (d.has_input() && r.at("residual").at("explained_variance").as_number() < kExplainsLittle)
+    std::fprintf(
+        stderr, "pgnn eval: warning: %s\n",
+        explains_little_message(d.options.file, "model as written", r.at("residual").at("explained_variance").as_number(), "log")
+            .c_str());
   if (!o.quiet) {
     std::string s = "pgnn eval: " + ff.method + " model " + o.model_file + " on " + std::to_string(d.size()) + " samples of " +
                     d.options.file;

@@ -682,7 +682,7 @@ int fit_summary(const FitOptions& o, const FitData& fd, const FitResult<Base>& R
   const double explained = r.at("physical_fit").at("residual").at("explained_variance").as_number();
   if (explained < kExplainsLittle)
     std::fprintf(stderr, "pgnn fit: warning: %s\n",
-                 explains_little_message(detail::files_of(fd), explained,
+                 explains_little_message(detail::files_of(fd), "physical model", explained,
                                          r.at("norms_on").as_string() == "test" ? "test samples" : "training samples")
                      .c_str());
   // The guard speaks even with --quiet: a model file without the network asked for is news.
