@@ -8,10 +8,7 @@
 //   const PhysicalFit<double> fit = starting_fit(model, m, u, z0, opt);
 //   const InputSignCheck<double> c = check_input_sign(model, m, u, fit, z0, opt);
 //   if (c.reversed) ...  // c.energy_ratio = rss(-u) / rss(u)
-#include <limits>
-
-#include "../error.hpp"
-#include "starting_fit.hpp"
+#include "other_reading.hpp"
 
 namespace pgnn {
 
@@ -31,15 +28,9 @@ InputSignCheck<typename Base::Scalar> check_input_sign(const AugmentedModel<Base
                                                        const VectorX<typename Base::Scalar>& zeta0,
                                                        const PhysicalFitOptions<typename Base::Scalar>& opt = {}) {
   using S = typename Base::Scalar;
+  const auto r = detail::fit_other_reading(model, m, VectorX<S>(-u), fit, zeta0, opt);
   InputSignCheck<S> c;
-  c.rss = fit.rss;
-  try {
-    c.rss_reversed = starting_fit(model, m, VectorX<S>(-u), zeta0, opt).rss;
-  } catch (const Error&) {
-    // -u does not even identify the model: no sign to suggest.
-    c.rss_reversed = std::numeric_limits<S>::infinity();
-  }
-  c.energy_ratio = c.rss > S(0) ? double(c.rss_reversed / c.rss) : 1.0;
+  c.rss = r.rss, c.rss_reversed = r.rss_other, c.energy_ratio = r.energy_ratio;
   c.reversed = c.energy_ratio <= InputSignCheck<S>::kReversedRatio;
   return c;
 }

@@ -14,10 +14,8 @@
 //   const PositionUnitCheck<double> c = check_position_unit(model, m, u, fit, z0, opt);
 //   if (c.degrees) ...  // c.energy_ratio = rss(m * pi / 180) / rss(m)
 #include <cmath>
-#include <limits>
 
-#include "../error.hpp"
-#include "starting_fit.hpp"
+#include "other_reading.hpp"
 
 namespace pgnn {
 
@@ -42,8 +40,6 @@ PositionUnitCheck<typename Base::Scalar> check_position_unit(const AugmentedMode
                                                              const VectorX<typename Base::Scalar>& zeta0,
                                                              const PhysicalFitOptions<typename Base::Scalar>& opt = {}) {
   using S = typename Base::Scalar;
-  PositionUnitCheck<S> c;
-  c.rss = fit.rss;
   const S k = S(M_PI / 180.0);
   auto scaled = [k](Motion<S> x) {
     x.q *= k, x.qd *= k, x.qdd *= k;
@@ -51,13 +47,9 @@ PositionUnitCheck<typename Base::Scalar> check_position_unit(const AugmentedMode
   };
   PhysicalFitOptions<S> od = opt;
   if (od.observation) od.observation.full = scaled(od.observation.full);  // parallel decimation: its full-rate motion too
-  try {
-    c.rss_degrees = starting_fit(model, scaled(m), u, zeta0, od).rss;
-  } catch (const Error&) {
-    // Read as degrees the motion does not even identify the model: no unit to suggest.
-    c.rss_degrees = std::numeric_limits<S>::infinity();
-  }
-  c.energy_ratio = c.rss > S(0) ? double(c.rss_degrees / c.rss) : 1.0;
+  const auto r = detail::fit_other_reading(model, scaled(m), u, fit, zeta0, od);
+  PositionUnitCheck<S> c;
+  c.rss = r.rss, c.rss_degrees = r.rss_other, c.energy_ratio = r.energy_ratio;
   using C = PositionUnitCheck<S>;
   c.range = m.size() > 0 ? double(m.q.maxCoeff() - m.q.minCoeff()) : 0.0;
   c.degrees = c.energy_ratio <= C::kDegreesRatio || (c.range > C::kTurns * 2 * M_PI && c.energy_ratio <= C::kTurnsRatio);
