@@ -74,7 +74,7 @@ Record preprocess(std::vector<double> q, std::vector<double> u, double dt, doubl
 Record load(const std::string& path, const std::string& qcol, const std::string& ucol, const std::string& tcol, double gain,
             double fc, int decimate, long edge, double* Ts = nullptr) {
   const csv::Table t = csv::read_file(path);
-  const double dt = csv::check_uniform_time(t.column(tcol), path, tcol);
+  const double dt = csv::check_uniform_time(t.column(tcol), path, tcol, 0.01, t.header_line);
   if (Ts) *Ts = dt * decimate;
   std::vector<double> u = t.column(ucol);
   for (double& x : u) x *= gain;

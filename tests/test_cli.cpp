@@ -703,6 +703,17 @@ TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give th
   const double M = fit("s.csv", {}).first;
   CHECK(std::abs(M - 20) < 0.5);
   CHECK(fit("semi.csv", {}).first == M);
+  // numpy.savetxt(..., header="t,q,u") writes "# t,q,u"; comment lines above it are skipped, and
+  // line numbers in errors count them.
+  write(dir / "np.csv", "# rig 3, 1 kHz\n# " + csv);
+  CHECK(fit("np.csv", {}).first == M);
+  std::string backwards = "# rig 3\n" + csv;
+  const std::size_t row3 = backwards.find('\n', backwards.find('\n', backwards.find('\n', backwards.find('\n') + 1) + 1) + 1);
+  backwards.replace(row3 + 1, backwards.find(',', row3) - row3 - 1, "-1");  // data row 3, file line 5
+  write(dir / "back.csv", backwards);
+  const Run back = run(dir, {"fit", "--data", dir / "back.csv", "--out", dir / "back.json", "--method", "physical"});
+  CHECK(back.exit_code != 0);
+  CHECK(back.err.find("time goes backwards at data row 3 (line 5)") != std::string::npos);
   const auto scaled = fit("ms.csv", {"--time-unit", "ms"});
   CHECK(std::abs(scaled.first - M) <= 1e-6 * M);
   CHECK(scaled.second.find("slow for a motion log") == std::string::npos);

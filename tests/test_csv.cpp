@@ -83,6 +83,31 @@ TEST_CASE("csv takes the header's separator, and names a decimal comma", "[csv]"
   CHECK_THAT(read_error("t;u\n1;2\n", comma), Contains("log.csv:2:1: column 't;u': expected a number, got '1;2'"));
 }
 
+TEST_CASE("csv skips comment lines before the header; numpy.savetxt's '# names' header is read", "[csv]") {
+  const std::vector<double> t_expected{1.0, 3.0}, u_expected{2.0, 4.0};
+  for (const std::string text : {"# rig 3, axis 1\n# rate 1 kHz\nt,u\n1,2\n3,4\n", "# t,u\n1,2\n3,4\n",
+                                 "# logged 2026\n#t;u\n1;2\n3;4\n", "  # note\r\nt\tu\r\n1\t2\r\n3\t4\r\n"}) {
+    INFO(text);
+    const auto t = csv::read(text, "log.csv");
+    CHECK(t.names == std::vector<std::string>{"t", "u"});
+    CHECK(t.column("t") == t_expected);
+    CHECK(t.column("u") == u_expected);
+  }
+  // Line numbers in errors count the comment lines, and Table::header_line says where the names are.
+  CHECK(csv::read("# a\n# b\nt,u\n1,2\n", "log.csv").header_line == 3);
+  CHECK(csv::read("# a\n# t,u\n1,2\n", "log.csv").header_line == 2);
+  CHECK(csv::read("t,u\n1,2\n", "log.csv").header_line == 1);
+  CHECK_THAT(read_error("# a\n# b\nt,u\n1,2\n3,x\n"), Contains("log.csv:5:2: column 'u': expected a number, got 'x'"));
+  CHECK_THAT(read_error("# t,u\n1,2\n3\n"), Contains("log.csv:3: expected 2 fields (t, u), got 1"));
+  CHECK_THAT(read_error("# a\n\nt,u\n1,2\n"), Contains("log.csv:2: expected a header line with column names, got an empty line"));
+  CHECK_THAT(read_error("# only a comment\n#\n"), Contains("log.csv: only comment lines (starting with '#')"));
+  CHECK_THAT(read_error("# a\nt,u\n"), Contains("log.csv: no data rows (only the header line)"));
+  // A '#' after the header is not a comment: the log must not silently lose rows.
+  CHECK_THAT(read_error("t,u\n1,2\n# pause\n3,4\n"), Contains("log.csv:3:1: column 't': expected a number"));
+  // check_uniform_time's line numbers follow the header line.
+  CHECK_THAT(error_of([] { csv::check_uniform_time({0, 1, 1}, "log.csv", "t", 0.01, 3); }), Contains("data row 3 (line 6)"));
+}
+
 TEST_CASE("csv structural errors name file and line", "[csv]") {
   CHECK_THAT(read_error(""), Contains("log.csv: empty file (expected a header line with column names)"));
   CHECK_THAT(read_error("\xEF\xBB\xBF\r\n\n  \n"), Contains("log.csv: empty file"));

@@ -139,6 +139,9 @@ TEST_CASE("time grid: jitter, dropped and doubled samples are repaired and repor
     t[7] = 0.0055;
     const std::string e1 = error_of([&] { make_time_grid(t, "b.csv", "t"); });
     CHECK(contains(e1, "b.csv: column 't': time goes backwards at data row 8 (line 9): t = 0.0055 s after 0.006 s"));
+    // Comment lines above the header move every line number (csv::Table::header_line).
+    const std::string e1c = error_of([&] { make_time_grid(t, "b.csv", "t", {}, 4); });
+    CHECK(contains(e1c, "time goes backwards at data row 8 (line 12)"));
     t = steps_of(1e-3, 20);
     for (std::size_t i = 10; i < 20; ++i) t[i] += 0.01;
     const std::string e2 = error_of([&] { make_time_grid(t, "b.csv", "t"); });

@@ -183,8 +183,8 @@ inline const std::vector<double>& column(const csv::Table& t, const std::string&
   if (!t.has(name)) {
     std::string list;
     for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
-    throw Error(t.source + ": line 1: no " + role + " column '" + name + "' (the header has: " + list + "); name it with " +
-                option + " NAME");
+    throw Error(t.source + ": line " + std::to_string(t.header_line) + ": no " + role + " column '" + name +
+                "' (the header has: " + list + "); name it with " + option + " NAME");
   }
   return t.column(name);
 }
@@ -200,6 +200,7 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
   if (rows) *rows = t.rows();
   preprocess::RawRecord raw;
   raw.source = file;
+  raw.header_line = t.header_line;
   raw.time_column = o.time_column;
   raw.position_column = o.features == "reference" ? o.reference_column : o.position_column;
   raw.input_column = o.input_column;
@@ -211,8 +212,8 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
     if (!t.has(o.time_column)) {
       std::string list;
       for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
-      throw Error(file + ": line 1: no time column '" + o.time_column + "' (the header has: " + list +
-                  "); name it with --time NAME, or give the sample time with --dt SECONDS");
+      throw Error(file + ": line " + std::to_string(t.header_line) + ": no time column '" + o.time_column +
+                  "' (the header has: " + list + "); name it with --time NAME, or give the sample time with --dt SECONDS");
     }
     raw.time = t.column(o.time_column);
   }

@@ -1,7 +1,9 @@
 #pragma once
 // Reader for numeric CSV logs (one header line of column names, then rows of numbers). Strict on
 // purpose: identification data must not silently contain NaN, garbage or shifted columns, so every
-// problem is an error naming the file, line, field and column.
+// problem is an error naming the file, line, field and column. Lines starting with '#' before the
+// header are comments (loggers write their settings there); where the first line after them is
+// already a row of numbers, the last comment is the header (numpy.savetxt writes "# t,q,u").
 #include <pgnn/detail/text.hpp>
 #include <pgnn/error.hpp>
 #include <pgnn/io/atomic_file.hpp>
@@ -27,6 +29,7 @@ struct Table {
   std::vector<std::string> names;
   std::vector<std::vector<double>> columns;  // columns[i] belongs to names[i]
   std::string source;
+  std::size_t header_line = 1;  // 1-based file line of the column names; data row i is on line header_line + 1 + i
 
   std::size_t rows() const { return columns.empty() ? 0 : columns.front().size(); }
   bool has(const std::string& name) const { return std::find(names.begin(), names.end(), name) != names.end(); }
@@ -75,6 +78,27 @@ std::size_t for_each_field(std::string_view line, char separator, F&& f) {
   }
 }
 
+// Lines starting with '#' (after spaces or tabs) at the top of the file.
+inline std::size_t leading_comments(const std::vector<std::string_view>& lines) {
+  std::size_t n = 0;
+  for (; n < lines.size(); ++n) {
+    const std::size_t first = lines[n].find_first_not_of(" \t");
+    if (first == std::string_view::npos || lines[n][first] != '#') break;
+  }
+  return n;
+}
+
+// Every field parses as a number: a data row, not a header.
+inline bool numeric_row(std::string_view line, char separator) {
+  bool numeric = true;
+  for_each_field(line, separator, [&](std::string_view field, std::size_t) {
+    double x = 0.0;
+    if (!field.empty() && field.front() == '+') field.remove_prefix(1);
+    if (field.empty() || pgnn::detail::parse_decimal(field, x) == pgnn::detail::NumberStatus::invalid) numeric = false;
+  });
+  return numeric;
+}
+
 inline std::string name_list(const std::vector<std::string>& names) {
   std::string list;
   for (std::size_t i = 0; i < names.size() && i < 10; ++i) list += (i ? ", " : "") + pgnn::detail::escape_text(names[i]);
@@ -97,8 +121,7 @@ inline char detect_separator(std::string_view header) {
 // Parses CSV text; `source` (usually the file name) starts every error message.
 inline Table read(std::string_view text, const std::string& source, const Options& options = {}) {
   if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 BOM from spreadsheet tools
-  const char sep = options.separator == 0 ? detect_separator(text) : options.separator;
-  if (sep != ',' && sep != ';' && sep != '\t') {
+  if (options.separator != 0 && options.separator != ',' && options.separator != ';' && options.separator != '\t') {
     throw Error(source + ": csv::Options::separator must be ',', ';', a tab or 0 (the header's)");
   }
   if (!(options.max_abs > 0.0)) throw Error(source + ": csv::Options::max_abs must be positive");
@@ -113,47 +136,58 @@ inline Table read(std::string_view text, const std::string& source, const Option
     lines.push_back(line);
     pos = end + 1;
   }
+  const std::size_t comments = detail::leading_comments(lines);
+  const char sep = options.separator != 0 ? options.separator : comments < lines.size() ? detect_separator(lines[comments]) : ',';
   // Blank lines are only allowed at the end: a blank line inside usually means concatenated or
-  // truncated logs, and forbidding them keeps "file line = data row + 1" (see check_uniform_time).
-  while (!lines.empty() && detail::blank(lines.back(), sep)) lines.pop_back();
+  // truncated logs, and forbidding them keeps "file line = header line + 1 + data row".
+  while (lines.size() > comments && detail::blank(lines.back(), sep)) lines.pop_back();
   if (lines.empty()) throw Error(source + ": empty file (expected a header line with column names)");
-  for (std::size_t i = 0; i < lines.size(); ++i) {
+  if (comments == lines.size()) {
+    throw Error(source + ": only comment lines (starting with '#'), expected a header line with column names");
+  }
+  std::size_t header = comments;  // index of the header line
+  if (comments > 0 && detail::numeric_row(lines[comments], sep)) {
+    --header;  // numpy.savetxt's "# name,name": the last comment names the columns
+    lines[header] = detail::trim(detail::trim(lines[header], sep).substr(1), sep);
+  }
+  for (std::size_t i = header; i < lines.size(); ++i) {
     if (detail::blank(lines[i], sep)) {
       throw Error(source + ":" + std::to_string(i + 1) +
-                  (i == 0 ? ": expected a header line with column names, got an empty line"
-                          : ": expected a row of numbers, got an empty line"));
+                  (i == header ? ": expected a header line with column names, got an empty line"
+                               : ": expected a row of numbers, got an empty line"));
     }
   }
 
   Table table;
   table.source = source;
+  table.header_line = header + 1;
   const auto where = [&](std::size_t line, std::size_t field) {
     return source + ":" + std::to_string(line) + ":" + std::to_string(field + 1) + ": ";
   };
-  detail::for_each_field(lines[0], sep, [&](std::string_view name, std::size_t i) {
+  detail::for_each_field(lines[header], sep, [&](std::string_view name, std::size_t i) {
     if (!name.empty() && name.front() == '"') {
       if (name.size() < 2 || name.back() != '"') {
-        throw Error(where(1, i) + "expected a closing '\"' in column name " + detail::excerpt(name));
+        throw Error(where(table.header_line, i) + "expected a closing '\"' in column name " + detail::excerpt(name));
       }
       name = name.substr(1, name.size() - 2);
       if (name.find('"') != std::string_view::npos) {
-        throw Error(where(1, i) + "expected a column name without '\"' inside, got " + detail::excerpt(name));
+        throw Error(where(table.header_line, i) + "expected a column name without '\"' inside, got " + detail::excerpt(name));
       }
     }
-    if (name.empty()) throw Error(where(1, i) + "empty column name (column " + std::to_string(i + 1) + ")");
+    if (name.empty()) throw Error(where(table.header_line, i) + "empty column name (column " + std::to_string(i + 1) + ")");
     const auto dup = std::find(table.names.begin(), table.names.end(), name);
     if (dup != table.names.end()) {
-      throw Error(where(1, i) + "duplicated column name " + detail::excerpt(name) + " (also column " +
+      throw Error(where(table.header_line, i) + "duplicated column name " + detail::excerpt(name) + " (also column " +
                   std::to_string(dup - table.names.begin() + 1) + ")");
     }
     table.names.emplace_back(name);
   });
-  if (lines.size() == 1) throw Error(source + ": no data rows (only the header line)");
+  if (lines.size() == header + 1) throw Error(source + ": no data rows (only the header line)");
 
   const std::size_t n_cols = table.names.size();
   table.columns.assign(n_cols, {});
-  for (auto& c : table.columns) c.reserve(lines.size() - 1);
-  for (std::size_t li = 1; li < lines.size(); ++li) {
+  for (auto& c : table.columns) c.reserve(lines.size() - header - 1);
+  for (std::size_t li = header + 1; li < lines.size(); ++li) {
     const std::size_t line_no = li + 1;
     const std::size_t got = detail::for_each_field(lines[li], sep, [&](std::string_view field, std::size_t i) {
       if (i >= n_cols) return;  // reported below with the count
@@ -197,12 +231,14 @@ inline Table read_file(const std::string& path, const Options& options = {}) {
 }
 
 // Checks that `t` increases strictly with a uniform step (each step within rel_tol of the median
-// step) and returns the median step. Errors name the 1-based data row and its file line, which is
-// row + 1 for tables from csv::read (one header line, no blank lines).
+// step) and returns the median step. Errors name the 1-based data row and its file line,
+// header_line + 1 + row for tables from csv::read (Table::header_line; no blank lines).
 inline double check_uniform_time(const std::vector<double>& t, const std::string& source, const std::string& column,
-                                 double rel_tol = 0.01) {
+                                 double rel_tol = 0.01, std::size_t header_line = 1) {
   const std::string prefix = source + ": column " + detail::excerpt(column) + ": ";
-  const auto row = [](std::size_t i) { return "data row " + std::to_string(i + 1) + " (line " + std::to_string(i + 2) + ")"; };
+  const auto row = [header_line](std::size_t i) {
+    return "data row " + std::to_string(i + 1) + " (line " + std::to_string(header_line + 1 + i) + ")";
+  };
   if (!(rel_tol >= 0.0)) throw Error(prefix + "check_uniform_time: rel_tol must be >= 0");
   if (t.size() < 2) {
     throw Error(prefix + "expected at least 2 samples to determine the sample time, got " + std::to_string(t.size()));

@@ -57,6 +57,7 @@ RecordOptions record_options_from_json(const json::Value& j);
 // The columns of one record; time empty when the sample time is given (RecordOptions::dt).
 struct RawRecord {
   std::string source = "record";  // file name, for messages
+  std::size_t header_line = 1;    // file line of the column names (csv::Table::header_line), for messages
   std::string time_column = "t", position_column = "q", input_column = "u";
   std::vector<double> time, position, input;  // input may be empty
 };
@@ -152,7 +153,7 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     if (raw.time.size() != q.size())
       throw Error(src + ": the time column '" + raw.time_column + "' has " + std::to_string(raw.time.size()) +
                   " values, the position column " + std::to_string(q.size()));
-    const TimeGrid g = make_time_grid(time_in_seconds(raw, o), src, raw.time_column, o.time);
+    const TimeGrid g = make_time_grid(time_in_seconds(raw, o), src, raw.time_column, o.time, raw.header_line);
     r.time_report = g.report;
     r.sample_time = g.report.sample_time;
     time = g.time;

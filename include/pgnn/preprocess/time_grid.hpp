@@ -61,8 +61,9 @@ inline std::string fmt(double v, const char* f = "%.9g") {
   return b;
 }
 
-inline std::string at_row(std::size_t row) {
-  return "data row " + std::to_string(row + 1) + " (line " + std::to_string(row + 2) + ")";
+// header_line: the file line of the column names (data row i is on line header_line + 1 + i).
+inline std::string at_row(std::size_t row, std::size_t header_line) {
+  return "data row " + std::to_string(row + 1) + " (line " + std::to_string(header_line + 1 + row) + ")";
 }
 
 }  // namespace detail
@@ -83,9 +84,10 @@ inline std::string TimeGridReport::summary() const {
   return s;
 }
 
-// source and column name the log in errors ("file.csv", "t").
+// source and column name the log in errors ("file.csv", "t"); header_line is the file line of its
+// column names (csv::Table::header_line), for the line numbers in errors.
 inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& source, const std::string& column,
-                               const TimeGridOptions& o = {}) {
+                               const TimeGridOptions& o = {}, std::size_t header_line = 1) {
   const std::string col = " column '" + column + "': ";
   if (!(o.on_grid_tolerance >= 0) || o.max_gap_samples < 1)
     throw Error("make_time_grid: on_grid_tolerance must be >= 0 and max_gap_samples >= 1");
@@ -96,10 +98,11 @@ inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& 
   steps.reserve(n - 1);
   for (std::size_t i = 0; i < n; ++i) {
     if (!std::isfinite(t[i]))
-      throw Error(source + ":" + col + "expected a finite time at " + detail::at_row(i) + ", got " + detail::fmt(t[i]));
+      throw Error(source + ":" + col + "expected a finite time at " + detail::at_row(i, header_line) + ", got " +
+                  detail::fmt(t[i]));
     if (i == 0) continue;
     if (t[i] < t[i - 1])
-      throw Error(source + ":" + col + "time goes backwards at " + detail::at_row(i) + ": t = " + detail::fmt(t[i]) +
+      throw Error(source + ":" + col + "time goes backwards at " + detail::at_row(i, header_line) + ": t = " + detail::fmt(t[i]) +
                   " s after " + detail::fmt(t[i - 1]) + " s (cannot be repaired; split the log there)");
     if (t[i] > t[i - 1]) steps.push_back(t[i] - t[i - 1]);
   }
@@ -119,8 +122,9 @@ inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& 
     const double m = std::round((t[i] - t[i - 1]) / med);
     if (m > double(o.max_gap_samples))
       throw Error(source + ":" + col + "a gap of " + detail::fmt(t[i] - t[i - 1]) + " s (" + detail::fmt(m, "%.0f") +
-                  " sample times of " + detail::fmt(med) + " s) before " + detail::at_row(i) + ", t = " + detail::fmt(t[i]) +
-                  " s; at most " + std::to_string(o.max_gap_samples) + " are filled by interpolation (split the log there)");
+                  " sample times of " + detail::fmt(med) + " s) before " + detail::at_row(i, header_line) +
+                  ", t = " + detail::fmt(t[i]) + " s; at most " + std::to_string(o.max_gap_samples) +
+                  " are filled by interpolation (split the log there)");
     k[i] = k[i - 1] + long(m);
     if (m == 0) {
       if (r.doubled++ == 0) r.first_doubled_row = i;
