@@ -227,9 +227,10 @@ std::string real_records(const std::string& emps) {
 struct Scenario {
   SyntheticRecord rec;
   std::vector<int> fixed;
-  std::vector<std::string> expect;   // the exact set of names expected
-  std::vector<EffectKind> left_out;  // library gap: kinds removed from the candidate set
-  std::string gap_variable;          // library gap: the variable the residual depends on (q*qdd: h(q) qdd)
+  std::vector<std::string> expect;               // the exact set of names expected
+  std::vector<EffectKind> left_out;              // library gap: kinds removed from the candidate set
+  std::string gap_variable;                      // library gap: the variable the residual depends on (q*qdd: h(q) qdd)
+  SimulationError<LinearAxisModeld> simulation;  // closed loop with the loop known: the simulation view
 };
 
 struct FamilyResult {
@@ -299,7 +300,9 @@ void measured_position(Scenario& sc, const std::vector<double>& q_meas, const Ve
 // residual's noise is larger than the disturbance: the hidden effects are sized against the noise
 // of the log itself (the true model's residual on the same log without them), like every other
 // family's.
-void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEffect> h) {
+// With known_loop, the scenario carries the simulation view of that loop (discover's veto of an
+// addition that makes the simulated position worse), as `pgnn discover --controller` gives it.
+void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEffect> h, bool known_loop) {
   const Motion<double> ref = multisine_motion(so);
   VectorX<double> uff(ref.size());
   for (Index k = 0; k < ref.size(); ++k)
@@ -310,6 +313,7 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
   spec.kd = 2 * 0.7 * so.M * w;
   spec.tf = 1 / (2 * 3.14159265358979323846 * 50);
   spec.on = sim::DerivativeOn::velocity;
+  std::vector<double> q_logged;  // the encoder's position of the last run
   auto run = [&](const std::vector<HiddenEffect>& hidden) {
     AugmentedModel<LinearAxisModeld> plant;
     std::vector<double> z = {so.M, so.Fv, so.Fc, so.offset};  // [base | amplitudes]: no nonlinear base parameters
@@ -332,7 +336,8 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
     const auto sim = simulate_model_loop(plant, zeta, ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
     Scenario out;
     out.fixed = sc.fixed;
-    measured_position(out, quantised(sim.q, kFineQuantum), logged, so.Ts);
+    q_logged = quantised(sim.q, kFineQuantum);
+    measured_position(out, q_logged, logged, so.Ts);
     return out;
   };
   if (!h.empty()) {
@@ -346,6 +351,20 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
   }
   const Scenario s = run(h);
   sc.rec = s.rec;
+  if (known_loop) {
+    // The loop as `discover --controller` describes it: the PID and the nominal feedforward, driven
+    // by the reference; its simulated position against the logged (encoder) one.
+    const std::vector<double> qm = q_logged;
+    const double Ts = so.Ts;
+    sc.simulation = [ref, uff, spec, Ts, qm](const AugmentedModel<LinearAxisModeld>& md, const VectorX<double>& z) {
+      const LoopController<double> pid = position_controller_loop(spec, ref, Ts, uff);
+      const LoopController<double> loop = [&](Index k, double q) { return pid(k, kFineQuantum * std::round(q / kFineQuantum)); };
+      const auto sim = simulate_model_loop(md, z, ref.size(), Ts, ref.q(0), ref.qd(0), loop, 4);
+      double e = 0;
+      for (Index k = 0; k < sim.q.size(); ++k) e += std::pow(sim.q(k) - qm[std::size_t(k)], 2);
+      return std::sqrt(e / double(sim.q.size()));
+    };
+  }
 }
 
 // The hidden-effect menu: 0-6 the first evaluation's kinds, 7-10 the kinds added since.
@@ -364,7 +383,7 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
   };
   if (family == "200 Hz") rate(0.005, quick ? 15.0 : 20.0);
   if (family == "1 kHz" || family == "measured position, 1 kHz" || family == "null, measured position" ||
-      family == "closed loop, 1 kHz" || family == "null, closed loop")
+      family.rfind("closed loop", 0) == 0 || family.rfind("null, closed loop", 0) == 0)
     rate(0.001, quick ? 15.0 : 20.0);
   if (family == "5 kHz") rate(0.0002, quick ? 8.0 : 15.0);
   auto motion = [&]() { return multisine_motion(so); };
@@ -449,7 +468,7 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
       sc.expect.push_back("cubic_stiffness");
     }
   };
-  if (family == "null" || family == "null, measured position" || family == "null, closed loop") {
+  if (family == "null" || family == "null, measured position" || family.rfind("null, closed loop", 0) == 0) {
     if (family == "null") {
       so.samples = 2000;
       so.Ts = 0.015;
@@ -469,7 +488,7 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
   } else if (family == "hardening spring") {
     add_component(13, 3.0);
   } else if (family == "200 Hz" || family == "1 kHz" || family == "5 kHz" || family == "measured position, 1 kHz" ||
-             family == "closed loop, 1 kHz") {
+             family.rfind("closed loop, 1 kHz", 0) == 0) {
     // The time shift is left out here: at 3 noise std its shift is more samples at high rates than
     // a logging shift can be (time_shift's plausibility rule), and a plant has no time shift.
     add_component(int(rng.below(kAllKinds - 1)), 3.0);
@@ -505,8 +524,8 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
     add_term(with_rms(position_bump(m, qb, w), 3.0 * so.noise_std));
     sc.gap_variable = "q";
   }
-  if (family.rfind("closed loop", 0) == 0 || family == "null, closed loop") {
-    closed_loop(sc, so, h);
+  if (family.rfind("closed loop", 0) == 0 || family.rfind("null, closed loop", 0) == 0) {
+    closed_loop(sc, so, h, family.find("known loop") != std::string::npos);
     return sc;
   }
   sc.rec = make_synthetic(so, h);
@@ -532,7 +551,7 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
     for (EffectKind k : sc.left_out)
       opt.candidates.kinds.erase(std::find(opt.candidates.kinds.begin(), opt.candidates.kinds.end(), k));
     const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), sc.rec.m, sc.rec.u,
-                              interleaved_split(sc.rec.m.size()), opt);
+                              interleaved_split(sc.rec.m.size()), opt, sc.simulation);
     std::vector<std::string> got;
     for (const auto& e : rep.effects) got.push_back(e.name);
     std::vector<std::string> a = got, b = sc.expect;
@@ -596,6 +615,7 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
                                              "null, smooth friction",
                                              "null, measured position",
                                              "null, closed loop",
+                                             "null, closed loop, known loop",
                                              "single",
                                              "single, new kinds",
                                              "tanh Coulomb",
@@ -606,6 +626,7 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
                                              "5 kHz",
                                              "measured position, 1 kHz",
                                              "closed loop, 1 kHz",
+                                             "closed loop, 1 kHz, known loop",
                                              "two effects",
                                              "two effects, shape variants",
                                              "three effects, shape variants",
