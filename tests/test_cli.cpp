@@ -890,6 +890,34 @@ TEST_CASE("pgnn CLI: a physical model that explains almost nothing of the input 
   }
 }
 
+TEST_CASE("pgnn CLI: a constant input column is refused by fit and discover, and nothing is written", "[cli][reliability]") {
+  // A drive that was off, or the wrong column: M = Fv = Fc = 0 and the offset the constant would be
+  // written as a model.
+  if (!binary_present()) return;
+  TempDir dir;
+  const std::string csv = synthetic_log(3000);
+  std::string flat = "t,q,u\n";
+  for (std::size_t a = csv.find('\n') + 1; a < csv.size();) {
+    const std::size_t c2 = csv.find(',', csv.find(',', a) + 1), e = csv.find('\n', a);
+    flat += csv.substr(a, c2 + 1 - a) + "1.5\n";
+    a = e + 1;
+  }
+  write(dir / "flat.csv", flat);
+  Run r = run(dir, {"fit", "--data", dir / "flat.csv", "--method", "physical", "--out", dir / "m.json"});
+  CHECK(r.exit_code != 0);
+  CHECK(r.err.find("flat.csv: input column 'u' is constant (1.5 on all 3000 rows): there is nothing to fit") !=
+        std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "m.json"));
+  CHECK_FALSE(fs::exists(dir / "m.report.json"));
+  r = run(dir, {"discover", "--data", dir / "flat.csv", "--report", dir / "d.json"});
+  CHECK(r.exit_code != 0);
+  CHECK(r.err.find("input column 'u' is constant") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "d.json"));
+  // The same log with its input is fitted.
+  write(dir / "log.csv", csv);
+  CHECK(run(dir, {"fit", "--data", dir / "log.csv", "--method", "physical", "--out", dir / "m.json", "--quiet"}).exit_code == 0);
+}
+
 TEST_CASE("pgnn CLI: an angle logged in degrees is named, not fitted silently as radians", "[cli][reliability]") {
   // A pendulum's angle in degrees read as radians: the gravity term turns 57 times too fast and the
   // fit explains little, with no error. fit and discover say that the position looks like degrees;

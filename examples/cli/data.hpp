@@ -29,7 +29,9 @@
 #include <pgnn/preprocess/record.hpp>
 #include <pgnn/types.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -208,6 +210,19 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
                                            : detail::column(t, o.position_column, "--position", "position");
   const bool want_input = o.input_required || o.input_explicit || t.has(o.input_column);
   if (want_input) raw.input = detail::column(t, o.input_column, "--input", "input");
+  // A constant input under a moving axis (a drive that was off, or the wrong column) leaves nothing
+  // to fit: every parameter but the offset would come out 0 and the file would look like a model.
+  // Without motion either, the identifiability report says more.
+  const auto constant = [](const std::vector<double>& x) {
+    return std::all_of(x.begin(), x.end(), [&](double v) { return v == x.front(); });
+  };
+  if (o.input_required && !raw.input.empty() && constant(raw.input) && !constant(raw.position)) {
+    char v[32];
+    std::snprintf(v, sizeof v, "%.9g", raw.input.front());
+    throw Error(file + ": input column '" + o.input_column + "' is constant (" + v + " on all " +
+                std::to_string(raw.input.size()) +
+                " rows): there is nothing to fit; check that --input names the logged force, torque or voltage");
+  }
   if (o.dt <= 0) {
     if (!t.has(o.time_column)) {
       std::string list;
