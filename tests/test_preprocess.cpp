@@ -202,6 +202,47 @@ TEST_CASE("a time column in ms: time_scale gives the record in seconds; unscaled
   }
 }
 
+TEST_CASE("an angle logged modulo a turn is unwrapped and said so; other motion is left as it is", "[preprocess]") {
+  // A rotary axis turning several times, logged in [-pi, pi) and in [0, 2 pi): the derivatives are
+  // those of the continuous angle, and q is it shifted by whole turns.
+  const double turn = 2 * M_PI, Ts = 1e-3;
+  RawRecord cont;
+  cont.source = "rot.csv";
+  cont.position_column = "q";
+  for (int k = 0; k < 4000; ++k) {
+    const double t = k * Ts;
+    cont.time.push_back(t);
+    cont.position.push_back(2.0 + 9.0 * std::sin(0.8 * t) + 0.3 * std::sin(7.0 * t));  // +-9 rad: about three turns
+  }
+  RecordOptions o;
+  o.cutoff_hz = 40;
+  o.edge_samples = 100;
+  const PreparedRecord ref = prepare_record(cont, o);
+  CHECK(ref.warnings.empty());
+  for (const double low : {-M_PI, 0.0}) {
+    RawRecord wrapped = cont;
+    for (double& q : wrapped.position) q = low + std::fmod(std::fmod(q - low, turn) + turn, turn);
+    const PreparedRecord r = prepare_record(wrapped, o);
+    REQUIRE(r.size() == ref.size());
+    CHECK((r.motion.qd - ref.motion.qd).cwiseAbs().maxCoeff() < 1e-9);
+    CHECK((r.motion.qdd - ref.motion.qdd).cwiseAbs().maxCoeff() < 1e-6);
+    const double shift = r.motion.q(0) - ref.motion.q(0);
+    CHECK(std::abs(shift / turn - std::round(shift / turn)) < 1e-9);
+    CHECK((r.motion.q.array() - ref.motion.q.array() - shift).abs().maxCoeff() < 1e-9);
+    REQUIRE(r.warnings.size() == 1);
+    CHECK(contains(r.warnings[0], "rot.csv: position column 'q':"));
+    CHECK(contains(r.warnings[0], "jump(s) of a full turn between two samples"));
+    CHECK(contains(r.warnings[0], "logged modulo a turn, and is unwrapped"));
+  }
+  // A step of a full turn is motion where the axis moves that fast anyway (steps of a quarter turn).
+  RawRecord fast = cont;
+  for (std::size_t k = 0; k < fast.position.size(); ++k) fast.position[k] = 1.6 * double(k);
+  fast.position[2000] += turn;
+  o.cutoff_hz = 0;
+  o.filter_order = 0;
+  CHECK(prepare_record(fast, o).warnings.empty());
+}
+
 TEST_CASE("the default cut-off and edges fit a slow, coarse roll-axis log (fs/10 and 50 edges did not)", "[preprocess][cutoff]") {
   const RollLog L = slow_roll_log(11);
   RecordOptions o;  // defaults: cut-off from the noise floor, edges by settling time

@@ -87,6 +87,38 @@ struct PreparedRecord {
 
 namespace detail {
 
+// An angle logged modulo a turn (an encoder read as [-pi, pi) or [0, 2 pi)) jumps by a full turn
+// between two samples. No axis moves a turn in one sample while its other steps are far smaller,
+// so such a jump is unwrapped: the later samples shift by the turns. Returns the jumps found and
+// the first one's sample.
+struct Unwrapped {
+  std::size_t jumps = 0, first = 0;
+};
+inline Unwrapped unwrap_turns(std::vector<double>& q) {
+  constexpr double turn = 6.283185307179586;
+  Unwrapped w;
+  if (q.size() < 3) return w;
+  std::vector<double> a(q.size() - 1);
+  for (std::size_t i = 1; i < q.size(); ++i) a[i - 1] = std::abs(q[i] - q[i - 1]);
+  const std::size_t k99 = std::size_t(0.99 * double(a.size() - 1));
+  std::nth_element(a.begin(), a.begin() + std::ptrdiff_t(k99), a.end());
+  const double tol = std::max(10 * a[k99], 1e-3 * turn);  // what the motion's own steps can be
+  if (tol >= turn / 4) return w;                          // too fast to tell a jump from motion
+  double shift = 0;
+  double prev = q[0];
+  for (std::size_t i = 1; i < q.size(); ++i) {
+    const double d = q[i] - prev;
+    prev = q[i];
+    const double turns = std::round(d / turn);
+    if (turns != 0 && std::abs(d) >= turn / 2 && std::abs(d - turns * turn) <= tol) {
+      if (w.jumps++ == 0) w.first = i;
+      shift -= turns * turn;
+    }
+    q[i] += shift;
+  }
+  return w;
+}
+
 inline VectorX<double> pick(const std::vector<double>& x, std::size_t begin, std::size_t end, std::size_t step) {
   VectorX<double> v(Index(end > begin ? (end - begin + step - 1) / step : 0));
   for (Index k = 0; k < v.size(); ++k) v(k) = x[begin + std::size_t(k) * step];
@@ -139,11 +171,18 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
   const bool idim = o.preset == "idim-ls";
   PreparedRecord r;
   r.options = o;
-  // 1. Time.
   std::vector<double> q = raw.position, u = raw.input;
   if (!u.empty() && u.size() != q.size())
     throw Error(src + ": the input column '" + raw.input_column + "' has " + std::to_string(u.size()) +
                 " values, the position column " + std::to_string(q.size()));
+  // 0. The position in the model's unit, and an angle logged modulo a turn unwrapped on the logged
+  // rows (interpolating onto the time grid first would put a sample inside the jump).
+  for (double& x : q) x *= o.position_scale;
+  if (const detail::Unwrapped w = detail::unwrap_turns(q); w.jumps > 0)
+    r.warnings.push_back(src + ": position column '" + raw.position_column + "': " + std::to_string(w.jumps) +
+                         " jump(s) of a full turn between two samples (the first at data row " + std::to_string(w.first + 1) +
+                         "): the angle was logged modulo a turn, and is unwrapped");
+  // 1. Time.
   std::vector<double> time;
   if (o.dt > 0) {
     r.sample_time = o.dt;
@@ -172,7 +211,6 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
   const std::size_t n = q.size();
   if (n < 4) throw Error(src + ": too few samples: " + std::to_string(n) + " data rows, expected at least 4");
   // 2. Scaling.
-  for (double& x : q) x *= o.position_scale;
   for (double& x : u) x *= o.input_scale;
   // 3. Derivative filter.
   signal::SosFilter flt;
