@@ -354,9 +354,8 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
   if (known_loop) {
     // The loop as `discover --controller` describes it: the PID and the nominal feedforward, driven
     // by the reference; its simulated position against the logged (encoder) one.
-    const std::vector<double> qm = q_logged;
-    const double Ts = so.Ts;
-    sc.simulation = [ref, uff, spec, Ts, qm](const AugmentedModel<LinearAxisModeld>& md, const VectorX<double>& z) {
+    sc.simulation = [ref, uff, spec, Ts = so.Ts, qm = q_logged](const AugmentedModel<LinearAxisModeld>& md,
+                                                                const VectorX<double>& z) {
       const LoopController<double> pid = position_controller_loop(spec, ref, Ts, uff);
       const LoopController<double> loop = [&](Index k, double q) { return pid(k, kFineQuantum * std::round(q / kFineQuantum)); };
       const auto sim = simulate_model_loop(md, z, ref.size(), Ts, ref.q(0), ref.qd(0), loop, 4);

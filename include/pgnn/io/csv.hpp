@@ -88,13 +88,19 @@ inline std::size_t leading_comments(const std::vector<std::string_view>& lines) 
   return n;
 }
 
+// A field's number without a leading '+' ("+3" is 3; "+-3" stays invalid).
+inline std::string_view unsigned_plus(std::string_view field) {
+  if (field.size() > 1 && field[0] == '+' && field[1] != '-') field.remove_prefix(1);
+  return field;
+}
+
 // Every field parses as a number: a data row, not a header.
 inline bool numeric_row(std::string_view line, char separator) {
   bool numeric = true;
   for_each_field(line, separator, [&](std::string_view field, std::size_t) {
     double x = 0.0;
-    if (!field.empty() && field.front() == '+') field.remove_prefix(1);
-    if (field.empty() || pgnn::detail::parse_decimal(field, x) == pgnn::detail::NumberStatus::invalid) numeric = false;
+    if (field.empty() || pgnn::detail::parse_decimal(unsigned_plus(field), x) == pgnn::detail::NumberStatus::invalid)
+      numeric = false;
   });
   return numeric;
 }
@@ -193,8 +199,7 @@ inline Table read(std::string_view text, const std::string& source, const Option
       if (i >= n_cols) return;  // reported below with the count
       const std::string prefix = where(line_no, i) + "column " + detail::excerpt(table.names[i]) + ": ";
       if (field.empty()) throw Error(prefix + "expected a number, got an empty field");
-      std::string_view digits = field;
-      if (digits.size() > 1 && digits[0] == '+' && digits[1] != '-') digits.remove_prefix(1);
+      const std::string_view digits = detail::unsigned_plus(field);
       double x = 0.0;
       const pgnn::detail::NumberStatus r = pgnn::detail::parse_decimal(digits, x);  // underflow reads as +-0
       if (r == pgnn::detail::NumberStatus::overflow) {

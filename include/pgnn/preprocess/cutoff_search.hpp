@@ -322,9 +322,7 @@ std::string check_derivative_noise(const AugmentedModel<Base>& model, const Vect
                                    const RecordOptions& o, const PhysicalFitOptions<double>& fo = {}) {
   const PreparedRecord r = prepare_record(raw, o);
   if (!r.has_input() || !(r.cutoff_hz > 0) || raw.position.size() < 64 || r.size() < 2) return {};
-  std::vector<double> q = raw.position;
-  for (double& x : q) x *= o.position_scale;
-  detail::unwrap_turns(q);  // as prepare_record does
+  const std::vector<double> q = detail::model_position(raw, o);
   const double fs = 1 / r.sample_time;
   const CutoffChoice floor_rule = choose_cutoff(q, fs);
   const double density = 2 * floor_rule.noise_variance / fs;

@@ -119,6 +119,16 @@ inline Unwrapped unwrap_turns(std::vector<double>& q) {
   return w;
 }
 
+// The logged position in the model's unit (position_scale), unwrapped where it was logged modulo
+// a turn: the samples every step of prepare_record starts from.
+inline std::vector<double> model_position(const RawRecord& raw, const RecordOptions& o, Unwrapped* w = nullptr) {
+  std::vector<double> q = raw.position;
+  for (double& x : q) x *= o.position_scale;
+  const Unwrapped found = unwrap_turns(q);
+  if (w) *w = found;
+  return q;
+}
+
 inline VectorX<double> pick(const std::vector<double>& x, std::size_t begin, std::size_t end, std::size_t step) {
   VectorX<double> v(Index(end > begin ? (end - begin + step - 1) / step : 0));
   for (Index k = 0; k < v.size(); ++k) v(k) = x[begin + std::size_t(k) * step];
@@ -171,14 +181,15 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
   const bool idim = o.preset == "idim-ls";
   PreparedRecord r;
   r.options = o;
-  std::vector<double> q = raw.position, u = raw.input;
-  if (!u.empty() && u.size() != q.size())
+  std::vector<double> u = raw.input;
+  if (!u.empty() && u.size() != raw.position.size())
     throw Error(src + ": the input column '" + raw.input_column + "' has " + std::to_string(u.size()) +
-                " values, the position column " + std::to_string(q.size()));
+                " values, the position column " + std::to_string(raw.position.size()));
   // 0. The position in the model's unit, and an angle logged modulo a turn unwrapped on the logged
   // rows (interpolating onto the time grid first would put a sample inside the jump).
-  for (double& x : q) x *= o.position_scale;
-  if (const detail::Unwrapped w = detail::unwrap_turns(q); w.jumps > 0)
+  detail::Unwrapped w;
+  std::vector<double> q = detail::model_position(raw, o, &w);
+  if (w.jumps > 0)
     r.warnings.push_back(src + ": position column '" + raw.position_column + "': " + std::to_string(w.jumps) +
                          " jump(s) of a full turn between two samples (the first at data row " + std::to_string(w.first + 1) +
                          "): the angle was logged modulo a turn, and is unwrapped");
