@@ -707,6 +707,26 @@ TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give th
   // line numbers in errors count them.
   write(dir / "np.csv", "# rig 3, 1 kHz\n# " + csv);
   CHECK(fit("np.csv", {}).first == M);
+  // The layouts loggers write: whitespace-separated, a decimal comma with ';', a separator ending
+  // every line, and a text column no option names.
+  std::string spaces, decimal_comma = semicolon, trailing, text;
+  for (const char c : csv) spaces += c == ',' ? std::string("   ") : std::string(1, c);
+  std::replace(decimal_comma.begin(), decimal_comma.end(), '.', ',');
+  for (std::size_t a = 0; a < csv.size();) {
+    const std::size_t e = csv.find('\n', a);
+    trailing += csv.substr(a, e - a) + ",\n";
+    text += csv.substr(a, e - a) + (a == 0 ? ",state\n" : ",run\n");
+    a = e + 1;
+  }
+  write(dir / "spaces.csv", spaces);
+  write(dir / "comma.csv", decimal_comma);
+  write(dir / "trailing.csv", trailing);
+  write(dir / "text.csv", text);
+  for (const char* log : {"spaces.csv", "comma.csv", "trailing.csv", "text.csv"}) CHECK(fit(log, {}).first == M);
+  const Run state = run(dir, {"fit", "--data", dir / "text.csv", "--input", "state", "--out", dir / "state.json"});
+  CHECK(state.exit_code != 0);
+  CHECK(state.err.find("text.csv:2:4: column 'state': expected a number, got 'run'") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "state.json"));
   std::string backwards = "# rig 3\n" + csv;
   const std::size_t row3 = backwards.find('\n', backwards.find('\n', backwards.find('\n', backwards.find('\n') + 1) + 1) + 1);
   backwards.replace(row3 + 1, backwards.find(',', row3) - row3 - 1, "-1");  // data row 3, file line 5

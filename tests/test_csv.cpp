@@ -20,8 +20,13 @@ using pgnn_test::error_of;
 
 namespace {
 
+// The error of reading `text` and taking every column (a column's bad field is an error when the
+// column is used).
 std::string read_error(const std::string& text, const csv::Options& options = {}) {
-  return error_of([&] { csv::read(text, "log.csv", options); });
+  return error_of([&] {
+    const csv::Table t = csv::read(text, "log.csv", options);
+    for (const auto& name : t.names) t.column(name);
+  });
 }
 
 }  // namespace
@@ -65,7 +70,7 @@ TEST_CASE("csv tolerates CRLF, BOM, missing or extra trailing newlines, whitespa
   CHECK(csv::read("x\n1\n", "one.csv").rows() == 1);
 }
 
-TEST_CASE("csv takes the header's separator, and names a decimal comma", "[csv]") {
+TEST_CASE("csv takes the header's separator, and reads a decimal comma where the separator is not ','", "[csv]") {
   const std::vector<double> expected{1.0, 3.0};
   CHECK(csv::read("t;u\n1;2\n3;4\n", "log.csv").column("t") == expected);
   CHECK(csv::read("\xEF\xBB\xBFt;u\r\n1;2\r\n3;4\r\n", "log.csv").column("u") == std::vector<double>{2.0, 4.0});
@@ -74,9 +79,12 @@ TEST_CASE("csv takes the header's separator, and names a decimal comma", "[csv]"
   const auto quoted = csv::read("\"a;b\",c\n1,2\n", "log.csv");
   CHECK(quoted.names == std::vector<std::string>{"a;b", "c"});
   CHECK(csv::read("x\n1\n2\n", "one.csv").rows() == 2);
-  CHECK_THAT(read_error("t;q\n0;0,5\n"),
-             Contains("log.csv:2:2: column 'q': expected a number, got '0,5' (a decimal comma: numbers need a decimal point)"));
-  CHECK_THAT(read_error("t;q\n0;1,2,3\n"), !Contains("decimal comma"));
+  // Spreadsheets in locales with a decimal comma separate with ';'.
+  CHECK(csv::read("t;q\n0;0,5\n1;-1,25e-1\n", "log.csv").column("q") == std::vector<double>{0.5, -0.125});
+  CHECK(csv::read("t\tq\n0\t0,5\n", "log.csv").column("q") == std::vector<double>{0.5});
+  CHECK(csv::read("t q\n0 0,5\n", "log.csv").column("q") == std::vector<double>{0.5});
+  CHECK_THAT(read_error("t;q\n0;1,2,3\n"), Contains("log.csv:2:2: column 'q': expected a number, got '1,2,3'"));
+  CHECK_THAT(read_error("t;q\n0;1.234,5\n"), Contains("expected a number, got '1.234,5'"));
   // An explicit separator is used as given.
   csv::Options comma;
   comma.separator = ',';
@@ -103,9 +111,61 @@ TEST_CASE("csv skips comment lines before the header; numpy.savetxt's '# names' 
   CHECK_THAT(read_error("# only a comment\n#\n"), Contains("log.csv: only comment lines (starting with '#')"));
   CHECK_THAT(read_error("# a\nt,u\n"), Contains("log.csv: no data rows (only the header line)"));
   // A '#' after the header is not a comment: the log must not silently lose rows.
-  CHECK_THAT(read_error("t,u\n1,2\n# pause\n3,4\n"), Contains("log.csv:3:1: column 't': expected a number"));
+  CHECK_THAT(read_error("t,u\n1,2\n# pause\n3,4\n"), Contains("log.csv:3: expected 2 fields (t, u), got 1"));
+  CHECK_THAT(read_error("t,u\n1,2\n# a,b\n3,4\n"), Contains("log.csv:3:1: column 't': expected a number, got '# a'"));
   // check_uniform_time's line numbers follow the header line.
   CHECK_THAT(error_of([] { csv::check_uniform_time({0, 1, 1}, "log.csv", "t", 0.01, 3); }), Contains("data row 3 (line 6)"));
+}
+
+TEST_CASE("csv reads whitespace-separated logs, a separator ending every line, and a log with text columns", "[csv]") {
+  const std::vector<double> t_expected{1.0, 3.0}, u_expected{2.0, 4.0};
+  // Runs of spaces (MATLAB's save -ascii, gnuplot data, numpy.savetxt's default with "# t u").
+  for (const std::string text :
+       {"t u\n1 2\n3 4\n", "  t    u\n   1.0e+00   2.0e+00\n   3   4  \n", "# t u\n1 2\n3 4\n", "t u\r\n1 \t2\r\n3 4\r\n"}) {
+    INFO(text);
+    const auto t = csv::read(text, "log.csv");
+    CHECK(t.names == std::vector<std::string>{"t", "u"});
+    CHECK(t.column("t") == t_expected);
+    CHECK(t.column("u") == u_expected);
+  }
+  CHECK_THAT(read_error("t u\n1 2\n3 4 5\n"), Contains("log.csv:3: expected 2 fields (t, u), got 3"));
+  // A header of one name with a space and no separator stays one column.
+  CHECK(csv::read("motor torque\n1\n2\n", "log.csv").names == std::vector<std::string>{"motor torque"});
+  csv::Options spaces;
+  spaces.separator = ' ';
+  CHECK(csv::read("t u\n1 2\n3 4\n", "log.csv", spaces).column("u") == u_expected);
+
+  // A separator at the end of every line names no column.
+  for (const std::string text : {"t,u,\n1,2,\n3,4,\n", "t;u;\r\n1;2;\r\n3;4\r\n", "t,u, \n1,2 ,\n3,4,\n"}) {
+    INFO(text);
+    const auto t = csv::read(text, "log.csv");
+    CHECK(t.names == std::vector<std::string>{"t", "u"});
+    CHECK(t.column("u") == u_expected);
+  }
+  CHECK_THAT(read_error("t,u,\n1,2,\n3,4,5\n"),
+             Contains("log.csv:1:3: empty column name (column 3), and line 3 has a value under it"));
+  CHECK_THAT(read_error("t,u\n1,2,\n"), Contains("log.csv:2: expected 2 fields (t, u), got 3"));
+
+  // A column that is not all numbers is an error only where it is used, at its first bad field.
+  const auto t = csv::read("t,state,u,stamp\n1,run,2,10:00:01\n3,hold,4,10:00:02\n", "log.csv");
+  CHECK(t.rows() == 2);
+  CHECK(t.column("t") == t_expected);
+  CHECK(t.column("u") == u_expected);
+  CHECK_THAT(error_of([&] { t.column("state"); }), Contains("log.csv:2:2: column 'state': expected a number, got 'run'"));
+  CHECK_THAT(error_of([&] { t.column("stamp"); }), Contains("log.csv:2:4: column 'stamp': expected a number, got '10:00:01'"));
+  CHECK(t.errors[0].empty());
+  CHECK_FALSE(t.errors[1].empty());
+  const auto late = csv::read("t,u\n1,2\n3,nan\n5,x\n", "log.csv");
+  CHECK_THAT(error_of([&] { late.column("u"); }), Contains("log.csv:3:2: column 'u': expected a finite number, got 'nan'"));
+  // The field count is checked on every row, used columns or not.
+  CHECK_THAT(read_error("t,state,u\n1,run,2\n3,4\n"), Contains("log.csv:3: expected 3 fields (t, state, u), got 2"));
+
+  // A last line cut short (no final newline) says so.
+  CHECK_THAT(read_error("t,q,u\n1,2,3\n4,5"),
+             Contains("log.csv:3: expected 3 fields (t, q, u), got 2 (the last line, and the file "
+                      "does not end with a newline: a log cut short"));
+  CHECK_THAT(read_error("t,q,u\n1,2,3\n4,5,-"), Contains("log.csv:3:3: column 'u': expected a number, got '-' (the last line"));
+  CHECK_THAT(read_error("t,q,u\n1,2,3\n4,5\n"), !Contains("cut short"));
 }
 
 TEST_CASE("csv structural errors name file and line", "[csv]") {
@@ -126,8 +186,8 @@ TEST_CASE("csv structural errors name file and line", "[csv]") {
   CHECK_THAT(read_error("t,u\n0,1\n0,1,2\n"), Contains("log.csv:3: expected 2 fields (t, u), got 3"));
   CHECK_THAT(read_error("t,u\r\n0,1\r\n0\r\n"), Contains("log.csv:3: expected 2 fields (t, u), got 1"));
   csv::Options bad;
-  bad.separator = ' ';
-  CHECK_THAT(read_error("t u\n1 2\n", bad), Contains("separator must be"));
+  bad.separator = 'x';
+  CHECK_THAT(read_error("txu\n1x2\n", bad), Contains("separator must be"));
   bad = {};
   bad.max_abs = 0.0;
   CHECK_THAT(read_error("t\n1\n", bad), Contains("max_abs must be positive"));
@@ -175,7 +235,8 @@ TEST_CASE("csv files", "[csv]") {
   pgnn_test::TempDir dir("csv");
   const std::string path = (dir.path / "log.csv").string();
   std::ofstream(path, std::ios::binary) << "t,u\r\n0,1\r\n0.5,2\r\nx,3\r\n";
-  CHECK_THAT(error_of([&] { csv::read_file(path); }), Contains(path + ":4:1: column 't': expected a number, got 'x'"));
+  CHECK_THAT(error_of([&] { csv::read_file(path).column("t"); }),
+             Contains(path + ":4:1: column 't': expected a number, got 'x'"));
   std::ofstream(path, std::ios::binary) << "t,u\n0,1\n0.5,2\n";
   CHECK(csv::read_file(path).source == path);
   CHECK(csv::read_file(path).column("u") == std::vector<double>{1.0, 2.0});

@@ -10,15 +10,15 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
-  // The first byte picks the options, the rest is the file: ',' ';' or a tab selects that
-  // separator with default limits; any other byte a separator (0: the header's) and max_abs = 1e6.
+  // The first byte picks the options, the rest is the file: ',' ';' a tab or a space selects that
+  // separator with default limits; any other byte a separator (0: detected) and max_abs = 1e6.
   pgnn::csv::Options options;
   const char first = static_cast<char>(data[0]);
-  if (first == ',' || first == ';' || first == '\t') {
+  if (first == ',' || first == ';' || first == '\t' || first == ' ') {
     options.separator = first;
   } else {
-    const char separators[] = {0, ',', ';', '\t'};
-    options.separator = separators[data[0] % 4];
+    const char separators[] = {0, ',', ';', '\t', ' '};
+    options.separator = separators[data[0] % 5];
     options.max_abs = 1e6;
   }
   const std::string_view text(reinterpret_cast<const char*>(data + 1), size - 1);
@@ -28,10 +28,23 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   } catch (const pgnn::Error&) {
     return 0;
   }
-  if (table.names.empty() || table.columns.size() != table.names.size() || table.rows() == 0) std::abort();
+  if (table.names.empty() || table.columns.size() != table.names.size() || table.errors.size() != table.names.size() ||
+      table.rows() == 0)
+    std::abort();
   for (std::size_t i = 0; i < table.columns.size(); ++i) {
+    if (table.names[i].empty()) std::abort();
+    if (!table.errors[i].empty()) {  // a column that is not all numbers: empty, and column() throws its error
+      if (!table.columns[i].empty()) std::abort();
+      try {
+        table.column(table.names[i]);
+        std::abort();
+      } catch (const pgnn::Error& e) {
+        if (table.errors[i] != e.what()) std::abort();
+      }
+      continue;
+    }
     if (table.columns[i].size() != table.rows()) std::abort();
-    if (table.names[i].empty() || &table.column(table.names[i]) != &table.columns[i]) std::abort();
+    if (&table.column(table.names[i]) != &table.columns[i]) std::abort();
     for (double x : table.columns[i]) {
       if (!std::isfinite(x) || std::fabs(x) > options.max_abs) std::abort();
     }

@@ -1,9 +1,11 @@
 #pragma once
 // Reader for numeric CSV logs (one header line of column names, then rows of numbers). Strict on
 // purpose: identification data must not silently contain NaN, garbage or shifted columns, so every
-// problem is an error naming the file, line, field and column. Lines starting with '#' before the
-// header are comments (loggers write their settings there); where the first line after them is
-// already a row of numbers, the last comment is the header (numpy.savetxt writes "# t,q,u").
+// problem is an error naming the file, line, field and column. A column that is not all numbers
+// (a logger's state or date column) is an error only when it is used: Table::column throws its
+// first bad field. Lines starting with '#' before the header are comments (loggers write their
+// settings there); where the first line after them is already a row of numbers, the last comment
+// is the header (numpy.savetxt writes "# t,q,u").
 #include <pgnn/detail/text.hpp>
 #include <pgnn/error.hpp>
 #include <pgnn/io/atomic_file.hpp>
@@ -20,19 +22,22 @@
 namespace pgnn::csv {
 
 struct Options {
-  char separator = 0;                        // ',', ';' or '\t'; 0: the header's (',', or ';' or a tab in a header without ',')
+  char separator = 0;                        // ',', ';', '\t' or ' ' (runs of spaces and tabs); 0: detect_separator
   double max_abs = 1e100;                    // larger magnitudes are treated as corrupt data
   std::size_t max_file_bytes = 1024u << 20;  // read_file limit (1 GiB)
 };
 
 struct Table {
   std::vector<std::string> names;
-  std::vector<std::vector<double>> columns;  // columns[i] belongs to names[i]
+  std::vector<std::vector<double>> columns;  // columns[i] belongs to names[i]; empty where errors[i] is set
+  std::vector<std::string> errors;           // errors[i]: column i's first field that is not a number, or ""
   std::string source;
   std::size_t header_line = 1;  // 1-based file line of the column names; data row i is on line header_line + 1 + i
+  std::size_t row_count = 0;
 
-  std::size_t rows() const { return columns.empty() ? 0 : columns.front().size(); }
+  std::size_t rows() const { return row_count; }
   bool has(const std::string& name) const { return std::find(names.begin(), names.end(), name) != names.end(); }
+  // The column's numbers; throws its first bad field (file:line:field) if it is not all numbers.
   const std::vector<double>& column(const std::string& name) const {
     const auto it = std::find(names.begin(), names.end(), name);
     if (it == names.end()) {
@@ -40,7 +45,9 @@ struct Table {
       for (const auto& n : names) list += (list.empty() ? "" : ", ") + pgnn::detail::escape_text(n);
       throw Error(source + ": no column " + pgnn::detail::quote_text(name) + " (columns are: " + list + ")");
     }
-    return columns[static_cast<std::size_t>(it - names.begin())];
+    const auto i = static_cast<std::size_t>(it - names.begin());
+    if (!errors[i].empty()) throw Error(errors[i]);
+    return columns[i];
   }
 };
 
@@ -57,6 +64,7 @@ inline std::string format_double(double x) {
 // Untrusted text in error messages: quoted, non-printable bytes escaped.
 inline std::string excerpt(std::string_view s) { return pgnn::detail::quote_text(s); }
 
+// Spaces around a field are not part of it; nor are tabs, unless the tab is the separator.
 inline std::string_view trim(std::string_view s, char separator) {
   const auto is_space = [&](char c) { return c == ' ' || (c == '\t' && separator != '\t'); };
   while (!s.empty() && is_space(s.front())) s.remove_prefix(1);
@@ -66,10 +74,20 @@ inline std::string_view trim(std::string_view s, char separator) {
 
 inline bool blank(std::string_view line, char separator) { return trim(line, separator).empty(); }
 
-// Calls f(field, index) for each separator-delimited field; returns the number of fields.
+// Calls f(field, index) for each separator-delimited field; returns the number of fields. The
+// separator ' ' is any run of spaces and tabs, as whitespace-separated logs are written.
 template <class F>
 std::size_t for_each_field(std::string_view line, char separator, F&& f) {
   std::size_t index = 0;
+  if (separator == ' ') {
+    line = trim(line, separator);
+    for (;;) {
+      const std::size_t end = line.find_first_of(" \t");
+      f(line.substr(0, end), index++);
+      if (end == std::string_view::npos) return index;
+      line.remove_prefix(line.find_first_not_of(" \t", end));
+    }
+  }
   for (;;) {
     const std::size_t end = line.find(separator);
     f(trim(line.substr(0, end), separator), index++);
@@ -94,13 +112,27 @@ inline std::string_view unsigned_plus(std::string_view field) {
   return field;
 }
 
+// A field's number. Where the separator is not ',', a decimal comma ("0,5", as spreadsheets write
+// in locales that separate with ';') reads as a decimal point; a field with two commas stays invalid.
+inline pgnn::detail::NumberStatus parse_field(std::string_view field, char separator, double& x) {
+  field = unsigned_plus(field);
+  const pgnn::detail::NumberStatus r = pgnn::detail::parse_decimal(field, x);
+  const std::size_t comma = field.find(',');
+  if (r != pgnn::detail::NumberStatus::invalid || separator == ',' || comma == std::string_view::npos ||
+      field.find_first_of(",.", comma + 1) != std::string_view::npos || field.find('.') != std::string_view::npos) {
+    return r;
+  }
+  std::string point(field);
+  point[comma] = '.';
+  return pgnn::detail::parse_decimal(point, x);
+}
+
 // Every field parses as a number: a data row, not a header.
 inline bool numeric_row(std::string_view line, char separator) {
   bool numeric = true;
   for_each_field(line, separator, [&](std::string_view field, std::size_t) {
     double x = 0.0;
-    if (field.empty() || pgnn::detail::parse_decimal(unsigned_plus(field), x) == pgnn::detail::NumberStatus::invalid)
-      numeric = false;
+    if (field.empty() || parse_field(field, separator, x) == pgnn::detail::NumberStatus::invalid) numeric = false;
   });
   return numeric;
 }
@@ -115,20 +147,28 @@ inline std::string name_list(const std::vector<std::string>& names) {
 }  // namespace detail
 
 // The separator of a header line: ',' if it has one, else ';' or a tab (spreadsheet exports in
-// locales with a decimal comma use ';'), else ',' (one column).
-inline char detect_separator(std::string_view header) {
+// locales with a decimal comma use ';'), else ' ' (runs of spaces) where the header and the first
+// row split into the same number (at least 2) of fields, as whitespace-separated logs do, else ','
+// (one column, whose name may hold spaces).
+inline char detect_separator(std::string_view header, std::string_view first_row = {}) {
   header = header.substr(0, header.find('\n'));
   if (header.find(',') != std::string_view::npos) return ',';
   if (header.find(';') != std::string_view::npos) return ';';
   if (header.find('\t') != std::string_view::npos) return '\t';
+  const auto count = [](std::string_view line) {
+    return detail::for_each_field(line, ' ', [](std::string_view, std::size_t) {});
+  };
+  const std::size_t n = count(header);
+  if (n >= 2 && count(first_row) == n) return ' ';
   return ',';
 }
 
 // Parses CSV text; `source` (usually the file name) starts every error message.
 inline Table read(std::string_view text, const std::string& source, const Options& options = {}) {
   if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 BOM from spreadsheet tools
-  if (options.separator != 0 && options.separator != ',' && options.separator != ';' && options.separator != '\t') {
-    throw Error(source + ": csv::Options::separator must be ',', ';', a tab or 0 (the header's)");
+  if (options.separator != 0 && options.separator != ',' && options.separator != ';' && options.separator != '\t' &&
+      options.separator != ' ') {
+    throw Error(source + ": csv::Options::separator must be ',', ';', a tab, ' ' (spaces) or 0 (detected)");
   }
   if (!(options.max_abs > 0.0)) throw Error(source + ": csv::Options::max_abs must be positive");
 
@@ -142,8 +182,10 @@ inline Table read(std::string_view text, const std::string& source, const Option
     lines.push_back(line);
     pos = end + 1;
   }
+  const bool ends_with_newline = !text.empty() && text.back() == '\n';
   const std::size_t comments = detail::leading_comments(lines);
-  const char sep = options.separator != 0 ? options.separator : comments < lines.size() ? detect_separator(lines[comments]) : ',';
+  const auto line_at = [&](std::size_t i) { return i < lines.size() ? lines[i] : std::string_view{}; };
+  const char sep = options.separator != 0 ? options.separator : detect_separator(line_at(comments), line_at(comments + 1));
   // Blank lines are only allowed at the end: a blank line inside usually means concatenated or
   // truncated logs, and forbidding them keeps "file line = header line + 1 + data row".
   while (lines.size() > comments && detail::blank(lines.back(), sep)) lines.pop_back();
@@ -170,7 +212,18 @@ inline Table read(std::string_view text, const std::string& source, const Option
   const auto where = [&](std::size_t line, std::size_t field) {
     return source + ":" + std::to_string(line) + ":" + std::to_string(field + 1) + ": ";
   };
-  detail::for_each_field(lines[header], sep, [&](std::string_view name, std::size_t i) {
+  // A separator at the end of every line (some loggers write one) ends the line; it names no column.
+  const auto ends_with_separator = [sep](std::string_view line) {
+    line = detail::trim(line, sep);
+    return sep != ' ' && !line.empty() && line.back() == sep;
+  };
+  const bool trailing_separator = ends_with_separator(lines[header]);
+  const auto without_trailing = [&](std::string_view line) {
+    line = detail::trim(line, sep);
+    if (trailing_separator && ends_with_separator(line)) line.remove_suffix(1);
+    return line;
+  };
+  detail::for_each_field(without_trailing(lines[header]), sep, [&](std::string_view name, std::size_t i) {
     if (!name.empty() && name.front() == '"') {
       if (name.size() < 2 || name.back() != '"') {
         throw Error(where(table.header_line, i) + "expected a closing '\"' in column name " + detail::excerpt(name));
@@ -192,41 +245,52 @@ inline Table read(std::string_view text, const std::string& source, const Option
 
   const std::size_t n_cols = table.names.size();
   table.columns.assign(n_cols, {});
+  table.errors.assign(n_cols, {});
   for (auto& c : table.columns) c.reserve(lines.size() - header - 1);
   for (std::size_t li = header + 1; li < lines.size(); ++li) {
     const std::size_t line_no = li + 1;
-    const std::size_t got = detail::for_each_field(lines[li], sep, [&](std::string_view field, std::size_t i) {
-      if (i >= n_cols) return;  // reported below with the count
-      const std::string prefix = where(line_no, i) + "column " + detail::excerpt(table.names[i]) + ": ";
-      if (field.empty()) throw Error(prefix + "expected a number, got an empty field");
-      const std::string_view digits = detail::unsigned_plus(field);
+    // The last line of a file without a final newline may be a log cut short while it was written.
+    const std::string cut_short = li + 1 == lines.size() && !ends_with_newline
+                                      ? " (the last line, and the file does not end with a newline: a log cut short while "
+                                        "it was written? delete that line)"
+                                      : "";
+    const std::size_t got = detail::for_each_field(without_trailing(lines[li]), sep, [&](std::string_view field, std::size_t i) {
+      if (i >= n_cols || !table.errors[i].empty()) return;  // the count is checked below; a column's first error is kept
       double x = 0.0;
-      const pgnn::detail::NumberStatus r = pgnn::detail::parse_decimal(digits, x);  // underflow reads as +-0
-      if (r == pgnn::detail::NumberStatus::overflow) {
-        throw Error(prefix + "expected a number of magnitude at most " + detail::format_double(options.max_abs) +
-                    " (csv::Options::max_abs), got " + detail::excerpt(field) + ", beyond the range of a double");
+      const pgnn::detail::NumberStatus r =
+          field.empty() ? pgnn::detail::NumberStatus::invalid : detail::parse_field(field, sep, x);  // underflow reads as +-0
+      if (r == pgnn::detail::NumberStatus::ok && std::isfinite(x) && std::fabs(x) <= options.max_abs) {
+        table.columns[i].push_back(x);
+        return;
       }
-      if (r != pgnn::detail::NumberStatus::ok) {
-        std::string point(digits);
-        std::replace(point.begin(), point.end(), ',', '.');
-        double y = 0.0;
-        const bool decimal_comma =
-            sep != ',' && point != digits && pgnn::detail::parse_decimal(point, y) == pgnn::detail::NumberStatus::ok;
-        throw Error(prefix + "expected a number, got " + detail::excerpt(field) +
-                    (decimal_comma ? " (a decimal comma: numbers need a decimal point)" : ""));
+      const std::string prefix = where(line_no, i) + "column " + detail::excerpt(table.names[i]) + ": ";
+      std::string error;
+      if (field.empty()) {
+        error = prefix + "expected a number, got an empty field";
+      } else if (r == pgnn::detail::NumberStatus::overflow) {
+        error = prefix + "expected a number of magnitude at most " + detail::format_double(options.max_abs) +
+                " (csv::Options::max_abs), got " + detail::excerpt(field) + ", beyond the range of a double";
+      } else if (r != pgnn::detail::NumberStatus::ok) {
+        error = prefix + "expected a number, got " + detail::excerpt(field);
+      } else if (!std::isfinite(x)) {
+        error = prefix + "expected a finite number, got " + detail::excerpt(field);
+      } else {
+        error = prefix + "expected a number within +-" + detail::format_double(options.max_abs) +
+                " (csv::Options::max_abs), got " + detail::excerpt(field);
       }
-      if (!std::isfinite(x)) throw Error(prefix + "expected a finite number, got " + detail::excerpt(field));
-      if (std::fabs(x) > options.max_abs) {
-        throw Error(prefix + "expected a number within +-" + detail::format_double(options.max_abs) +
-                    " (csv::Options::max_abs), got " + detail::excerpt(field));
-      }
-      table.columns[i].push_back(x);
+      table.errors[i] = error + cut_short;
+      table.columns[i] = {};
     });
+    if (trailing_separator && got == n_cols + 1) {
+      throw Error(where(table.header_line, n_cols) + "empty column name (column " + std::to_string(n_cols + 1) + "), and line " +
+                  std::to_string(line_no) + " has a value under it");
+    }
     if (got != n_cols) {
       throw Error(source + ":" + std::to_string(line_no) + ": expected " + std::to_string(n_cols) + " fields (" +
-                  detail::name_list(table.names) + "), got " + std::to_string(got));
+                  detail::name_list(table.names) + "), got " + std::to_string(got) + cut_short);
     }
   }
+  table.row_count = lines.size() - header - 1;
   return table;
 }
 
