@@ -4,6 +4,7 @@
 // fit saves a complete model and a report with "status": "interrupted".
 #include <catch2/catch.hpp>
 
+#include <pgnn/discovery/controller_view.hpp>
 #include <pgnn/io/json.hpp>
 #include <pgnn/io/model_file.hpp>
 #include <pgnn/models/linear_axis_model.hpp>
@@ -936,6 +937,56 @@ TEST_CASE("pgnn CLI: a constant input column is refused by fit and discover, and
   // The same log with its input is fitted.
   write(dir / "log.csv", csv);
   CHECK(run(dir, {"fit", "--data", dir / "log.csv", "--method", "physical", "--out", dir / "m.json", "--quiet"}).exit_code == 0);
+}
+
+TEST_CASE("pgnn CLI: discover --controller runs the loop in the model's unit; gains are per the log's unit", "[cli][records]") {
+  if (!binary_present()) return;
+  // A linear axis (M 2 kg, Fv 5 N s/m, Fc 3 N) under a PID, logged through a 1 um encoder: in m,
+  // and the same log in mm with the gains per mm.
+  using Model = pgnn::AugmentedModel<pgnn::LinearAxisModeld>;
+  const double Ts = 1e-3, res = 1e-6;
+  const pgnn::Index n = 4000;
+  pgnn::LinearAxisModeld base;
+  base.v_eps = 5e-3;
+  const Model axis(base);
+  pgnn::VectorX<double> z(4);
+  z << 2.0, 5.0, 3.0, 0.0;
+  pgnn::Motion<double> ref;
+  ref.q.resize(n);
+  ref.qd.resize(n);
+  ref.qdd = pgnn::VectorX<double>::Zero(n);
+  for (pgnn::Index k = 0; k < n; ++k) {
+    const double w = 2 * M_PI * 0.5, t = double(k) * Ts;
+    ref.q(k) = 0.1 * std::sin(w * t) + 0.02 * std::sin(7 * w * t);
+    ref.qd(k) = 0.1 * w * std::cos(w * t) + 0.14 * w * std::cos(7 * w * t);
+  }
+  const char* gains_m = "pid:kp=2000,kd=100,tf=0.002";
+  const auto loop = pgnn::discovery::position_controller_loop(pgnn::sim::parse_position_controller(gains_m), ref, Ts);
+  const auto log = pgnn::discovery::simulate_model_loop(
+      axis, z, n, Ts, 0.0, ref.qd(0), [&](pgnn::Index k, double q) { return loop(k, std::round(q / res) * res); }, 4);
+  TempDir dir;
+  for (const double unit : {1.0, 1e3}) {
+    std::string csv = "t,r,q,u\n";
+    char row[160];
+    for (pgnn::Index k = 0; k < n; ++k) {
+      std::snprintf(row, sizeof row, "%.9g,%.15g,%.15g,%.15g\n", double(k) * Ts, unit * ref.q(k),
+                    unit * std::round(log.q(k) / res) * res, log.force(k));
+      csv += row;
+    }
+    write(dir / (unit == 1 ? "m.csv" : "mm.csv"), csv);
+  }
+  const auto simulated = [&](const std::string& file, const char* unit, const char* gains) {
+    const Run r = run(dir, {"discover", "--data", dir / file, "--position-unit", unit, "--reference", "r", "--controller", gains,
+                            "--max-effects", "1", "--replicates", "19", "--report", dir / (file + ".json")});
+    INFO(file << ": " << r.err);
+    REQUIRE(r.exit_code == 0);
+    return pgnn::json::parse_file(dir / (file + ".json")).at("simulation_error_before").as_number();
+  };
+  const double in_m = simulated("m.csv", "m", gains_m), in_mm = simulated("mm.csv", "mm", "pid:kp=2,kd=0.1,tf=0.002");
+  INFO("simulated position error RMS before: m " << in_m << ", mm " << in_mm);
+  CHECK(in_m > 10 * res);  // the model without Coulomb friction misses the logged position
+  CHECK(in_m < 0.01);
+  CHECK(std::abs(in_mm - in_m) <= 1e-6 * in_m);
 }
 
 TEST_CASE("pgnn CLI: an angle logged in degrees is named, not fitted silently as radians", "[cli][reliability]") {

@@ -2,6 +2,7 @@
 // loops reproduced, the text form, and the simulation view of a hidden effect in closed loop.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -180,6 +181,28 @@ TEST_CASE("the loop adapter restarts at k = 0 and at record seams, and adds the 
   for (Index k = 0; k < 8; ++k) CHECK(loop(k, qm[k % 4]) == first[std::size_t(k)]);  // a second run too
   CHECK_THROWS_WITH(discovery::position_controller_loop(spec, two, 0.01, VectorX<double>(3)),
                     Catch::Contains("feedforward has 3 samples"));
+}
+
+TEST_CASE("with_position_scale: the same loop on positions in another unit gives the same output", "[controller]") {
+  // Gains per degree (or mm) on a log in degrees; the model runs in rad (or m).
+  for (const char* text : {"pid:kp=200,ki=30,kd=12,tf=0.002,on=error,umax=5", "pid:kp=200,ki=30,kd=12,tf=0,on=measurement",
+                           "pid:kp=600,kd=30,on=velocity", "cascade:kp=160,kv=85,ti=0.05,tf=0.001,umax=4"}) {
+    for (const double scale : {3.14159265358979323846 / 180, 1e-3}) {
+      INFO(text << " scale " << scale);
+      const PositionControllerSpec in_log = sim::parse_position_controller(text);
+      sim::PositionController<double> log_units(in_log, 1e-3), model_units(sim::with_position_scale(in_log, scale), 1e-3);
+      double worst = 0, largest = 0;
+      for (int k = 0; k < 400; ++k) {
+        const double t = 1e-3 * k, qr = 10 * std::sin(3 * t), qdr = 30 * std::cos(3 * t), qm = qr - 0.2 * std::sin(17 * t);
+        const double u = log_units.step(qr, qdr, qm, 0.1), v = model_units.step(qr * scale, qdr * scale, qm * scale, 0.1);
+        worst = std::max(worst, std::abs(u - v));
+        largest = std::max(largest, std::abs(u));
+      }
+      CHECK(largest > 0.5);
+      CHECK(worst <= 1e-9 * largest);
+    }
+  }
+  CHECK_THROWS_WITH(sim::with_position_scale({}, 0.0), Catch::Contains("scale must be finite and > 0"));
 }
 
 TEST_CASE("controller text form: round trip and errors that name the field", "[controller]") {

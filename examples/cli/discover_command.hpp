@@ -122,9 +122,15 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   discovery::SimulationError<Base> simerr;
   std::vector<double> qref, qmeas;
   if (o.controller != "none") {
+    // Positions in the model's unit (--position-unit), as the fit sees them; the gains are per the
+    // log's unit (docs/controller.md), so they are rescaled the other way.
     const csv::Table t = csv::read_file(o.data.file);
-    qref = t.column(o.data.reference_column);
-    qmeas = t.column(o.data.position_column);
+    const preprocess::RecordOptions ro = record_options(o.data);
+    preprocess::RawRecord column;
+    column.position = t.column(o.data.reference_column);
+    qref = preprocess::detail::model_position(column, ro);
+    column.position = t.column(o.data.position_column);
+    qmeas = preprocess::detail::model_position(column, ro);
     const double Ts = d.sample_time;
     auto rms_gap = [qmeas](const VectorX<double>& q) {
       double e = 0;
@@ -133,7 +139,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     };
     if (is_controller_spec(o.controller)) {
       // A described loop (docs/controller.md), driven by the logged reference.
-      const auto spec = sim::parse_position_controller(o.controller);
+      const auto spec = sim::with_position_scale(sim::parse_position_controller(o.controller), ro.position_scale);
       Motion<double> ref;
       ref.q = Eigen::Map<const VectorX<double>>(qref.data(), Index(qref.size()));
       const auto qd = signal::central_difference(qref, Ts);
@@ -146,8 +152,9 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       };
     } else {
       discovery::EmpsController c;
-      c.kp = o.kp;
-      c.kv = o.kv;
+      c.kp = o.kp;  // emps-parallel: [u/pos]; emps-cascade: [1/s]
+      c.kv = o.kv / ro.position_scale;
+      if (o.controller == "emps-parallel") c.kp /= ro.position_scale;
       c.gtau = o.data.input_scale;
       c.cascade = o.controller == "emps-cascade";
       simerr = [qref, qmeas, c, Ts, rms_gap](const Model& md, const VectorX<double>& z) {

@@ -115,6 +115,18 @@ private:
   bool primed_ = false;
 };
 
+// The same loop on positions multiplied by `scale` (a log in degrees or mm run on a model in rad
+// or m: scale = pi/180 or 1e-3): the gains per position unit are divided by it; the cascade's
+// position gain [1/s], the times and the limit are unchanged.
+inline PositionControllerSpec with_position_scale(PositionControllerSpec s, double scale) {
+  if (!(scale > 0) || !std::isfinite(scale)) PGNN_THROW("with_position_scale: scale must be finite and > 0");
+  if (s.form == ControllerForm::pid) s.kp /= scale;
+  s.ki /= scale;
+  s.kd /= scale;
+  s.kv /= scale;
+  return s;
+}
+
 namespace detail {
 
 // Shortest decimal that reads back to the same double.
