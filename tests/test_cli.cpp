@@ -738,8 +738,16 @@ TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give th
   const auto scaled = fit("ms.csv", {"--time-unit", "ms"});
   CHECK(std::abs(scaled.first - M) <= 1e-6 * M);
   CHECK(scaled.second.find("slow for a motion log") == std::string::npos);
-  // A position in mm: --position-unit mm gives the model in m.
+  // A position in mm: --position-unit mm gives the model in m; so does --position-scale 1e-3 (a
+  // factor per logged unit, as for encoder counts), and eval takes it from the model file.
   CHECK(std::abs(fit("mm.csv", {"--position-unit", "mm"}).first - M) <= 1e-6 * M);
+  CHECK(std::abs(fit("mm.csv", {"--position-scale", "1e-3"}).first - M) <= 1e-6 * M);
+  const Run counts = run(dir, {"eval", "--model", dir / "mm.csv.json", "--data", dir / "mm.csv", "--out", dir / "ffc.csv"});
+  INFO(counts.err);
+  REQUIRE(counts.exit_code == 0);
+  const pgnn::json::Value evc = pgnn::json::parse_file(dir / "ffc.report.json");
+  CHECK(contains(evc.at("preprocessing_source").at("from_model"), "--position-scale"));
+  CHECK(evc.at("residual").at("relative").as_number() < 0.2);
   // Read as seconds the sample time is 1 s: the mass comes out 10^6 x larger, and stderr says why.
   const auto unscaled = fit("ms.csv", {}, "0.03");
   CHECK(unscaled.first > 1e5 * M);

@@ -117,7 +117,8 @@ inline std::string position_unit_message(const std::string& files, const Positio
   return files + ": the position looks like degrees: it spans " + format_number(c.range) +
          " as logged, and the physical model fitted with it read as degrees (times pi/180) leaves " +
          format_number(100 * c.energy_ratio) +
-         " % of the residual energy of the fit as logged; if the log's angle is in degrees, add --position-unit deg";
+         " % of the residual energy of the fit as logged; if the log's angle is in degrees, add --position-unit deg (in "
+         "encoder counts: --position-scale with the angle per count)";
 }
 
 // The report's "position_unit" object.
@@ -148,6 +149,7 @@ inline std::string provenance_options(const std::string& command_line, const Loa
   pre["--input"] = o.input_column;
   pre["--reference"] = o.reference_column;
   pre["--position-unit"] = o.position_unit;
+  pre["--position-scale"] = o.position_factor;
   pre["--input-scale"] = o.input_scale;
   pre["--filter-order"] = o.filter_order;
   pre["--cutoff"] = d.cutoff_hz;
@@ -235,6 +237,7 @@ inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const 
   take("--reference", [&](const json::Value& v) { d.reference_column = v.as_string(); });
   take("--position-unit",
        [&](const json::Value& v) { d.position_unit = stored_choice(source, "--position-unit", v, kPositionUnits); });
+  take("--position-scale", [&](const json::Value& v) { d.position_factor = v.as_number(); });
   take("--input-scale", [&](const json::Value& v) { d.input_scale = v.as_number(); });
   take("--filter-order", [&](const json::Value& v) { d.filter_order = v.as_int(0, 8); });
   take("--cutoff", [&](const json::Value& v) { d.cutoff_hz = v.as_number(); });

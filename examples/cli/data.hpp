@@ -54,7 +54,8 @@ struct DataOptions {
   std::string input_column = "u";
   std::string reference_column;  // empty: none
   std::string position_unit = "rad";
-  std::string time_unit = "s";  // --time-unit: of the time column (--dt is in seconds)
+  double position_factor = 1.0;  // --position-scale: position column units per --position-unit (e.g. per encoder count)
+  std::string time_unit = "s";   // --time-unit: of the time column (--dt is in seconds)
   double input_scale = 1.0;
   std::string preset = "none";  // --preset none|idim-ls
   int filter_order = 4;         // 0: no filter
@@ -109,6 +110,10 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
   p.add_string("--reference", "NAME", &d.reference_column, "reference position column (optional)");
   p.add_choice("--position-unit", &d.position_unit, kPositionUnits,
                "unit of the position columns; deg is converted to rad, mm and um to m");
+  p.add_double("--position-scale", "K", &d.position_factor,
+               "constant factor on the position columns, to the unit of --position-unit, e.g. 6.283185307179586/4096 "
+               "for an encoder count of 4096 per turn in rad",
+               -1e12, 1e12);
   p.add_double("--input-scale", "K", &d.input_scale,
                "constant factor on the input, e.g. 35.15 N/V to turn the EMPS voltage into force", -1e12, 1e12);
   p.add_choice("--preset", &d.preset, {"none", "idim-ls"},
@@ -141,6 +146,7 @@ inline void finish_data_options(const ArgParser& p, DataOptions& d) {
   if (p.given("--cutoff") && d.filter_order == 0) p.bad("--cutoff", "has no effect with --filter-order 0 (no filter)");
   if (p.given("--time") && p.given("--dt")) p.bad("--dt", "replaces the time column; give --time or --dt, not both");
   if (d.input_scale == 0.0) p.bad("--input-scale", "expected a non-zero factor, got 0");
+  if (d.position_factor == 0.0) p.bad("--position-scale", "expected a non-zero factor, got 0");
   if (d.preset == "idim-ls" && d.filter_order == 0) p.bad("--preset", "idim-ls filters the position: --filter-order must be > 0");
   if (d.preset == "idim-ls" && !p.given("--decimate")) d.decimate = 10;
   d.input_explicit = p.given("--input");
@@ -169,7 +175,7 @@ inline preprocess::RecordOptions record_options(const DataOptions& o) {
   r.edge_samples = o.edge_samples;
   r.decimate = o.decimate;
   r.pick_every = o.pick_every;
-  r.position_scale = position_scale(o.position_unit);
+  r.position_scale = o.position_factor * position_scale(o.position_unit);
   r.input_scale = o.input_scale;
   r.time_scale = time_scale(o.time_unit);
   r.dt = o.dt;
@@ -300,6 +306,7 @@ inline json::Value LoadedData::describe() const {
   j["sample_time"] = sample_time;
   j["time_source"] = options.dt > 0 ? "--dt" : "column '" + options.time_column + "'";
   j["position_unit"] = options.position_unit;
+  j["position_scale"] = options.position_factor;
   j["time_unit"] = options.time_unit;
   j["features"] = features;
   j["position_column"] = position_column;
