@@ -199,7 +199,20 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
     expect_fit_error(bad, {}, {"log.csv:3:1: column 't': expected a number, got 'x"});
   }
   SECTION("NaN and Inf values") {
-    expect_fit_error("t,q,u\n0,nan,1\n", {}, {"log.csv:2:2: column 'q': expected a finite number, got 'nan'"});
+    // A NaN is a missing value: filled between logged rows, refused where it cannot be.
+    expect_fit_error("t,q,u\n0,nan,1\n0.001,1,1\n0.002,1,1\n", {},
+                     {"log.csv: position column 'q': missing value at data row 1 (line 2): a missing value "
+                      "in the first row cannot be interpolated"});
+    std::string run = good;
+    for (int row = 100; row < 106; ++row) {  // data rows 101-106: 6 in a row
+      std::size_t a = 0;
+      for (int l = 0; l <= row; ++l) a = run.find('\n', a) + 1;
+      const std::size_t c = run.find(',', a), c2 = run.find(',', c + 1);
+      run.replace(c + 1, c2 - c - 1, "NaN");
+    }
+    expect_fit_error(
+        run, {},
+        {"log.csv: position column 'q': 6 missing values in a row from data row 101 (line 102): more than the 4", "--max-gap"});
     expect_fit_error("t,q,u\n0,1,-inf\n", {}, {"log.csv:2:3: column 'u': expected a finite number, got '-inf'"});
   }
   SECTION("wrong number of fields") {
@@ -724,6 +737,24 @@ TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give th
   write(dir / "trailing.csv", trailing);
   write(dir / "text.csv", text);
   for (const char* log : {"spaces.csv", "comma.csv", "trailing.csv", "text.csv"}) CHECK(fit(log, {}).first == M);
+  // Missing values (empty, NaN, NA) between logged rows are filled, and the log's last row with one
+  // is dropped, with a warning.
+  std::string gaps;
+  std::size_t line = 0;
+  for (std::size_t a = 0; a < csv.size(); ++line) {
+    const std::size_t e = csv.find('\n', a), c = csv.find(',', a), c2 = csv.find(',', c + 1);
+    std::string row = csv.substr(a, e + 1 - a);
+    if (line == 1500 || line == 1501) row = csv.substr(a, c + 1 - a) + "NaN" + csv.substr(c2, e + 1 - c2);
+    if (line == 2000) row = csv.substr(a, c2 + 1 - a) + "NA\n";
+    if (e + 1 == csv.size()) row = csv.substr(a, c2 + 1 - a) + "\n";
+    gaps += row;
+    a = e + 1;
+  }
+  write(dir / "gaps.csv", gaps);
+  const auto filled = fit("gaps.csv", {});
+  CHECK(std::abs(filled.first - M) < 1e-3 * M);
+  CHECK(filled.second.find("gaps.csv: missing values: 3 row(s) filled by linear interpolation (the first at data row 1500 (line "
+                           "1501)); the last 1 row(s) dropped (from data row 3000 (line 3001))") != std::string::npos);
   const Run state = run(dir, {"fit", "--data", dir / "text.csv", "--input", "state", "--out", dir / "state.json"});
   CHECK(state.exit_code != 0);
   CHECK(state.err.find("text.csv:2:4: column 'state': expected a number, got 'run'") != std::string::npos);

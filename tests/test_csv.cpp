@@ -160,6 +160,20 @@ TEST_CASE("csv reads whitespace-separated logs, a separator ending every line, a
   // The field count is checked on every row, used columns or not.
   CHECK_THAT(read_error("t,state,u\n1,run,2\n3,4\n"), Contains("log.csv:3: expected 3 fields (t, state, u), got 2"));
 
+  // Options::missing_as_nan: empty, NA and NaN fields are a logger's missing values, read as NaN
+  // for the caller to repair (preprocess::fill_missing); other bad fields stay errors.
+  csv::Options missing;
+  missing.missing_as_nan = true;
+  const auto m = csv::read("t,u\n0,1\n1,\n2,NA\n3,nan\n4,-NaN\n5,N/A\n", "log.csv", missing);
+  REQUIRE(m.column("u").size() == 6);
+  CHECK(m.column("u")[0] == 1.0);
+  for (std::size_t i = 1; i < 6; ++i) CHECK(std::isnan(m.column("u")[i]));
+  CHECK_THAT(error_of([&] { csv::read("t,u\n0,inf\n", "log.csv", missing).column("u"); }),
+             Contains("log.csv:2:2: column 'u': expected a finite number, got 'inf'"));
+  CHECK_THAT(error_of([&] { csv::read("t,u\n0,x\n", "log.csv", missing).column("u"); }),
+             Contains("log.csv:2:2: column 'u': expected a number, got 'x'"));
+  CHECK_THAT(read_error("t,u\n0,NA\n"), Contains("log.csv:2:2: column 'u': expected a number, got 'NA'"));
+
   // A last line cut short (no final newline) says so.
   CHECK_THAT(read_error("t,q,u\n1,2,3\n4,5"),
              Contains("log.csv:3: expected 3 fields (t, q, u), got 2 (the last line, and the file "

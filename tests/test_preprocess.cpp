@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -241,6 +242,68 @@ TEST_CASE("an angle logged modulo a turn is unwrapped and said so; other motion 
   o.cutoff_hz = 0;
   o.filter_order = 0;
   CHECK(prepare_record(fast, o).warnings.empty());
+}
+
+TEST_CASE("missing values are filled like dropped samples, a log's last rows dropped; what cannot be is refused",
+          "[preprocess][time]") {
+  const double Ts = 1e-3, nan = std::numeric_limits<double>::quiet_NaN();
+  RawRecord full;
+  full.source = "gaps.csv";
+  full.header_line = 3;
+  for (int k = 0; k < 3000; ++k) {
+    const double t = k * Ts * (1 + 1e-4 * std::sin(0.37 * k));  // jitter: the fill is in time, not by row
+    full.time.push_back(t);
+    full.position.push_back(0.4 * std::sin(2.1 * t) + 0.1 * std::sin(9.0 * t));
+    full.input.push_back(3.0 * std::cos(2.1 * t));
+  }
+  RawRecord gaps = full;
+  for (const std::size_t k : {1000, 1001, 1002}) gaps.position[k] = nan;  // a run of 3
+  gaps.input[1001] = nan;
+  gaps.time[2000] = nan;
+  gaps.input[2999] = nan;  // the log's last row
+  const RawRecord filled = fill_missing(gaps);
+  REQUIRE(filled.position.size() == 2999);
+  REQUIRE(filled.time.size() == 2999);
+  REQUIRE(filled.input.size() == 2999);
+  for (std::size_t k = 999; k <= 1003; ++k) {  // linear in time between the neighbours
+    const double w = (full.time[k] - full.time[999]) / (full.time[1003] - full.time[999]);
+    CHECK(filled.position[k] == Approx(full.position[999] + w * (full.position[1003] - full.position[999])).epsilon(1e-12));
+  }
+  CHECK(std::abs(filled.position[1001] - full.position[1001]) < 5e-5);  // the motion is smooth on 4 ms
+  CHECK(filled.input[1001] == Approx(0.5 * (full.input[1000] + full.input[1002])).epsilon(1e-3));
+  CHECK(filled.time[2000] == Approx(0.5 * (full.time[1999] + full.time[2001])).epsilon(1e-12));
+  REQUIRE(filled.warnings.size() == 1);
+  CHECK(contains(filled.warnings[0],
+                 "gaps.csv: missing values: 4 row(s) filled by linear interpolation (the first at data row 1001 "
+                 "(line 1004)); the last 1 row(s) dropped (from data row 3000 (line 3003))"));
+  // The prepared record passes the warning on, and is the full log's but for the filled samples.
+  RecordOptions o;
+  o.cutoff_hz = 20;
+  o.edge_samples = 100;
+  const PreparedRecord r = prepare_record(filled, o), ref = prepare_record(full, o);
+  REQUIRE(r.warnings.size() >= 1);
+  CHECK(r.warnings[0] == filled.warnings[0]);
+  CHECK((r.motion.qd.head(500) - ref.motion.qd.head(500)).cwiseAbs().maxCoeff() < 1e-5);
+  CHECK((r.motion.qd.head(2700) - ref.motion.qd.head(2700)).cwiseAbs().maxCoeff() < 1e-3);
+  CHECK(fill_missing(full).warnings.empty());
+
+  // Not repairable: a missing first row, a run longer than the gaps the time grid fills; and
+  // prepare_record refuses NaN it was not given repaired.
+  RawRecord first = full;
+  first.input[0] = nan;
+  CHECK_THAT(
+      error_of([&] { fill_missing(first); }),
+      Catch::Contains("gaps.csv: input column 'u': missing value at data row 1 (line 4): a missing value in the first row"));
+  RawRecord run = full;
+  for (std::size_t k = 500; k < 505; ++k) run.position[k] = nan;
+  CHECK_THAT(
+      error_of([&] { fill_missing(run); }),
+      Catch::Contains("gaps.csv: position column 'q': 5 missing values in a row from data row 501 (line 504): more than the 4"));
+  TimeGridOptions wide;
+  wide.max_gap_samples = 6;
+  CHECK(fill_missing(run, wide).position.size() == 3000);
+  CHECK_THAT(error_of([&] { prepare_record(gaps, o); }),
+             Catch::Contains("gaps.csv: column 'q': missing value (NaN) at data row 1001 (line 1004)"));
 }
 
 TEST_CASE("the default cut-off and edges fit a slow, coarse roll-axis log (fs/10 and 50 edges did not)", "[preprocess][cutoff]") {

@@ -102,7 +102,9 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
                "otherwise the log is interpolated onto the grid",
                0.0, 1.0);
   p.add_int("--max-gap", "N", &d.max_gap,
-            "longest time step, in sample times, that is filled by interpolation; longer gaps are refused", 1, 1000000);
+            "longest time step, in sample times, that is filled by interpolation (and N - 1 missing values in a row); "
+            "longer gaps are refused",
+            1, 1000000);
   p.add_double("--sample-time-tolerance", "FRACTION", &d.sample_time_tolerance,
                "relative difference of sample times up to which several logs count as one loop's", 0.0, 1.0);
   p.add_string("--position", "NAME", &d.position_column, "measured position column");
@@ -204,7 +206,9 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
                                          std::string* hash = nullptr) {
   const std::string text = read_text_file(file, csv::Options{}.max_file_bytes);
   if (hash) *hash = fnv1a_hex(text);
-  const csv::Table t = csv::read(text, file);
+  csv::Options read_options;
+  read_options.missing_as_nan = true;  // a lost sample is repaired below, as the time grid repairs a dropped one
+  const csv::Table t = csv::read(text, file, read_options);
   if (rows) *rows = t.rows();
   preprocess::RawRecord raw;
   raw.source = file;
@@ -216,6 +220,16 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
                                            : detail::column(t, o.position_column, "--position", "position");
   const bool want_input = o.input_required || o.input_explicit || t.has(o.input_column);
   if (want_input) raw.input = detail::column(t, o.input_column, "--input", "input");
+  if (o.dt <= 0) {
+    if (!t.has(o.time_column)) {
+      std::string list;
+      for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
+      throw Error(file + ": line " + std::to_string(t.header_line) + ": no time column '" + o.time_column +
+                  "' (the header has: " + list + "); name it with --time NAME, or give the sample time with --dt SECONDS");
+    }
+    raw.time = t.column(o.time_column);
+  }
+  raw = preprocess::fill_missing(std::move(raw), record_options(o).time);
   // A constant input under a moving axis (a drive that was off, or the wrong column) leaves nothing
   // to fit: every parameter but the offset would come out 0 and the file would look like a model.
   // Without motion either, the identifiability report says more.
@@ -228,15 +242,6 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
     throw Error(file + ": input column '" + o.input_column + "' is constant (" + v + " on all " +
                 std::to_string(raw.input.size()) +
                 " rows): there is nothing to fit; check that --input names the logged force, torque or voltage");
-  }
-  if (o.dt <= 0) {
-    if (!t.has(o.time_column)) {
-      std::string list;
-      for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
-      throw Error(file + ": line " + std::to_string(t.header_line) + ": no time column '" + o.time_column +
-                  "' (the header has: " + list + "); name it with --time NAME, or give the sample time with --dt SECONDS");
-    }
-    raw.time = t.column(o.time_column);
   }
   return raw;
 }

@@ -11,7 +11,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   // The first byte picks the options, the rest is the file: ',' ';' a tab or a space selects that
-  // separator with default limits; any other byte a separator (0: detected) and max_abs = 1e6.
+  // separator with default limits; any other byte a separator (0: detected), max_abs = 1e6 and,
+  // with bit 6 set, missing_as_nan.
   pgnn::csv::Options options;
   const char first = static_cast<char>(data[0]);
   if (first == ',' || first == ';' || first == '\t' || first == ' ') {
@@ -20,6 +21,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const char separators[] = {0, ',', ';', '\t', ' '};
     options.separator = separators[data[0] % 5];
     options.max_abs = 1e6;
+    options.missing_as_nan = (data[0] & 0x40) != 0;
   }
   const std::string_view text(reinterpret_cast<const char*>(data + 1), size - 1);
   pgnn::csv::Table table;
@@ -46,6 +48,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (table.columns[i].size() != table.rows()) std::abort();
     if (&table.column(table.names[i]) != &table.columns[i]) std::abort();
     for (double x : table.columns[i]) {
+      if (std::isnan(x) && options.missing_as_nan) continue;  // a missing value
       if (!std::isfinite(x) || std::fabs(x) > options.max_abs) std::abort();
     }
     try {

@@ -14,6 +14,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -25,6 +26,7 @@ struct Options {
   char separator = 0;                        // ',', ';', '\t' or ' ' (runs of spaces and tabs); 0: detect_separator
   double max_abs = 1e100;                    // larger magnitudes are treated as corrupt data
   std::size_t max_file_bytes = 1024u << 20;  // read_file limit (1 GiB)
+  bool missing_as_nan = false;               // empty, NA and NaN fields read as NaN (a logger's missing value), not an error
 };
 
 struct Table {
@@ -261,6 +263,11 @@ inline Table read(std::string_view text, const std::string& source, const Option
           field.empty() ? pgnn::detail::NumberStatus::invalid : detail::parse_field(field, sep, x);  // underflow reads as +-0
       if (r == pgnn::detail::NumberStatus::ok && std::isfinite(x) && std::fabs(x) <= options.max_abs) {
         table.columns[i].push_back(x);
+        return;
+      }
+      if (options.missing_as_nan &&
+          (field.empty() || field == "NA" || field == "N/A" || (r == pgnn::detail::NumberStatus::ok && std::isnan(x)))) {
+        table.columns[i].push_back(std::numeric_limits<double>::quiet_NaN());
         return;
       }
       const std::string prefix = where(line_no, i) + "column " + detail::excerpt(table.names[i]) + ": ";

@@ -59,7 +59,8 @@ struct RawRecord {
   std::string source = "record";  // file name, for messages
   std::size_t header_line = 1;    // file line of the column names (csv::Table::header_line), for messages
   std::string time_column = "t", position_column = "q", input_column = "u";
-  std::vector<double> time, position, input;  // input may be empty
+  std::vector<double> time, position, input;  // input may be empty; NaN is a missing value (fill_missing)
+  std::vector<std::string> warnings;          // repairs made while reading (fill_missing); prepare_record passes them on
 };
 
 struct PreparedRecord {
@@ -169,6 +170,78 @@ inline std::vector<double> time_in_seconds(const RawRecord& raw, const RecordOpt
   return t;
 }
 
+namespace detail {
+
+// The first NaN of a column, or x.size().
+inline std::size_t first_missing(const std::vector<double>& x) {
+  return std::size_t(std::find_if(x.begin(), x.end(), [](double v) { return std::isnan(v); }) - x.begin());
+}
+
+}  // namespace detail
+
+// Missing values (NaN: a logger's lost sample, csv::Options::missing_as_nan) in the time, position
+// and input columns, repaired as the time grid repairs a dropped sample: rows at the end of the
+// record with a missing value are dropped; inside it, a run of at most max_gap_samples - 1 rows is
+// filled by linear interpolation (the time by row, the position and input in time). A missing value
+// in the first row, or a longer run, cannot be repaired and is an error naming the column and
+// rows. Adds a warning saying what was done; a record without NaN is returned as it is.
+inline RawRecord fill_missing(RawRecord raw, const TimeGridOptions& o = {}) {
+  std::vector<std::vector<double>*> cols{&raw.time, &raw.position, &raw.input};
+  const std::string names[] = {"time column '" + raw.time_column + "'", "position column '" + raw.position_column + "'",
+                               "input column '" + raw.input_column + "'"};
+  std::size_t n = raw.position.size();
+  for (const auto* c : cols)
+    if (!c->empty() && c->size() != n) return raw;  // prepare_record names the mismatch
+  // Trailing rows with a missing value: a log that stopped mid-sample.
+  std::size_t end = n;
+  while (end > 0 &&
+         std::any_of(cols.begin(), cols.end(), [&](const auto* c) { return !c->empty() && std::isnan((*c)[end - 1]); }))
+    --end;
+  const std::size_t dropped = n - end;
+  std::vector<bool> filled_row(end, false);
+  std::size_t first = n;
+  for (std::size_t c = 0; c < 3; ++c) {
+    std::vector<double>& x = *cols[c];
+    if (x.empty()) continue;
+    x.resize(end);
+    for (std::size_t i = detail::first_missing(x); i < x.size();) {
+      std::size_t j = i;
+      while (j < x.size() && std::isnan(x[j])) ++j;  // rows i..j-1 missing; j < end by the trimming
+      const std::string rows = detail::at_row(i, raw.header_line);
+      if (i == 0)
+        throw Error(raw.source + ": " + names[c] + ": missing value at " + rows +
+                    ": a missing value in the first row cannot be interpolated; delete the row");
+      if (long(j - i) + 1 > o.max_gap_samples)
+        throw Error(raw.source + ": " + names[c] + ": " + std::to_string(j - i) + " missing values in a row from " + rows +
+                    ": more than the " + std::to_string(o.max_gap_samples - 1) +
+                    " that are filled by interpolation (TimeGridOptions::max_gap_samples, pgnn --max-gap); split the log there");
+      // The time by row; the others against the time where it is logged, else by row.
+      const bool by_time = c > 0 && !raw.time.empty();
+      const double xa = x[i - 1], xb = x[j];
+      for (std::size_t k = i; k < j; ++k) {
+        const double w =
+            by_time ? (raw.time[k] - raw.time[i - 1]) / (raw.time[j] - raw.time[i - 1]) : double(k - i + 1) / double(j - i + 1);
+        x[k] = xa + w * (xb - xa);
+      }
+      std::fill(filled_row.begin() + std::ptrdiff_t(i), filled_row.begin() + std::ptrdiff_t(j), true);
+      first = std::min(first, i);
+      for (i = j; i < x.size() && !std::isnan(x[i]);) ++i;
+    }
+  }
+  const auto filled = std::size_t(std::count(filled_row.begin(), filled_row.end(), true));
+  if (dropped > 0 || filled > 0) {
+    std::string w = raw.source + ": missing values:";
+    if (filled > 0)
+      w += " " + std::to_string(filled) + " row(s) filled by linear interpolation (the first at " +
+           detail::at_row(first, raw.header_line) + ")";
+    if (dropped > 0)
+      w += std::string(filled > 0 ? ";" : "") + " the last " + std::to_string(dropped) + " row(s) dropped (from " +
+           detail::at_row(end, raw.header_line) + ")";
+    raw.warnings.push_back(w);
+  }
+  return raw;
+}
+
 inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& o) {
   const std::string& src = raw.source;
   if (o.preset != "none" && o.preset != "idim-ls")
@@ -181,10 +254,17 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
   const bool idim = o.preset == "idim-ls";
   PreparedRecord r;
   r.options = o;
+  r.warnings = raw.warnings;
   std::vector<double> u = raw.input;
   if (!u.empty() && u.size() != raw.position.size())
     throw Error(src + ": the input column '" + raw.input_column + "' has " + std::to_string(u.size()) +
                 " values, the position column " + std::to_string(raw.position.size()));
+  for (const auto& [x, name] : {std::pair{&raw.position, raw.position_column}, std::pair{&raw.input, raw.input_column}}) {
+    const std::size_t i = detail::first_missing(*x);
+    if (i < x->size())
+      throw Error(src + ": column '" + name + "': missing value (NaN) at " + detail::at_row(i, raw.header_line) +
+                  "; fill_missing repairs short runs");
+  }
   // 0. The position in the model's unit, and an angle logged modulo a turn unwrapped on the logged
   // rows (interpolating onto the time grid first would put a sample inside the jump).
   detail::Unwrapped w;
