@@ -129,6 +129,33 @@ TEST_CASE("time grid: jitter, dropped and doubled samples are repaired and repor
     REQUIRE(y.size() == 200);
     for (std::size_t i = 0; i < 200; ++i) CHECK(y[i] == Approx(3 + 2 * 1e-3 * double(i)).margin(1e-12));
   }
+  SECTION("a clock coarser than the sampling: the rows are the grid; rows logged twice are still doubled samples") {
+    for (const double fs : {2000.0, 5000.0, 1250.0}) {
+      INFO("fs " << fs);
+      std::vector<double> t(4000), x(4000);
+      for (std::size_t i = 0; i < t.size(); ++i) {
+        t[i] = 1e-3 * std::floor(1e3 * (double(i) / fs) + 1e-9);  // written to the millisecond
+        x[i] = std::sin(0.01 * double(i));
+      }
+      const TimeGrid g = make_time_grid(t, "c.csv", "t", {}, 1, {&x});
+      CHECK(g.report.doubled == 0);
+      CHECK(g.report.dropped == 0);
+      CHECK_FALSE(g.report.resampled);
+      CHECK(g.report.clock_step == Approx(1e-3).epsilon(1e-9));
+      CHECK(g.report.sample_time == Approx(1 / fs).epsilon(1e-5));
+      REQUIRE(g.time.size() == 4000);
+      CHECK(g.apply(x) == x);
+      CHECK(contains(g.report.summary(), "the timestamps come in steps of 0.001 s, a clock coarser than the sampling"));
+    }
+    // A logger that wrote every row twice repeats the values too: those are doubled samples.
+    std::vector<double> t, x;
+    for (std::size_t i = 0; i < 2000; ++i)
+      for (int twice = 0; twice < 2; ++twice) t.push_back(1e-3 * double(i)), x.push_back(std::sin(0.01 * double(i)));
+    const TimeGrid d = make_time_grid(t, "d.csv", "t", {}, 1, {&x});
+    CHECK(d.report.doubled == 2000);
+    CHECK(d.report.clock_step == 0);
+    CHECK(d.report.sample_time == Approx(1e-3).epsilon(1e-9));
+  }
   SECTION("timestamps on the grid are used as they are") {
     const std::vector<double> t = steps_of(1e-3, 100);
     const TimeGrid g = make_time_grid(t, "a.csv", "t");

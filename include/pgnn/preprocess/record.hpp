@@ -283,13 +283,15 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     if (raw.time.size() != q.size())
       throw Error(src + ": the time column '" + raw.time_column + "' has " + std::to_string(raw.time.size()) +
                   " values, the position column " + std::to_string(q.size()));
-    const TimeGrid g = make_time_grid(time_in_seconds(raw, o), src, raw.time_column, o.time, raw.header_line);
+    const TimeGrid g =
+        make_time_grid(time_in_seconds(raw, o), src, raw.time_column, o.time, raw.header_line, {&raw.position, &raw.input});
     r.time_report = g.report;
     r.sample_time = g.report.sample_time;
     time = g.time;
     q = g.apply(q);
     if (!u.empty()) u = g.apply(u);
-    if (g.report.resampled) r.warnings.push_back(src + ": time column '" + raw.time_column + "': " + g.report.summary());
+    if (g.report.resampled || g.report.clock_step > 0)
+      r.warnings.push_back(src + ": time column '" + raw.time_column + "': " + g.report.summary());
     // A motion log sampled this slowly is more likely a time column in ms read as seconds (the
     // model's mass would come out 10^6 times too large).
     if (r.sample_time >= kSlowSampleTime)

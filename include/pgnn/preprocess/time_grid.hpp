@@ -12,6 +12,12 @@
 //     linearly onto the grid.
 // Refused, with file, line and time: non-finite or backward time, and gaps longer than
 // `max_gap_samples` sample times (interpolating across them would invent motion).
+// A clock coarser than the sampling (a 2 kHz log with its time written to 1 ms) repeats
+// timestamps on many steps, which step 1 would read as doubled samples (half of the log removed,
+// and the sample time doubled). Where step 1 would repair more than a tenth of the steps, the rows
+// lie within 0.6 clock steps of a uniform line over the row index, and the rows at a repeated
+// timestamp are not repeated rows (`values`: a logger writing each row twice repeats them too),
+// the rows are the grid: nothing is removed or filled, and the report names the clock's step.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -37,6 +43,7 @@ struct TimeGridReport {
   std::size_t first_doubled_row = 0, first_dropped_row = 0;  // data rows (0-based), valid if counts > 0
   bool resampled = false;                                    // columns were interpolated onto the grid
   std::size_t rows_in = 0, rows_out = 0;
+  double clock_step = 0;  // > 0: a clock coarser than the sampling [s]; the rows were taken as uniform
 
   std::string summary() const;
 };
@@ -69,6 +76,12 @@ inline std::string at_row(std::size_t row, std::size_t header_line) {
 }  // namespace detail
 
 inline std::string TimeGridReport::summary() const {
+  if (clock_step > 0)
+    return "sample time " + detail::fmt(sample_time) + " s (least squares over the rows): the timestamps come in steps of " +
+           detail::fmt(clock_step) +
+           " s, a clock coarser than the sampling, so the rows are taken as uniform (largest timestamp "
+           "offset " +
+           detail::fmt(100 * largest_grid_deviation, "%.3g") + " % of Ts); nothing removed or filled";
   std::string s = "sample time " + detail::fmt(sample_time) + " s (least squares over the grid; median step " +
                   detail::fmt(median_step) + " s); largest step deviation " + detail::fmt(100 * largest_step_deviation, "%.3g") +
                   " % at data row " + std::to_string(largest_step_row + 1);
@@ -84,10 +97,53 @@ inline std::string TimeGridReport::summary() const {
   return s;
 }
 
+namespace detail {
+
+// The rows as the grid, if the clock is coarser than the sampling (see the header); else false.
+inline bool coarse_clock_grid(const std::vector<double>& t, double clock_step,
+                              const std::vector<const std::vector<double>*>& values, TimeGrid& g) {
+  const std::size_t n = t.size();
+  std::size_t repeated = 0, same_rows = 0;
+  for (std::size_t i = 1; i < n; ++i) {
+    if (t[i] != t[i - 1]) continue;
+    ++repeated;
+    if (!values.empty() && std::all_of(values.begin(), values.end(),
+                                       [&](const std::vector<double>* x) { return x->size() != n || (*x)[i] == (*x)[i - 1]; }))
+      ++same_rows;
+  }
+  if (2 * same_rows > repeated) return false;  // doubled rows, not a coarse clock
+  const double im = 0.5 * double(n - 1);
+  double tm = 0, sxx = 0, sxy = 0;
+  for (double x : t) tm += x;
+  tm /= double(n);
+  for (std::size_t i = 0; i < n; ++i) sxx += (double(i) - im) * (double(i) - im), sxy += (double(i) - im) * (t[i] - tm);
+  const double Ts = sxy / sxx, a = tm - Ts * im;
+  if (!(Ts > 0) || clock_step <= Ts) return false;
+  double worst = 0;
+  for (std::size_t i = 0; i < n; ++i) worst = std::max(worst, std::abs(t[i] - (a + Ts * double(i))));
+  if (worst > 0.6 * clock_step) return false;
+  TimeGridReport& r = g.report;
+  r.sample_time = Ts;
+  r.clock_step = clock_step;
+  r.doubled = r.dropped = 0;
+  r.largest_step_deviation = 0;
+  r.largest_grid_deviation = worst / Ts;
+  r.resampled = false;
+  r.rows_out = n;
+  g.time.resize(n);
+  g.row.resize(n);
+  for (std::size_t i = 0; i < n; ++i) g.time[i] = a + Ts * double(i), g.row[i] = i;
+  return true;
+}
+
+}  // namespace detail
+
 // source and column name the log in errors ("file.csv", "t"); header_line is the file line of its
-// column names (csv::Table::header_line), for the line numbers in errors.
+// column names (csv::Table::header_line), for the line numbers in errors. `values`: the record's
+// other columns (position, input), which tell a coarse clock's repeated timestamps from doubled rows.
 inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& source, const std::string& column,
-                               const TimeGridOptions& o = {}, std::size_t header_line = 1) {
+                               const TimeGridOptions& o = {}, std::size_t header_line = 1,
+                               const std::vector<const std::vector<double>*>& values = {}) {
   const std::string col = " column '" + column + "': ";
   if (!(o.on_grid_tolerance >= 0) || o.max_gap_samples < 1)
     throw Error("make_time_grid: on_grid_tolerance must be >= 0 and max_gap_samples >= 1");
@@ -116,6 +172,10 @@ inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& 
   TimeGridReport& r = g.report;
   r.rows_in = n;
   r.median_step = med;
+  const auto coarse = [&] {
+    return 10 * (r.doubled + r.dropped) > n - 1 &&
+           detail::coarse_clock_grid(t, *std::min_element(steps.begin(), steps.end()), values, g);
+  };
   std::vector<long> k(n, 0);
   std::vector<std::size_t> kept{0};
   for (std::size_t i = 1; i < n; ++i) {
@@ -136,6 +196,7 @@ inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& 
     }
     kept.push_back(i);
   }
+  if (coarse()) return g;
   // 2. Least-squares line t = a + Ts k over the kept rows.
   double km = 0, tm = 0;
   for (std::size_t i : kept) km += double(k[i]), tm += t[i];
