@@ -191,6 +191,12 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
     expect_fit_error(good, {"--position", "pos"}, {"log.csv: line 1: no position column 'pos'", "t, q, u", "--position"});
     expect_fit_error(good, {"--input", "force"}, {"no input column 'force'"});
     expect_fit_error(good, {"--time", "time"}, {"no time column 'time'", "--dt"});
+    // A name that differs in case or by a unit suffix is suggested.
+    const std::string units = "Time [s],q_rad,u\n" + good.substr(good.find('\n') + 1);
+    expect_fit_error(units, {"--time", "time", "--position", "q_rad"},
+                     {"no time column 'time'", "did you mean --time 'Time [s]'?"});
+    expect_fit_error(units, {"--time", "Time [s]"}, {"no position column 'q'", "did you mean --position 'q_rad'?"});
+    expect_fit_error(units, {"--time", "Time [s]", "--position", "q_rad", "--input", "U"}, {"did you mean --input 'u'?"});
   }
   SECTION("duplicated column name") { expect_fit_error("t,q,q\n0,1,2\n", {}, {"log.csv:1:3: duplicated column name 'q'"}); }
   SECTION("value not a number") {

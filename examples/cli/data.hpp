@@ -30,6 +30,7 @@
 #include <pgnn/types.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -188,13 +189,33 @@ inline preprocess::RecordOptions record_options(const DataOptions& o) {
 
 namespace detail {
 
+// A header name that differs from `name` only in case, or by a unit after it ("q [rad]", "q_rad",
+// "q(m)"): what the user most likely meant, or "".
+inline std::string near_name(const std::vector<std::string>& names, const std::string& name) {
+  const auto lower = [](std::string s) {
+    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+  };
+  const std::string want = lower(name);
+  for (const auto& n : names) {
+    const std::string have = lower(n);
+    if (have == want) return n;
+    if (have.size() > want.size() && have.compare(0, want.size(), want) == 0 &&
+        std::string(" [(_").find(have[want.size()]) != std::string::npos)
+      return n;
+  }
+  return {};
+}
+
 inline const std::vector<double>& column(const csv::Table& t, const std::string& name, const std::string& option,
                                          const std::string& role) {
   if (!t.has(name)) {
     std::string list;
     for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
+    const std::string near = near_name(t.names, name);
     throw Error(t.source + ": line " + std::to_string(t.header_line) + ": no " + role + " column '" + name +
-                "' (the header has: " + list + "); name it with " + option + " NAME");
+                "' (the header has: " + list + "); " +
+                (near.empty() ? "name it with " + option + " NAME" : "did you mean " + option + " '" + near + "'?"));
   }
   return t.column(name);
 }
@@ -224,8 +245,11 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
     if (!t.has(o.time_column)) {
       std::string list;
       for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
+      const std::string near = detail::near_name(t.names, o.time_column);
       throw Error(file + ": line " + std::to_string(t.header_line) + ": no time column '" + o.time_column +
-                  "' (the header has: " + list + "); name it with --time NAME, or give the sample time with --dt SECONDS");
+                  "' (the header has: " + list + "); " +
+                  (near.empty() ? "name it with --time NAME, or give the sample time with --dt SECONDS"
+                                : "did you mean --time '" + near + "'?"));
     }
     raw.time = t.column(o.time_column);
   }
