@@ -1010,6 +1010,7 @@ TEST_CASE("pgnn CLI: discover --controller runs the loop in the model's unit; ga
   const auto log = pgnn::discovery::simulate_model_loop(
       axis, z, n, Ts, 0.0, ref.qd(0), [&](pgnn::Index k, double q) { return loop(k, std::round(q / res) * res); }, 4);
   TempDir dir;
+  std::string gaps = "t,r,q,u\n";  // m.csv with a reference and a position sample missing
   for (const double unit : {1.0, 1e3}) {
     std::string csv = "t,r,q,u\n";
     char row[160];
@@ -1017,9 +1018,14 @@ TEST_CASE("pgnn CLI: discover --controller runs the loop in the model's unit; ga
       std::snprintf(row, sizeof row, "%.9g,%.15g,%.15g,%.15g\n", double(k) * Ts, unit * ref.q(k),
                     unit * std::round(log.q(k) / res) * res, log.force(k));
       csv += row;
+      if (unit != 1) continue;
+      if (k == 1000) std::snprintf(row, sizeof row, "%.9g,NaN,%.15g,%.15g\n", double(k) * Ts, log.q(k), log.force(k));
+      if (k == 2000) std::snprintf(row, sizeof row, "%.9g,%.15g,,%.15g\n", double(k) * Ts, ref.q(k), log.force(k));
+      gaps += row;
     }
     write(dir / (unit == 1 ? "m.csv" : "mm.csv"), csv);
   }
+  write(dir / "gaps.csv", gaps);
   const auto simulated = [&](const std::string& file, const char* unit, const char* gains) {
     const Run r = run(dir, {"discover", "--data", dir / file, "--position-unit", unit, "--reference", "r", "--controller", gains,
                             "--max-effects", "1", "--replicates", "19", "--report", dir / (file + ".json")});
@@ -1032,6 +1038,9 @@ TEST_CASE("pgnn CLI: discover --controller runs the loop in the model's unit; ga
   CHECK(in_m > 10 * res);  // the model without Coulomb friction misses the logged position
   CHECK(in_m < 0.01);
   CHECK(std::abs(in_mm - in_m) <= 1e-6 * in_m);
+  // Missing samples in the reference and position columns are filled there as for the fit.
+  const double with_gaps = simulated("gaps.csv", "m", gains_m);
+  CHECK(std::abs(with_gaps - in_m) <= 0.02 * in_m);
 }
 
 TEST_CASE("pgnn CLI: an angle logged in degrees is named, not fitted silently as radians", "[cli][reliability]") {

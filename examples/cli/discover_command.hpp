@@ -122,15 +122,20 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   discovery::SimulationError<Base> simerr;
   std::vector<double> qref, qmeas;
   if (o.controller != "none") {
-    // Positions in the model's unit (--position-unit), as the fit sees them; the gains are per the
-    // log's unit (docs/controller.md), so they are rescaled the other way.
-    const csv::Table t = csv::read_file(o.data.file);
+    // The reference and the measured position read as the fit reads a position (missing values
+    // repaired, in the model's unit); the gains are per the log's unit (docs/controller.md), so
+    // they are rescaled the other way.
     const preprocess::RecordOptions ro = record_options(o.data);
-    preprocess::RawRecord column;
-    column.position = t.column(o.data.reference_column);
-    qref = preprocess::detail::model_position(column, ro);
-    column.position = t.column(o.data.position_column);
-    qmeas = preprocess::detail::model_position(column, ro);
+    const auto position_of = [&](const std::string& features) {
+      DataOptions read = o.data;
+      read.features = features;
+      read.input_required = false;
+      return preprocess::detail::model_position(read_record(read, o.data.file), ro);
+    };
+    qref = position_of("reference");
+    qmeas = position_of("measured");
+    qref.resize(std::min(qref.size(), qmeas.size()));  // the last rows with a missing value are dropped
+    qmeas.resize(qref.size());
     const double Ts = d.sample_time;
     auto rms_gap = [qmeas](const VectorX<double>& q) {
       double e = 0;
