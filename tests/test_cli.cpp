@@ -190,13 +190,21 @@ TEST_CASE("pgnn CLI: CSV log errors name the file, line, column and what was exp
   SECTION("named column absent") {
     expect_fit_error(good, {"--position", "pos"}, {"log.csv: line 1: no position column 'pos'", "t, q, u", "--position"});
     expect_fit_error(good, {"--input", "force"}, {"no input column 'force'"});
-    expect_fit_error(good, {"--time", "time"}, {"no time column 'time'", "--dt"});
+    expect_fit_error(good, {"--time", "time"}, {"no time column 'time'", "did you mean --time 't'?"});
     // A name that differs in case or by a unit suffix is suggested.
     const std::string units = "Time [s],q_rad,u\n" + good.substr(good.find('\n') + 1);
     expect_fit_error(units, {"--time", "time", "--position", "q_rad"},
                      {"no time column 'time'", "did you mean --time 'Time [s]'?"});
     expect_fit_error(units, {"--time", "Time [s]"}, {"no position column 'q'", "did you mean --position 'q_rad'?"});
     expect_fit_error(units, {"--time", "Time [s]", "--position", "q_rad", "--input", "U"}, {"did you mean --input 'u'?"});
+    // Else the one header name a column of that role is usually logged under; none where two are.
+    const std::string words = "time,position,torque\n" + good.substr(good.find('\n') + 1);
+    expect_fit_error(words, {}, {"no position column 'q'", "did you mean --position 'position'?"});
+    expect_fit_error(words, {"--position", "position"}, {"no input column 'u'", "did you mean --input 'torque'?"});
+    expect_fit_error(words, {"--position", "position", "--input", "torque"},
+                     {"no time column 't'", "did you mean --time 'time'?"});
+    const std::string two = "t,q,force,torque\n0,0,0,0\n";
+    expect_fit_error(two, {}, {"no input column 'u'", "name it with --input NAME"});
   }
   SECTION("duplicated column name") { expect_fit_error("t,q,q\n0,1,2\n", {}, {"log.csv:1:3: duplicated column name 'q'"}); }
   SECTION("value not a number") {
@@ -1070,6 +1078,55 @@ TEST_CASE("pgnn CLI: an angle logged in degrees is named, not fitted silently as
     REQUIRE(r.exit_code == 0);
     CHECK((r.err.find("the position looks like degrees") != std::string::npos) == !given);
   }
+}
+
+TEST_CASE("pgnn CLI: a unit the log states (a units line, 't [ms]') is checked against the unit it is read in",
+          "[cli][reliability]") {
+  // The pendulum log in degrees with a units line, and with its time in ms named "t [ms]": read in
+  // rad or s, M would come out 57 or 10^6 times off. Refused with the option to give; with it, the
+  // fit is the one of the log in rad and s.
+  if (!binary_present()) return;
+  TempDir dir;
+  const std::string rad = pendulum_log(), deg = pendulum_log(3000, 2e-3, 180 / M_PI);
+  const auto body = [](const std::string& log) { return log.substr(log.find('\n') + 1); };
+  write(dir / "rad.csv", rad);
+  write(dir / "deg.csv", "t,q,u\ns,deg,N m\n" + body(deg));
+  std::string ms = "t [ms],q,u\n";
+  for (std::size_t a = rad.find('\n') + 1; a < rad.size();) {
+    const std::size_t c = rad.find(',', a), e = rad.find('\n', a);
+    char t[40];
+    std::snprintf(t, sizeof t, "%.9g", 1e3 * std::stod(rad.substr(a, c - a)));
+    ms += t + rad.substr(c, e + 1 - c);
+    a = e + 1;
+  }
+  write(dir / "ms.csv", ms);
+  const auto fit = [&](const std::string& log, std::vector<std::string> extra) {
+    std::vector<std::string> args = {
+        "fit", "--data", dir / log, "--model", "roll-axis", "--method", "physical", "--out", dir / (log + ".json"), "--quiet"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return run(dir, args);
+  };
+  Run r = fit("deg.csv", {});
+  INFO(r.err);
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("deg.csv: column 'q' is logged in deg (line 2) and would be read in rad: give --position-unit deg") !=
+        std::string::npos);
+  r = fit("ms.csv", {"--time", "t [ms]"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("column 't [ms]' is logged in ms (its name) and would be read in s: give --time-unit ms") !=
+        std::string::npos);
+  const auto M = [&](const std::string& log) {
+    return pgnn::json::parse_file(dir / (log + ".report.json")).at("combinations").at("M").as_number();
+  };
+  REQUIRE(fit("rad.csv", {}).exit_code == 0);
+  REQUIRE(fit("deg.csv", {"--position-unit", "deg"}).exit_code == 0);
+  REQUIRE(fit("ms.csv", {"--time", "t [ms]", "--time-unit", "ms"}).exit_code == 0);
+  CHECK(M("deg.csv") == Approx(M("rad.csv")).epsilon(1e-6));
+  CHECK(M("ms.csv") == Approx(M("rad.csv")).epsilon(1e-6));
+  // A unit given on the command line wins, with a warning.
+  REQUIRE(fit("deg.csv", {"--position-unit", "rad"}).exit_code == 0);
+  const std::string warnings = pgnn::json::dump(pgnn::json::parse_file(dir / "deg.csv.report.json").at("data"));
+  CHECK(warnings.find("column 'q' is logged in deg (line 2) but read in rad as --position-unit says") != std::string::npos);
 }
 
 TEST_CASE("pgnn CLI: fit and discover share the robust starting fit (pendulum-like roll axis)", "[cli][records]") {

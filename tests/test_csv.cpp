@@ -182,6 +182,28 @@ TEST_CASE("csv reads whitespace-separated logs, a separator ending every line, a
   CHECK_THAT(read_error("t,q,u\n1,2,3\n4,5\n"), !Contains("cut short"));
 }
 
+TEST_CASE("csv reads a units line under the column names", "[csv]") {
+  // Data loggers write the units on the line under the names: read into Table::units, not as a row.
+  const auto t = csv::read("t,q,state,u\n[s],(deg),,N m\n0,1,run,2\n1,3,stop,4\n", "log.csv");
+  CHECK(t.units == std::vector<std::string>{"s", "deg", "", "N m"});
+  CHECK(t.names_line == 1);
+  CHECK(t.header_line == 2);  // data row i on line header_line + 1 + i
+  CHECK(t.rows() == 2);
+  CHECK(t.column("q") == std::vector<double>{1, 3});
+  CHECK_THAT(read_error("t,u\ns,V\n0,1\n1,x\n"), Contains("log.csv:4:2: column 'u': expected a number, got 'x'"));
+  CHECK_THAT(read_error("t,u\ns,V,A\n0,1\n"),
+             Contains("log.csv:2: expected 2 units (t, u) on the line under the column names, got 3"));
+  // Not a units line: one number on it, a row of missing values, or no row of numbers after it.
+  CHECK_THAT(read_error("t,u\n0,V\n1,2\n"), Contains("log.csv:2:2: column 'u': expected a number, got 'V'"));
+  csv::Options missing;
+  missing.missing_as_nan = true;
+  const auto na = csv::read("t,u\nNA,NA\n1,2\n", "log.csv", missing);
+  CHECK(na.units.empty());
+  CHECK(na.rows() == 2);
+  CHECK_THAT(read_error("t,u\ns,V\n"), Contains("log.csv:2:1: column 't': expected a number, got 's'"));
+  CHECK(csv::read("t,u\n0,1\n", "log.csv").units.empty());
+}
+
 TEST_CASE("csv structural errors name file and line", "[csv]") {
   CHECK_THAT(read_error(""), Contains("log.csv: empty file (expected a header line with column names)"));
   CHECK_THAT(read_error("\xEF\xBB\xBF\r\n\n  \n"), Contains("log.csv: empty file"));

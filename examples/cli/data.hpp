@@ -41,7 +41,7 @@
 namespace pgnn::cli {
 
 // The units --time-unit and --position-unit take (also checked where eval reads them from a model).
-inline const std::vector<std::string> kTimeUnits = {"s", "ms", "us"};
+inline const std::vector<std::string> kTimeUnits = {"s", "ms", "us", "ns"};
 inline const std::vector<std::string> kPositionUnits = {"rad", "deg", "m", "mm", "um"};
 
 struct DataOptions {
@@ -67,7 +67,9 @@ struct DataOptions {
   std::string features = "measured";
   // Set by the subcommand: whether the input column must exist (fit) or is optional (eval).
   bool input_required = true;
-  bool input_explicit = false;  // --input was given: then the column must exist
+  bool input_explicit = false;          // --input was given: then the column must exist
+  bool time_unit_explicit = false;      // --time-unit was given: it wins over a unit the log states
+  bool position_unit_explicit = false;  // --position-unit was given: likewise
 };
 
 // The log after preprocessing; all vectors have the same length (samples kept).
@@ -153,10 +155,14 @@ inline void finish_data_options(const ArgParser& p, DataOptions& d) {
   if (d.preset == "idim-ls" && d.filter_order == 0) p.bad("--preset", "idim-ls filters the position: --filter-order must be > 0");
   if (d.preset == "idim-ls" && !p.given("--decimate")) d.decimate = 10;
   d.input_explicit = p.given("--input");
+  d.time_unit_explicit = p.given("--time-unit");
+  d.position_unit_explicit = p.given("--position-unit");
 }
 
 // seconds per unit of the time column.
-inline double time_scale(const std::string& unit) { return unit == "ms" ? 1e-3 : unit == "us" ? 1e-6 : 1.0; }
+inline double time_scale(const std::string& unit) {
+  return unit == "ms" ? 1e-3 : unit == "us" ? 1e-6 : unit == "ns" ? 1e-9 : 1.0;
+}
 
 // A linear position unit (m, mm, um), as opposed to an angle (rad, deg).
 inline bool linear_unit(const std::string& unit) { return unit == "m" || unit == "mm" || unit == "um"; }
@@ -191,20 +197,39 @@ namespace detail {
 
 // A header name that differs from `name` only in case, or by a unit after it ("q [rad]", "q_rad",
 // "q(m)"): what the user most likely meant, or "".
-inline std::string near_name(const std::vector<std::string>& names, const std::string& name) {
+// The names a column of each role is often logged under; a header holding exactly one of them is
+// suggested when the given name is missing (a log with "time, position, torque" and the default --time t).
+inline const std::vector<std::string>& usual_names(const std::string& role) {
+  static const std::vector<std::string> time = {"t", "time", "timestamp", "time_s"};
+  static const std::vector<std::string> position = {"q", "position", "pos", "angle", "theta", "x"};
+  static const std::vector<std::string> input = {"u", "input", "torque", "force", "tau", "voltage", "current"};
+  static const std::vector<std::string> reference = {"r", "ref", "reference", "q_ref", "qref", "setpoint"};
+  static const std::vector<std::string> none;
+  return role == "time" ? time : role == "position" ? position : role == "input" ? input : role == "reference" ? reference : none;
+}
+
+// A header name for a missing column: the same name in another case or with a unit suffix
+// ("Time [s]", "q_rad"), else the one header name that is a usual name of the role; "" if none.
+inline std::string near_name(const std::vector<std::string>& names, const std::string& name, const std::string& role = "") {
   const auto lower = [](std::string s) {
     for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
     return s;
   };
-  const std::string want = lower(name);
-  for (const auto& n : names) {
-    const std::string have = lower(n);
-    if (have == want) return n;
-    if (have.size() > want.size() && have.compare(0, want.size(), want) == 0 &&
-        std::string(" [(_").find(have[want.size()]) != std::string::npos)
-      return n;
-  }
-  return {};
+  const auto matches = [&](const std::string& have, const std::string& want) {
+    return have == want || (have.size() > want.size() && have.compare(0, want.size(), want) == 0 &&
+                            std::string(" [(_").find(have[want.size()]) != std::string::npos);
+  };
+  for (const auto& n : names)
+    if (matches(lower(n), lower(name))) return n;
+  std::string pick;
+  for (const auto& n : names)
+    for (const auto& usual : usual_names(role))
+      if (matches(lower(n), usual) && n != pick) {
+        if (!pick.empty()) return {};  // two candidates: the user chooses
+        pick = n;
+        break;
+      }
+  return pick;
 }
 
 inline const std::vector<double>& column(const csv::Table& t, const std::string& name, const std::string& option,
@@ -212,12 +237,62 @@ inline const std::vector<double>& column(const csv::Table& t, const std::string&
   if (!t.has(name)) {
     std::string list;
     for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
-    const std::string near = near_name(t.names, name);
-    throw Error(t.source + ": line " + std::to_string(t.header_line) + ": no " + role + " column '" + name +
+    const std::string near = near_name(t.names, name, role);
+    throw Error(t.source + ": line " + std::to_string(t.names_line) + ": no " + role + " column '" + name +
                 "' (the header has: " + list + "); " +
                 (near.empty() ? "name it with " + option + " NAME" : "did you mean " + option + " '" + near + "'?"));
   }
   return t.column(name);
+}
+
+// The unit the log states for a column: its entry in a units line under the names, else a unit in
+// brackets after its name ("t [ms]", "q (deg)"); "" if neither.
+inline std::string logged_unit(const csv::Table& t, const std::string& column) {
+  const auto i = static_cast<std::size_t>(std::find(t.names.begin(), t.names.end(), column) - t.names.begin());
+  if (i < t.units.size() && !t.units[i].empty()) return t.units[i];
+  const std::size_t open = column.find_last_of("[(");
+  if (open == std::string::npos || open == 0) return {};
+  const char close = column[open] == '[' ? ']' : ')';
+  if (column.back() != close) return {};
+  return csv::detail::unit_text(column.substr(open));
+}
+
+// A stated unit as one of the tool's (kTimeUnits or kPositionUnits), or "" when it is none of them.
+inline std::string known_unit(std::string u, const std::string& role) {
+  for (char& c : u) c = char(std::tolower(static_cast<unsigned char>(c)));
+  const auto any = [&](std::initializer_list<const char*> names) {
+    return std::any_of(names.begin(), names.end(), [&](const char* n) { return u == n; });
+  };
+  if (role == "time") {
+    if (any({"s", "sec", "secs", "second", "seconds"})) return "s";
+    if (any({"ms", "msec", "millisecond", "milliseconds"})) return "ms";
+    if (any({"us", "\xc2\xb5s", "usec", "microsecond", "microseconds"})) return "us";
+    if (any({"ns", "nsec", "nanosecond", "nanoseconds"})) return "ns";
+    return {};
+  }
+  if (any({"rad", "radian", "radians"})) return "rad";
+  if (any({"deg", "degree", "degrees", "\xc2\xb0"})) return "deg";
+  if (any({"m", "meter", "meters", "metre", "metres"})) return "m";
+  if (any({"mm", "millimeter", "millimeters", "millimetre", "millimetres"})) return "mm";
+  if (any({"um", "\xc2\xb5m", "micrometer", "micrometers", "micron", "microns"})) return "um";
+  return {};
+}
+
+// A column whose log states a unit other than the one it is read in: refused unless the unit was
+// given (a log in ms or deg read as s or rad fits a model with parameters 10^3 or 57 times off);
+// where it was given, it wins and `warnings` says so.
+inline void check_logged_unit(const csv::Table& t, const std::string& column, const std::string& role, const std::string& used,
+                              bool given, const char* option, std::vector<std::string>& warnings) {
+  const std::string stated = logged_unit(t, column);
+  const std::string known = known_unit(stated, role);
+  if (known.empty() || known == used) return;
+  const std::string where = t.units.empty() ? "its name" : "line " + std::to_string(t.header_line);
+  const std::string what = t.source + ": column '" + column + "' is logged in " + known + " (" + where + ")";
+  if (given) {
+    warnings.push_back(what + " but read in " + used + " as " + option + " says");
+    return;
+  }
+  throw Error(what + " and would be read in " + used + ": give " + option + " " + known);
 }
 
 }  // namespace detail
@@ -245,14 +320,17 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
     if (!t.has(o.time_column)) {
       std::string list;
       for (const auto& n : t.names) list += (list.empty() ? "" : ", ") + n;
-      const std::string near = detail::near_name(t.names, o.time_column);
-      throw Error(file + ": line " + std::to_string(t.header_line) + ": no time column '" + o.time_column +
+      const std::string near = detail::near_name(t.names, o.time_column, "time");
+      throw Error(file + ": line " + std::to_string(t.names_line) + ": no time column '" + o.time_column +
                   "' (the header has: " + list + "); " +
                   (near.empty() ? "name it with --time NAME, or give the sample time with --dt SECONDS"
                                 : "did you mean --time '" + near + "'?"));
     }
     raw.time = t.column(o.time_column);
+    detail::check_logged_unit(t, o.time_column, "time", o.time_unit, o.time_unit_explicit, "--time-unit", raw.warnings);
   }
+  detail::check_logged_unit(t, raw.position_column, "position", o.position_unit, o.position_unit_explicit, "--position-unit",
+                            raw.warnings);
   raw = preprocess::fill_missing(std::move(raw), record_options(o).time);
   // A constant input under a moving axis (a drive that was off, or the wrong column) leaves nothing
   // to fit: every parameter but the offset would come out 0 and the file would look like a model.

@@ -33,6 +33,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (table.names.empty() || table.columns.size() != table.names.size() || table.errors.size() != table.names.size() ||
       table.rows() == 0)
     std::abort();
+  // A units line: one unit per column, and the data rows start after it.
+  if (!table.units.empty() && (table.units.size() != table.names.size() || table.header_line != table.names_line + 1))
+    std::abort();
+  if (table.units.empty() && table.header_line != table.names_line) std::abort();
   for (std::size_t i = 0; i < table.columns.size(); ++i) {
     if (table.names[i].empty()) std::abort();
     if (!table.errors[i].empty()) {  // a column that is not all numbers: empty, and column() throws its error

@@ -5,7 +5,8 @@
 // (a logger's state or date column) is an error only when it is used: Table::column throws its
 // first bad field. Lines starting with '#' before the header are comments (loggers write their
 // settings there); where the first line after them is already a row of numbers, the last comment
-// is the header (numpy.savetxt writes "# t,q,u").
+// is the header (numpy.savetxt writes "# t,q,u"). A line under the column names without a single
+// number ("s,rad,Nm", as data loggers write) is their units: Table::units, not a data row.
 #include <pgnn/detail/text.hpp>
 #include <pgnn/error.hpp>
 #include <pgnn/io/atomic_file.hpp>
@@ -33,8 +34,11 @@ struct Table {
   std::vector<std::string> names;
   std::vector<std::vector<double>> columns;  // columns[i] belongs to names[i]; empty where errors[i] is set
   std::vector<std::string> errors;           // errors[i]: column i's first field that is not a number, or ""
+  std::vector<std::string> units;            // units[i] of names[i] from a units line ("" where blank); empty without one
   std::string source;
-  std::size_t header_line = 1;  // 1-based file line of the column names; data row i is on line header_line + 1 + i
+  std::size_t names_line = 1;  // 1-based file line of the column names
+  std::size_t header_line =
+      1;  // the header's last line (the names, or the units under them); data row i is on line header_line + 1 + i
   std::size_t row_count = 0;
 
   std::size_t rows() const { return row_count; }
@@ -137,6 +141,35 @@ inline bool numeric_row(std::string_view line, char separator) {
     if (field.empty() || parse_field(field, separator, x) == pgnn::detail::NumberStatus::invalid) numeric = false;
   });
   return numeric;
+}
+
+// A line under the column names that is their units: no field is a number or a missing-value
+// token, at least one is text, and the line after it holds a number.
+inline bool units_row(std::string_view line, std::string_view next, char separator) {
+  bool text = false, numbers = false;
+  for_each_field(line, separator, [&](std::string_view field, std::size_t) {
+    double x = 0.0;
+    if (field.empty()) return;
+    if (parse_field(field, separator, x) != pgnn::detail::NumberStatus::invalid || field == "NA" || field == "N/A")
+      numbers = true;
+    else text = true;
+  });
+  bool next_has_number = false;
+  for_each_field(next, separator, [&](std::string_view field, std::size_t) {
+    double x = 0.0;
+    if (!field.empty() && parse_field(field, separator, x) == pgnn::detail::NumberStatus::ok) next_has_number = true;
+  });
+  return text && !numbers && next_has_number;
+}
+
+// "[rad]", "(s)" and " rad " read as "rad".
+inline std::string unit_text(std::string_view u) {
+  const auto blank = [](char c) { return c == ' ' || c == '\t' || c == '"'; };
+  while (!u.empty() && blank(u.front())) u.remove_prefix(1);
+  while (!u.empty() && blank(u.back())) u.remove_suffix(1);
+  if (u.size() >= 2 && ((u.front() == '[' && u.back() == ']') || (u.front() == '(' && u.back() == ')')))
+    u = u.substr(1, u.size() - 2);
+  return std::string(u);
 }
 
 inline std::string name_list(const std::vector<std::string>& names) {
@@ -246,6 +279,18 @@ inline Table read(std::string_view text, const std::string& source, const Option
   if (lines.size() == header + 1) throw Error(source + ": no data rows (only the header line)");
 
   const std::size_t n_cols = table.names.size();
+  table.names_line = table.header_line;
+  if (lines.size() > header + 2 && detail::units_row(without_trailing(lines[header + 1]), lines[header + 2], sep)) {
+    const std::size_t got =
+        detail::for_each_field(without_trailing(lines[header + 1]), sep,
+                               [&](std::string_view u, std::size_t) { table.units.push_back(detail::unit_text(u)); });
+    if (got != n_cols) {
+      throw Error(source + ":" + std::to_string(header + 2) + ": expected " + std::to_string(n_cols) + " units (" +
+                  detail::name_list(table.names) + ") on the line under the column names, got " + std::to_string(got));
+    }
+    ++header;
+    table.header_line = header + 1;
+  }
   table.columns.assign(n_cols, {});
   table.errors.assign(n_cols, {});
   for (auto& c : table.columns) c.reserve(lines.size() - header - 1);
@@ -289,7 +334,7 @@ inline Table read(std::string_view text, const std::string& source, const Option
       table.columns[i] = {};
     });
     if (trailing_separator && got == n_cols + 1) {
-      throw Error(where(table.header_line, n_cols) + "empty column name (column " + std::to_string(n_cols + 1) + "), and line " +
+      throw Error(where(table.names_line, n_cols) + "empty column name (column " + std::to_string(n_cols + 1) + "), and line " +
                   std::to_string(line_no) + " has a value under it");
     }
     if (got != n_cols) {

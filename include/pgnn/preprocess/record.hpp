@@ -298,7 +298,7 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
       r.warnings.push_back(src + ": time column '" + raw.time_column + "': the sample time is " +
                            detail::fmt(r.sample_time, "%.6g") +
                            " s, slow for a motion log: if the column is not in seconds, give its unit "
-                           "(pgnn --time-unit ms|us, RecordOptions::time_scale)");
+                           "(pgnn --time-unit ms|us|ns, RecordOptions::time_scale)");
   }
   const double fs = 1 / r.sample_time;
   const std::size_t n = q.size();
