@@ -189,6 +189,30 @@ TEST_CASE("records of one loop agree on the sample time within a tolerance", "[p
   CHECK_NOTHROW(check_same_sample_time({1e-3, 1.01e-3}, {"a.csv", "b.csv"}, 0.02));
 }
 
+TEST_CASE("a position of whole numbers over a wide span is warned as encoder counts unless scaled", "[preprocess]") {
+  RollLog L = slow_roll_log(3);
+  L.raw.time.resize(3000), L.raw.position.resize(3000), L.raw.input.resize(3000);
+  const double res = 0.0119 * kPi / 180;
+  RawRecord counts = L.raw;
+  for (double& q : counts.position) q = std::round(q / res);
+  RecordOptions o;
+  o.cutoff_hz = 5;
+  CHECK(prepare_record(L.raw, o).warnings.empty());
+  const PreparedRecord as_logged = prepare_record(counts, o);
+  REQUIRE(as_logged.warnings.size() == 1);
+  CHECK(contains(as_logged.warnings[0], "roll.csv: position column 'q': whole numbers only, spanning 6554"));
+  CHECK(contains(as_logged.warnings[0], "--position-scale"));
+  RecordOptions scaled = o;
+  scaled.position_scale = res;
+  const PreparedRecord r = prepare_record(counts, scaled);
+  CHECK(r.warnings.empty());
+  CHECK((r.motion.q - prepare_record(L.raw, o).motion.q).norm() <= 1e-9 * r.motion.q.norm());
+  // A few whole-numbered positions (a coarse reading over a few units) are not taken for counts.
+  RawRecord small = L.raw;
+  for (double& q : small.position) q = std::round(q * 20);
+  for (const auto& w : prepare_record(small, o).warnings) CHECK(!contains(w, "whole numbers"));
+}
+
 TEST_CASE("a time column in ms: time_scale gives the record in seconds; unscaled, a slow sample time is warned",
           "[preprocess][time]") {
   RollLog L = slow_roll_log(3);

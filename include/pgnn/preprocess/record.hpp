@@ -35,6 +35,9 @@ namespace pgnn::preprocess {
 
 // Sample times from this on [s] draw a warning that the time column may not be in seconds.
 constexpr double kSlowSampleTime = 0.05;
+// A position read as logged (position_scale 1) that holds whole numbers only, over a span of at
+// least this many, draws a warning that it may be encoder counts.
+constexpr double kCountsSpan = 64;
 
 struct RecordOptions {
   std::string preset = "none";  // "none" | "idim-ls"
@@ -273,6 +276,17 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     r.warnings.push_back(src + ": position column '" + raw.position_column + "': " + std::to_string(w.jumps) +
                          " jump(s) of a full turn between two samples (the first at data row " + std::to_string(w.first + 1) +
                          "): the angle was logged modulo a turn, and is unwrapped");
+  // Whole numbers over a wide span are encoder counts far more often than rad or m: read as
+  // either, the model's parameters come out scaled by the count size, with no error.
+  if (o.position_scale == 1 && !raw.position.empty() &&
+      std::all_of(raw.position.begin(), raw.position.end(), [](double x) { return x == std::round(x); })) {
+    const auto [lo, hi] = std::minmax_element(raw.position.begin(), raw.position.end());
+    if (*hi - *lo >= kCountsSpan)
+      r.warnings.push_back(src + ": position column '" + raw.position_column + "': whole numbers only, spanning " +
+                           detail::fmt(*hi - *lo, "%.0f") +
+                           ": if they are encoder counts, give the size of a count (pgnn --position-scale, "
+                           "RecordOptions::position_scale), e.g. 6.283185307179586/4096 rad for 4096 counts per turn");
+  }
   // 1. Time.
   std::vector<double> time;
   if (o.dt > 0) {
