@@ -156,6 +156,47 @@ TEST_CASE("time grid: jitter, dropped and doubled samples are repaired and repor
     CHECK(d.report.clock_step == 0);
     CHECK(d.report.sample_time == Approx(1e-3).epsilon(1e-9));
   }
+  SECTION("float32 timestamps: their rounding is not jitter, and a dropped sample is still found") {
+    // A 1 kHz log whose time is stored in single precision, from 3000 s (float spacing 0.24 ms) and
+    // from 10000 s (0.98 ms: read as steps, a 1024 Hz log with dropped samples).
+    const auto log = [](double t0, bool nine_digits) {
+      std::vector<double> t(4000);
+      for (std::size_t i = 0; i < t.size(); ++i) {
+        t[i] = double(static_cast<float>(t0 + 1e-3 * double(i)));
+        if (nine_digits) {
+          char b[40];
+          std::snprintf(b, sizeof b, "%.9g", t[i]);
+          t[i] = std::strtod(b, nullptr);
+        }
+      }
+      return t;
+    };
+    for (const double t0 : {3000.0, 10000.0})
+      for (const bool nine : {false, true}) {
+        INFO("t0 " << t0 << (nine ? ", printed %.9g" : ", exact"));
+        const TimeGrid g = make_time_grid(log(t0, nine), "f.csv", "t");
+        CHECK(g.report.float32_time);
+        CHECK(g.report.dropped == 0);
+        CHECK(g.report.doubled == 0);
+        CHECK_FALSE(g.report.resampled);
+        CHECK(g.report.sample_time == Approx(1e-3).epsilon(1e-5));
+        CHECK(g.time.size() == 4000);
+        CHECK(contains(g.report.summary(), "the timestamps are single-precision (float32) values"));
+      }
+    // A sample dropped at 3000 s moves the later rows by a step, far more than the rounding.
+    std::vector<double> t = log(3000, false);
+    t.erase(t.begin() + 2000);
+    const TimeGrid d = make_time_grid(t, "f.csv", "t");
+    CHECK_FALSE(d.report.float32_time);
+    CHECK(d.report.dropped == 1);
+    CHECK(d.report.sample_time == Approx(1e-3).epsilon(1e-4));
+    // Double-precision timestamps with jitter are not float32 values: resampled as before.
+    std::vector<double> j = steps_of(1e-3, 4000);
+    for (std::size_t i = 0; i < j.size(); ++i) j[i] += 3000 + 5e-5 * std::sin(0.7 * double(i));
+    const TimeGrid r = make_time_grid(j, "j.csv", "t");
+    CHECK_FALSE(r.report.float32_time);
+    CHECK(r.report.resampled);
+  }
   SECTION("timestamps on the grid are used as they are") {
     const std::vector<double> t = steps_of(1e-3, 100);
     const TimeGrid g = make_time_grid(t, "a.csv", "t");

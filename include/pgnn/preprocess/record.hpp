@@ -304,7 +304,7 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     time = g.time;
     q = g.apply(q);
     if (!u.empty()) u = g.apply(u);
-    if (g.report.resampled || g.report.clock_step > 0)
+    if (g.report.resampled || g.report.clock_step > 0 || g.report.float32_time)
       r.warnings.push_back(src + ": time column '" + raw.time_column + "': " + g.report.summary());
     // A motion log sampled this slowly is more likely a time column in ms read as seconds (the
     // model's mass would come out 10^6 times too large).

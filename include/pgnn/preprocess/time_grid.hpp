@@ -18,9 +18,17 @@
 // lie within 0.6 clock steps of a uniform line over the row index, and the rows at a repeated
 // timestamp are not repeated rows (`values`: a logger writing each row twice repeats them too),
 // the rows are the grid: nothing is removed or filled, and the report names the clock's step.
+// Timestamps stored in single precision (a logger's float32 time) are rounded to a float's spacing,
+// 0.24 ms after 4096 s and 0.98 ms after 8192 s: read as jitter they are resampled with timestamps
+// off by up to 12 % of a 1 kHz step, and read as steps they make a 1 kHz log one of 1024 Hz with
+// dropped samples. Where every timestamp is a float32 value (exactly, or printed to 9 significant
+// digits), the rows lie within half a float spacing of a uniform line over the row index, and that
+// is more than on_grid_tolerance, the rows are the grid as for a coarse clock.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -43,7 +51,8 @@ struct TimeGridReport {
   std::size_t first_doubled_row = 0, first_dropped_row = 0;  // data rows (0-based), valid if counts > 0
   bool resampled = false;                                    // columns were interpolated onto the grid
   std::size_t rows_in = 0, rows_out = 0;
-  double clock_step = 0;  // > 0: a clock coarser than the sampling [s]; the rows were taken as uniform
+  double clock_step = 0;      // > 0: a clock coarser than the sampling [s]; the rows were taken as uniform
+  bool float32_time = false;  // the timestamps are single-precision values; the rows were taken as uniform
 
   std::string summary() const;
 };
@@ -76,6 +85,11 @@ inline std::string at_row(std::size_t row, std::size_t header_line) {
 }  // namespace detail
 
 inline std::string TimeGridReport::summary() const {
+  if (float32_time)
+    return "sample time " + detail::fmt(sample_time) +
+           " s (least squares over the rows): the timestamps are single-precision (float32) values, rounded by up to " +
+           detail::fmt(100 * largest_grid_deviation, "%.3g") +
+           " % of Ts, so the rows are taken as uniform; nothing removed or filled";
   if (clock_step > 0)
     return "sample time " + detail::fmt(sample_time) + " s (least squares over the rows): the timestamps come in steps of " +
            detail::fmt(clock_step) +
@@ -99,6 +113,63 @@ inline std::string TimeGridReport::summary() const {
 
 namespace detail {
 
+// The least-squares line t = a + Ts i over the row index.
+struct RowLine {
+  double a = 0, Ts = 0, worst = 0;  // worst: max |t_i - (a + Ts i)|
+};
+
+inline RowLine row_line(const std::vector<double>& t) {
+  const std::size_t n = t.size();
+  const double im = 0.5 * double(n - 1);
+  double tm = 0, sxx = 0, sxy = 0;
+  for (double x : t) tm += x;
+  tm /= double(n);
+  for (std::size_t i = 0; i < n; ++i) sxx += (double(i) - im) * (double(i) - im), sxy += (double(i) - im) * (t[i] - tm);
+  RowLine l;
+  l.Ts = sxy / sxx, l.a = tm - l.Ts * im;
+  for (std::size_t i = 0; i < n; ++i) l.worst = std::max(l.worst, std::abs(t[i] - (l.a + l.Ts * double(i))));
+  return l;
+}
+
+// Every row a grid sample, on the line l.
+inline void rows_as_grid(const RowLine& l, std::size_t n, TimeGrid& g) {
+  TimeGridReport& r = g.report;
+  r.sample_time = l.Ts;
+  r.doubled = r.dropped = 0;
+  r.largest_step_deviation = 0;
+  r.largest_grid_deviation = l.worst / l.Ts;
+  r.resampled = false;
+  r.rows_out = n;
+  g.time.resize(n);
+  g.row.resize(n);
+  for (std::size_t i = 0; i < n; ++i) g.time[i] = l.a + l.Ts * double(i), g.row[i] = i;
+}
+
+// x is a float32 value as written to a log: exactly, or with 9 significant digits (printf %.9g).
+inline bool float32_value(double x) {
+  const float f = static_cast<float>(x);
+  if (double(f) == x) return true;
+  char b[40];
+  std::snprintf(b, sizeof b, "%.9g", double(f));
+  return std::strtod(b, nullptr) == x;
+}
+
+// The rows as the grid, if the timestamps are float32 values rounded off a uniform line (see the
+// header); else false.
+inline bool float32_time_grid(const std::vector<double>& t, double on_grid_tolerance, TimeGrid& g) {
+  if (!std::all_of(t.begin(), t.end(), float32_value)) return false;
+  const RowLine l = row_line(t);
+  if (!(l.Ts > 0) || l.worst <= on_grid_tolerance * l.Ts) return false;  // on the grid as it is
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const float f = static_cast<float>(std::abs(t[i]));
+    const double spacing = double(std::nextafter(f, std::numeric_limits<float>::infinity())) - double(f);
+    if (std::abs(t[i] - (l.a + l.Ts * double(i))) > 0.55 * spacing) return false;
+  }
+  rows_as_grid(l, t.size(), g);
+  g.report.float32_time = true;
+  return true;
+}
+
 // The rows as the grid, if the clock is coarser than the sampling (see the header); else false.
 inline bool coarse_clock_grid(const std::vector<double>& t, double clock_step,
                               const std::vector<const std::vector<double>*>& values, TimeGrid& g) {
@@ -112,27 +183,10 @@ inline bool coarse_clock_grid(const std::vector<double>& t, double clock_step,
       ++same_rows;
   }
   if (2 * same_rows > repeated) return false;  // doubled rows, not a coarse clock
-  const double im = 0.5 * double(n - 1);
-  double tm = 0, sxx = 0, sxy = 0;
-  for (double x : t) tm += x;
-  tm /= double(n);
-  for (std::size_t i = 0; i < n; ++i) sxx += (double(i) - im) * (double(i) - im), sxy += (double(i) - im) * (t[i] - tm);
-  const double Ts = sxy / sxx, a = tm - Ts * im;
-  if (!(Ts > 0) || clock_step <= Ts) return false;
-  double worst = 0;
-  for (std::size_t i = 0; i < n; ++i) worst = std::max(worst, std::abs(t[i] - (a + Ts * double(i))));
-  if (worst > 0.6 * clock_step) return false;
-  TimeGridReport& r = g.report;
-  r.sample_time = Ts;
-  r.clock_step = clock_step;
-  r.doubled = r.dropped = 0;
-  r.largest_step_deviation = 0;
-  r.largest_grid_deviation = worst / Ts;
-  r.resampled = false;
-  r.rows_out = n;
-  g.time.resize(n);
-  g.row.resize(n);
-  for (std::size_t i = 0; i < n; ++i) g.time[i] = a + Ts * double(i), g.row[i] = i;
+  const RowLine l = row_line(t);
+  if (!(l.Ts > 0) || clock_step <= l.Ts || l.worst > 0.6 * clock_step) return false;
+  rows_as_grid(l, n, g);
+  g.report.clock_step = clock_step;
   return true;
 }
 
@@ -172,6 +226,7 @@ inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& 
   TimeGridReport& r = g.report;
   r.rows_in = n;
   r.median_step = med;
+  if (detail::float32_time_grid(t, o.on_grid_tolerance, g)) return g;
   const auto coarse = [&] {
     return 10 * (r.doubled + r.dropped) > n - 1 &&
            detail::coarse_clock_grid(t, *std::min_element(steps.begin(), steps.end()), values, g);
