@@ -440,6 +440,33 @@ TEST_CASE("pgnn CLI: a tiny fit and eval round trip", "[cli]") {
   CHECK(r.exit_code == 1);
   CHECK(r.err.find("the model was trained at Ts = 0.001") != std::string::npos);
   CHECK(!fs::exists(dir / "g.csv"));
+  // The same log with its time column at 2 ms: refused with the log's sample time, and evaluated
+  // with --sample-time-tolerance (the option reaches the model's check too).
+  const std::string src = slurp(dir / "log.csv");
+  std::string slow = src.substr(0, src.find('\n') + 1);
+  for (std::size_t a = slow.size(); a < src.size();) {
+    const std::size_t c = src.find(',', a), e = src.find('\n', a);
+    slow += pgnn::json::detail::format_number(2 * std::stod(src.substr(a, c - a))) + src.substr(c, e + 1 - c);
+    a = e + 1;
+  }
+  write(dir / "slow.csv", slow);
+  r = run(dir, {"eval", "--model", dir / "model.json", "--data", dir / "slow.csv", "--out", dir / "g.csv"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("the model was trained at Ts = 0.001 s, but the log's sample time is 0.002 s (relative tolerance 0.001; "
+                   "--sample-time-tolerance 1 evaluates a log at another rate)") != std::string::npos);
+  // This model's cut-off (the top of the grid on a noise-free log) is above the slower log's
+  // Nyquist frequency, which is said; with --cutoff the log is evaluated.
+  r = run(dir, {"eval", "--model", dir / "model.json", "--data", dir / "slow.csv", "--out", dir / "g.csv",
+                "--sample-time-tolerance", "1"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("Hz (from " + (dir / "model.json") +
+                   ") is not below the Nyquist frequency 250 Hz of this log: give "
+                   "--cutoff HZ below it") != std::string::npos);
+  r = run(dir, {"eval", "--model", dir / "model.json", "--data", dir / "slow.csv", "--out", dir / "g.csv",
+                "--sample-time-tolerance", "1", "--cutoff", "100", "--quiet"});
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  CHECK(fs::exists(dir / "g.csv"));
 }
 
 TEST_CASE("pgnn CLI: the automatic cut-off warns where derivative noise dominates the residual, not on a clean log",

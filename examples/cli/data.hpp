@@ -30,6 +30,7 @@
 #include <pgnn/types.hpp>
 
 #include <algorithm>
+#include <functional>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
@@ -365,10 +366,22 @@ inline LoadedData loaded_from(const DataOptions& o, const std::string& file, pre
   return d;
 }
 
-inline LoadedData load_data(const DataOptions& o) {
+// The sample time the log will be prepared at [s]: --dt, or its time grid's.
+inline double record_sample_time(const preprocess::RawRecord& raw, const DataOptions& o) {
+  if (o.dt > 0) return o.dt;
+  const preprocess::RecordOptions ro = record_options(o);
+  return preprocess::make_time_grid(preprocess::time_in_seconds(raw, ro), raw.source, raw.time_column, ro.time, raw.header_line,
+                                    {&raw.position, &raw.input})
+      .report.sample_time;
+}
+
+// check_sample_time, if given, sees the log's sample time before it is filtered (eval refuses a log
+// at another rate than the model's there, before the model's cut-off meets the log's Nyquist limit).
+inline LoadedData load_data(const DataOptions& o, const std::function<void(double)>& check_sample_time = {}) {
   std::size_t rows = 0;
   std::string hash;
   const preprocess::RawRecord raw = read_record(o, o.file, &rows, &hash);
+  if (check_sample_time) check_sample_time(record_sample_time(raw, o));
   LoadedData d = loaded_from(o, o.file, preprocess::prepare_record(raw, record_options(o)));
   d.rows = rows;
   d.hash = hash;

@@ -79,24 +79,25 @@ inline std::string stored_options(const std::string& path) {
   return op != nullptr && op->is_string() ? op->as_string() : std::string();
 }
 
-// A log given with --dt at another rate than the model's is refused before its data are prepared
-// with the model's stored preprocessing (whose cut-off may not exist at the other rate), with the
-// message load_model gives.
-inline void check_given_sample_time(const std::string& model_file, double dt, double rel_tol) {
-  if (!(dt > 0)) return;
+// A log at another rate than the model's is refused (the model file is for a controller at the
+// model's rate): with --dt before its data are prepared with the model's stored preprocessing (whose
+// cut-off may not exist at the other rate), else once its sample time is known. The feedforward
+// itself does not depend on the rate, so --sample-time-tolerance evaluates such a log anyway.
+inline void check_log_sample_time(const std::string& model_file, double Ts, double rel_tol, const std::string& what) {
+  if (!(Ts > 0)) return;
   const json::Value j = json::parse_file(model_file);
   const json::Value* ts = j.is_object() ? j.find("sample_time") : nullptr;
   if (ts == nullptr || !ts->is_number()) return;  // load_model reports the malformed file
   const double model_ts = ts->as_number();
-  if (!(std::abs(model_ts - dt) <= rel_tol * dt))
-    throw Error(model_file + ": the model was trained at Ts = " + json::detail::format_number(model_ts) +
-                " s, but the log has --dt " + json::detail::format_number(dt) + " s (relative tolerance " +
-                json::detail::format_number(rel_tol) + ", --sample-time-tolerance)");
+  if (!(std::abs(model_ts - Ts) <= rel_tol * Ts))
+    throw Error(model_file + ": the model was trained at Ts = " + json::detail::format_number(model_ts) + " s, but " + what +
+                " " + json::detail::format_number(Ts) + " s (relative tolerance " + json::detail::format_number(rel_tol) +
+                "; --sample-time-tolerance 1 evaluates a log at another rate)");
 }
 
 template <class Base>
 int eval_with(const EvalOptions& o, const LoadedData& d) {
-  const PgnnFeedforward<Base> ff = load_model<Base>(o.model_file, d.sample_time);
+  const PgnnFeedforward<Base> ff = load_model<Base>(o.model_file, d.sample_time, o.data.sample_time_tolerance);
   Index outside = 0;
   for (Index k = 0; k < d.size(); ++k)
     if (!ff.envelope.contains(d.motion.q(k), d.motion.qd(k), d.motion.qdd(k), o.envelope_margin)) ++outside;
@@ -241,8 +242,16 @@ inline int run_eval(int argc, char** argv) {
   if (o.out == o.model_file || o.report == o.model_file) p.bad("--out", "must not overwrite the model file");
   prepare_output(p, "--out", o.out);
   prepare_output(p, "--report", o.report);
-  check_given_sample_time(o.model_file, o.data.dt, o.data.sample_time_tolerance);
-  const LoadedData d = load_data(o.data);
+  const bool stored_cutoff = std::find(o.preprocessing.from_model.begin(), o.preprocessing.from_model.end(), "--cutoff") !=
+                             o.preprocessing.from_model.end();
+  const LoadedData d = load_data(o.data, [&](double Ts) {
+    check_log_sample_time(o.model_file, Ts, o.data.sample_time_tolerance,
+                          o.data.dt > 0 ? "the log has --dt" : "the log's sample time is");
+    if (stored_cutoff && o.data.filter_order > 0 && !(o.data.cutoff_hz < 0.5 / Ts))
+      throw Error(o.data.file + ": the model's cut-off " + json::detail::format_number(o.data.cutoff_hz) + " Hz (from " +
+                  o.model_file + ") is not below the Nyquist frequency " + json::detail::format_number(0.5 / Ts) +
+                  " Hz of this log: give --cutoff HZ below it");
+  });
   print_preprocessing_warnings(o.quiet, "eval", d);
   return with_model(kind, [&](auto entry) { return eval_with<typename decltype(entry)::Base>(o, d); });
 }
