@@ -227,6 +227,7 @@ TEST_CASE("records of one loop agree on the sample time within a tolerance", "[p
   CHECK_FALSE(same_sample_time(1e-3, 1.01e-3));
   const std::string e = error_of([] { check_same_sample_time({1e-3, 1.01e-3}, {"a.csv", "b.csv"}); });
   CHECK(contains(e, "b.csv: sample time 0.00101 s differs from 0.001 s of a.csv by 1 %, more than the tolerance 0.1 %"));
+  CHECK(contains(e, "or a larger tolerance (the model then has the first record's sample time)"));
   CHECK_NOTHROW(check_same_sample_time({1e-3, 1.01e-3}, {"a.csv", "b.csv"}, 0.02));
 }
 

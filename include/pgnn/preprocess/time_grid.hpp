@@ -321,7 +321,8 @@ inline void check_same_sample_time(const std::vector<double>& sample_times, cons
                   detail::fmt(sample_times[0]) + " s of " + names.at(0) + " by " +
                   detail::fmt(100 * std::abs(sample_times[i] / sample_times[0] - 1), "%.3g") + " %, more than the tolerance " +
                   detail::fmt(100 * rel_tol, "%.3g") +
-                  " % (--sample-time-tolerance); resample one of them or use records of the same loop");
+                  " % (--sample-time-tolerance); use records of the same loop, or a larger tolerance (the model then "
+                  "has the first record's sample time)");
 }
 
 }  // namespace pgnn::preprocess
