@@ -48,7 +48,8 @@ TEST_CASE("csv tolerates CRLF, BOM, missing or extra trailing newlines, whitespa
   const std::vector<double> expected{1.0, 3.0};
   for (const std::string text :
        {"t,u\n1,2\n3,4", "t,u\r\n1,2\r\n3,4\r\n", "\xEF\xBB\xBFt,u\n1,2\n3,4\n", "t,u\n1,2\n3,4\n\n\r\n  \n",
-        " t , u \n 1 ,\t2\n3 , 4 \n", "\"t\",\"u\"\n1,2\n3,4\n", " \"t\" ,u\n1,2\n3,4\n"}) {
+        " t , u \n 1 ,\t2\n3 , 4 \n", "\"t\",\"u\"\n1,2\n3,4\n", " \"t\" ,u\n1,2\n3,4\n",
+        "\"t\",\"u\"\n\"1\",\"2\"\n\"3\",\"4\"\n", "\"t\";\"u\"\n\"1,0\";\"2\"\n\"3\";\"4,0\"\n"}) {
     INFO(text);
     const auto t = csv::read(text, "log.csv");
     CHECK(t.names == std::vector<std::string>{"t", "u"});
@@ -68,6 +69,12 @@ TEST_CASE("csv tolerates CRLF, BOM, missing or extra trailing newlines, whitespa
     std::setlocale(LC_ALL, "C");
   }
   CHECK(csv::read("x\n1\n", "one.csv").rows() == 1);
+  // Quoted numbers are numbers (a units line is not taken for them), and a quoted "NA" is missing.
+  CHECK(csv::read("t,u\n\"1\",\"2\"\n\"3\",\"4\"\n", "log.csv").units.empty());
+  csv::Options missing;
+  missing.missing_as_nan = true;
+  CHECK(std::isnan(csv::read("t,u\n\"1\",\"NA\"\n\"3\",\"4\"\n", "log.csv", missing).column("u")[0]));
+  CHECK_THAT(read_error("t,u\n\"1\",\"x\"\n"), Contains("log.csv:2:2: column 'u': expected a number, got 'x'"));
 }
 
 TEST_CASE("csv takes the header's separator, and reads a decimal comma where the separator is not ','", "[csv]") {
@@ -240,7 +247,8 @@ TEST_CASE("csv value errors name file, line, field index and column name", "[csv
   CHECK_THAT(read_error("t,u\n1,0x10\n"), Contains("expected a number, got '0x10'"));
   CHECK_THAT(read_error("t,u\n1,1e\n"), Contains("expected a number, got '1e'"));
   CHECK_THAT(read_error("t,u\n1,+-1\n"), Contains("expected a number, got '+-1'"));
-  CHECK_THAT(read_error("t,u\n1,\"2\"\n"), Contains("expected a number, got '\"2\"'"));
+  CHECK(csv::read("t,u\n1,\"2\"\n", "log.csv").column("u")[0] == 2.0);  // quoted, as some exporters write
+  CHECK_THAT(read_error("t,u\n1,\"2\n"), Contains("expected a number, got '\"2'"));
   CHECK_THAT(read_error("t,u\n1,1,5\n"), Contains("log.csv:2: expected 2 fields (t, u), got 3"));
   for (const std::string v : {"NaN", "nan", "-nan", "inf", "-inf", "+inf", "Infinity", "INF"}) {
     INFO(v);

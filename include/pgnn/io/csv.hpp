@@ -6,7 +6,8 @@
 // first bad field. Lines starting with '#' before the header are comments (loggers write their
 // settings there); where the first line after them is already a row of numbers, the last comment
 // is the header (numpy.savetxt writes "# t,q,u"). A line under the column names without a single
-// number ("s,rad,Nm", as data loggers write) is their units: Table::units, not a data row.
+// number ("s,rad,Nm", as data loggers write) is their units: Table::units, not a data row. A field
+// in double quotes is read without them ("1.5"); quotes do not protect a separator.
 #include <pgnn/detail/text.hpp>
 #include <pgnn/error.hpp>
 #include <pgnn/io/atomic_file.hpp>
@@ -112,6 +113,12 @@ inline std::size_t leading_comments(const std::vector<std::string_view>& lines) 
   return n;
 }
 
+// A field in double quotes, as some exporters quote every field ("1.5"), without them.
+inline std::string_view unquoted(std::string_view field) {
+  if (field.size() >= 2 && field.front() == '"' && field.back() == '"') field = field.substr(1, field.size() - 2);
+  return field;
+}
+
 // A field's number without a leading '+' ("+3" is 3; "+-3" stays invalid).
 inline std::string_view unsigned_plus(std::string_view field) {
   if (field.size() > 1 && field[0] == '+' && field[1] != '-') field.remove_prefix(1);
@@ -121,7 +128,7 @@ inline std::string_view unsigned_plus(std::string_view field) {
 // A field's number. Where the separator is not ',', a decimal comma ("0,5", as spreadsheets write
 // in locales that separate with ';') reads as a decimal point; a field with two commas stays invalid.
 inline pgnn::detail::NumberStatus parse_field(std::string_view field, char separator, double& x) {
-  field = unsigned_plus(field);
+  field = unsigned_plus(unquoted(field));
   const pgnn::detail::NumberStatus r = pgnn::detail::parse_decimal(field, x);
   const std::size_t comma = field.find(',');
   if (r != pgnn::detail::NumberStatus::invalid || separator == ',' || comma == std::string_view::npos ||
@@ -149,6 +156,7 @@ inline bool units_row(std::string_view line, std::string_view next, char separat
   bool text = false, numbers = false;
   for_each_field(line, separator, [&](std::string_view field, std::size_t) {
     double x = 0.0;
+    field = unquoted(field);
     if (field.empty()) return;
     if (parse_field(field, separator, x) != pgnn::detail::NumberStatus::invalid || field == "NA" || field == "N/A")
       numbers = true;
@@ -303,6 +311,7 @@ inline Table read(std::string_view text, const std::string& source, const Option
                                       : "";
     const std::size_t got = detail::for_each_field(without_trailing(lines[li]), sep, [&](std::string_view field, std::size_t i) {
       if (i >= n_cols || !table.errors[i].empty()) return;  // the count is checked below; a column's first error is kept
+      field = detail::unquoted(field);
       double x = 0.0;
       const pgnn::detail::NumberStatus r =
           field.empty() ? pgnn::detail::NumberStatus::invalid : detail::parse_field(field, sep, x);  // underflow reads as +-0
