@@ -1153,7 +1153,10 @@ TEST_CASE("pgnn CLI: a unit the log states (a units line, 't [ms]') is checked a
   // A unit given on the command line wins, with a warning.
   REQUIRE(fit("deg.csv", {"--position-unit", "rad"}).exit_code == 0);
   const std::string warnings = pgnn::json::dump(pgnn::json::parse_file(dir / "deg.csv.report.json").at("data"));
-  CHECK(warnings.find("column 'q' is logged in deg (line 2) but read in rad as --position-unit says") != std::string::npos);
+  CHECK(warnings.find("column 'q' is logged in deg (line 2) but read in rad, as the options say") != std::string::npos);
+  // So does a --position-scale (here deg to rad by hand).
+  REQUIRE(fit("deg.csv", {"--position-scale", "0.017453292519943295"}).exit_code == 0);
+  CHECK(M("deg.csv") == Approx(M("rad.csv")).epsilon(1e-6));
 }
 
 TEST_CASE("pgnn CLI: fit and discover share the robust starting fit (pendulum-like roll axis)", "[cli][records]") {

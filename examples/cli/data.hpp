@@ -30,10 +30,10 @@
 #include <pgnn/types.hpp>
 
 #include <algorithm>
-#include <functional>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -196,8 +196,6 @@ inline preprocess::RecordOptions record_options(const DataOptions& o) {
 
 namespace detail {
 
-// A header name that differs from `name` only in case, or by a unit after it ("q [rad]", "q_rad",
-// "q(m)"): what the user most likely meant, or "".
 // The names a column of each role is often logged under; a header holding exactly one of them is
 // suggested when the given name is missing (a log with "time, position, torque" and the default --time t).
 inline const std::vector<std::string>& usual_names(const std::string& role) {
@@ -267,7 +265,7 @@ inline std::string known_unit(std::string u, const std::string& role) {
   if (role == "time") {
     if (any({"s", "sec", "secs", "second", "seconds"})) return "s";
     if (any({"ms", "msec", "millisecond", "milliseconds"})) return "ms";
-    if (any({"us", "\xc2\xb5s", "usec", "microsecond", "microseconds"})) return "us";
+    if (any({"us", "\xc2\xb5s", "\xce\xbcs", "usec", "microsecond", "microseconds"})) return "us";  // micro sign, Greek mu
     if (any({"ns", "nsec", "nanosecond", "nanoseconds"})) return "ns";
     return {};
   }
@@ -275,7 +273,7 @@ inline std::string known_unit(std::string u, const std::string& role) {
   if (any({"deg", "degree", "degrees", "\xc2\xb0"})) return "deg";
   if (any({"m", "meter", "meters", "metre", "metres"})) return "m";
   if (any({"mm", "millimeter", "millimeters", "millimetre", "millimetres"})) return "mm";
-  if (any({"um", "\xc2\xb5m", "micrometer", "micrometers", "micron", "microns"})) return "um";
+  if (any({"um", "\xc2\xb5m", "\xce\xbcm", "micrometer", "micrometers", "micron", "microns"})) return "um";
   return {};
 }
 
@@ -290,7 +288,7 @@ inline void check_logged_unit(const csv::Table& t, const std::string& column, co
   const std::string where = t.units.empty() ? "its name" : "line " + std::to_string(t.header_line);
   const std::string what = t.source + ": column '" + column + "' is logged in " + known + " (" + where + ")";
   if (given) {
-    warnings.push_back(what + " but read in " + used + " as " + option + " says");
+    warnings.push_back(what + " but read in " + used + ", as the options say");
     return;
   }
   throw Error(what + " and would be read in " + used + ": give " + option + " " + known);
@@ -330,8 +328,9 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
     raw.time = t.column(o.time_column);
     detail::check_logged_unit(t, o.time_column, "time", o.time_unit, o.time_unit_explicit, "--time-unit", raw.warnings);
   }
-  detail::check_logged_unit(t, raw.position_column, "position", o.position_unit, o.position_unit_explicit, "--position-unit",
-                            raw.warnings);
+  // A --position-scale takes charge of the unit too (counts, or a factor the user worked out).
+  detail::check_logged_unit(t, raw.position_column, "position", o.position_unit,
+                            o.position_unit_explicit || o.position_factor != 1.0, "--position-unit", raw.warnings);
   raw = preprocess::fill_missing(std::move(raw), record_options(o).time);
   // A constant input under a moving axis (a drive that was off, or the wrong column) leaves nothing
   // to fit: every parameter but the offset would come out 0 and the file would look like a model.
