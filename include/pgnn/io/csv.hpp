@@ -38,8 +38,8 @@ struct Table {
   std::vector<std::string> units;            // units[i] of names[i] from a units line ("" where blank); empty without one
   std::string source;
   std::size_t names_line = 1;  // 1-based file line of the column names
-  std::size_t header_line =
-      1;  // the header's last line (the names, or the units under them); data row i is on line header_line + 1 + i
+  // The header's last line (the names, or the units under them): data row i is on line header_line + 1 + i.
+  std::size_t header_line = 1;
   std::size_t row_count = 0;
 
   std::size_t rows() const { return row_count; }
