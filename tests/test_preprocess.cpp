@@ -183,6 +183,50 @@ TEST_CASE("time grid: jitter, dropped and doubled samples are repaired and repor
         CHECK(g.time.size() == 4000);
         CHECK(contains(g.report.summary(), "the timestamps are single-precision (float32) values"));
       }
+    // Float32 values in ms from 2e7 ms (spacing 2 ms; seconds_per_unit 1e-3: the float's spacing is
+    // in the column's unit), and in their shortest form as numpy and pandas write a float32 ("10000.001").
+    const auto in_ms = [](double t0, bool shortest) {
+      std::vector<double> t(4000);
+      for (std::size_t i = 0; i < t.size(); ++i) {
+        const float f = static_cast<float>(t0 + double(i));
+        t[i] = double(f);
+        if (shortest)
+          for (int digits = 1; digits <= 9; ++digits) {
+            char b[40];
+            std::snprintf(b, sizeof b, "%.*g", digits, double(f));
+            if (static_cast<float>(std::strtod(b, nullptr)) == f) {
+              t[i] = std::strtod(b, nullptr);
+              break;
+            }
+          }
+      }
+      return t;
+    };
+    TimeGridOptions ms;
+    ms.seconds_per_unit = 1e-3;
+    for (const bool shortest : {false, true}) {
+      INFO((shortest ? "ms, shortest form" : "ms, exact"));
+      const TimeGrid g = make_time_grid(in_ms(2e7 + 0.3, shortest), "m.csv", "t", ms);
+      CHECK(g.report.float32_time);
+      CHECK(g.report.dropped + g.report.doubled == 0);
+      CHECK(g.report.sample_time == Approx(1e-3).epsilon(1e-5));
+    }
+    {
+      // From 20000 s (spacing 1.95 ms; up to 16384 s the shortest form gives back the ms decimals).
+      INFO("seconds, shortest form");
+      std::vector<double> t = log(20000, false);
+      for (double& x : t) {
+        char b[40];
+        for (int digits = 1; digits <= 9; ++digits) {
+          std::snprintf(b, sizeof b, "%.*g", digits, x);
+          if (double(static_cast<float>(std::strtod(b, nullptr))) == x) break;
+        }
+        x = std::strtod(b, nullptr);
+      }
+      const TimeGrid g = make_time_grid(t, "f.csv", "t");
+      CHECK(g.report.float32_time);
+      CHECK(g.report.sample_time == Approx(1e-3).epsilon(1e-5));
+    }
     // A sample dropped at 3000 s moves the later rows by a step, far more than the rounding.
     std::vector<double> t = log(3000, false);
     t.erase(t.begin() + 2000);

@@ -369,9 +369,7 @@ inline LoadedData loaded_from(const DataOptions& o, const std::string& file, pre
 inline double record_sample_time(const preprocess::RawRecord& raw, const DataOptions& o) {
   if (o.dt > 0) return o.dt;
   const preprocess::RecordOptions ro = record_options(o);
-  return preprocess::make_time_grid(preprocess::time_in_seconds(raw, ro), raw.source, raw.time_column, ro.time, raw.header_line,
-                                    {&raw.position, &raw.input})
-      .report.sample_time;
+  return preprocess::record_time_grid(raw, ro).report.sample_time;
 }
 
 // check_sample_time, if given, sees the log's sample time before it is filtered (eval refuses a log

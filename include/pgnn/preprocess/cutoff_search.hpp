@@ -122,10 +122,7 @@ ModelCutoffChoice choose_cutoff_by_model(const std::vector<RawRecord>& raws, con
   if (raws.empty()) throw Error("choose_cutoff_by_model: no record");
   const RawRecord& raw = raws.front();
   if (o.filter_order <= 0) throw Error(raw.source + ": choose_cutoff_by_model: needs a filter (filter order > 0)");
-  const double Ts = o.dt > 0 ? o.dt
-                             : make_time_grid(time_in_seconds(raw, o), raw.source, raw.time_column, o.time, raw.header_line,
-                                              {&raw.position, &raw.input})
-                                   .report.sample_time;
+  const double Ts = o.dt > 0 ? o.dt : record_time_grid(raw, o).report.sample_time;
   std::size_t n = raw.position.size();
   for (const RawRecord& r : raws) n = std::min(n, r.position.size());
   const bool default_grid = grid.empty();

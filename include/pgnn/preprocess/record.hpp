@@ -165,12 +165,11 @@ inline double acceleration_noise_std(const signal::SosFilter& f, double N, doubl
 
 }  // namespace detail
 
-// The record's time column in seconds (RecordOptions::time_scale).
-inline std::vector<double> time_in_seconds(const RawRecord& raw, const RecordOptions& o) {
-  std::vector<double> t = raw.time;
-  if (o.time_scale != 1)
-    for (double& x : t) x *= o.time_scale;
-  return t;
+// The record's time grid, its time column read in units of RecordOptions::time_scale.
+inline TimeGrid record_time_grid(const RawRecord& raw, const RecordOptions& o) {
+  TimeGridOptions to = o.time;
+  to.seconds_per_unit = o.time_scale;
+  return make_time_grid(raw.time, raw.source, raw.time_column, to, raw.header_line, {&raw.position, &raw.input});
 }
 
 namespace detail {
@@ -297,8 +296,7 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
     if (raw.time.size() != q.size())
       throw Error(src + ": the time column '" + raw.time_column + "' has " + std::to_string(raw.time.size()) +
                   " values, the position column " + std::to_string(q.size()));
-    const TimeGrid g =
-        make_time_grid(time_in_seconds(raw, o), src, raw.time_column, o.time, raw.header_line, {&raw.position, &raw.input});
+    const TimeGrid g = record_time_grid(raw, o);
     r.time_report = g.report;
     r.sample_time = g.report.sample_time;
     time = g.time;

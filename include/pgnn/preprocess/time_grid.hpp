@@ -21,9 +21,9 @@
 // Timestamps stored in single precision (a logger's float32 time) are rounded to a float's spacing,
 // 0.24 ms after 4096 s and 0.98 ms after 8192 s: read as jitter they are resampled with timestamps
 // off by up to 12 % of a 1 kHz step, and read as steps they make a 1 kHz log one of 1024 Hz with
-// dropped samples. Where every timestamp is a float32 value (exactly, or printed to 9 significant
-// digits), the rows lie within half a float spacing of a uniform line over the row index, and that
-// is more than on_grid_tolerance, the rows are the grid as for a coarse clock.
+// dropped samples. Where every timestamp is a float32 value in its logged unit (exactly, printed
+// to 9 significant digits, or in its shortest form), the rows lie within half a float spacing of a uniform line over the row
+// index, and that is more than on_grid_tolerance, the rows are the grid as for a coarse clock.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -39,6 +39,7 @@ namespace pgnn::preprocess {
 struct TimeGridOptions {
   double on_grid_tolerance = 0.01;  // |t_i - grid_i| / Ts below which timestamps are taken as on the grid
   long max_gap_samples = 5;         // longest step (in sample times) that is repaired by interpolation
+  double seconds_per_unit = 1;      // of the column as logged (1e-3: ms); float32 values are recognised in that unit
 };
 
 struct TimeGridReport {
@@ -145,26 +146,32 @@ inline void rows_as_grid(const RowLine& l, std::size_t n, TimeGrid& g) {
   for (std::size_t i = 0; i < n; ++i) g.time[i] = l.a + l.Ts * double(i), g.row[i] = i;
 }
 
-// x is a float32 value as written to a log: exactly, or with 9 significant digits (printf %.9g).
+// x is a float32 value as written to a log: exactly, with 9 significant digits (printf %.9g), or in
+// the shortest form that reads back as the same float (numpy's and pandas' text of a float32).
 inline bool float32_value(double x) {
   const float f = static_cast<float>(x);
   if (double(f) == x) return true;
+  if (!std::isfinite(f)) return false;
   char b[40];
-  std::snprintf(b, sizeof b, "%.9g", double(f));
-  return std::strtod(b, nullptr) == x;
+  for (int digits = 6; digits <= 9; ++digits) {
+    std::snprintf(b, sizeof b, "%.*g", digits, double(f));
+    if (std::strtod(b, nullptr) == x) return true;
+  }
+  return false;
 }
 
 // The rows as the grid, if the timestamps are float32 values rounded off a uniform line (see the
-// header); else false.
-inline bool float32_time_grid(const std::vector<double>& t, double on_grid_tolerance, TimeGrid& g) {
-  if (!std::all_of(t.begin(), t.end(), float32_value)) return false;
+// header); else false. `logged`: the column as written, `t` the same in seconds (scale: s per unit).
+inline bool float32_time_grid(const std::vector<double>& logged, const std::vector<double>& t, double scale,
+                              double on_grid_tolerance, TimeGrid& g) {
   const RowLine l = row_line(t);
   if (!(l.Ts > 0) || l.worst <= on_grid_tolerance * l.Ts) return false;  // on the grid as it is
   for (std::size_t i = 0; i < t.size(); ++i) {
-    const float f = static_cast<float>(std::abs(t[i]));
-    const double spacing = double(std::nextafter(f, std::numeric_limits<float>::infinity())) - double(f);
+    const float f = static_cast<float>(std::abs(logged[i]));
+    const double spacing = scale * (double(std::nextafter(f, std::numeric_limits<float>::infinity())) - double(f));
     if (std::abs(t[i] - (l.a + l.Ts * double(i))) > 0.55 * spacing) return false;
   }
+  if (!std::all_of(logged.begin(), logged.end(), float32_value)) return false;  // last: it prints every value
   rows_as_grid(l, t.size(), g);
   g.report.float32_time = true;
   return true;
@@ -192,15 +199,18 @@ inline bool coarse_clock_grid(const std::vector<double>& t, double clock_step,
 
 }  // namespace detail
 
-// source and column name the log in errors ("file.csv", "t"); header_line is the file line of its
-// column names (csv::Table::header_line), for the line numbers in errors. `values`: the record's
-// other columns (position, input), which tell a coarse clock's repeated timestamps from doubled rows.
-inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& source, const std::string& column,
+// `logged`: the time column as written, in units of o.seconds_per_unit. source and column name the log in errors ("file.csv",
+// "t"); header_line is the file line of its column names (csv::Table::header_line), for the line numbers in errors. `values`: the
+// record's other columns (position, input), which tell a coarse clock's repeated timestamps from doubled rows.
+inline TimeGrid make_time_grid(const std::vector<double>& logged, const std::string& source, const std::string& column,
                                const TimeGridOptions& o = {}, std::size_t header_line = 1,
                                const std::vector<const std::vector<double>*>& values = {}) {
   const std::string col = " column '" + column + "': ";
-  if (!(o.on_grid_tolerance >= 0) || o.max_gap_samples < 1)
-    throw Error("make_time_grid: on_grid_tolerance must be >= 0 and max_gap_samples >= 1");
+  if (!(o.on_grid_tolerance >= 0) || o.max_gap_samples < 1 || !(o.seconds_per_unit > 0) || !std::isfinite(o.seconds_per_unit))
+    throw Error("make_time_grid: on_grid_tolerance must be >= 0, max_gap_samples >= 1 and seconds_per_unit > 0");
+  std::vector<double> t = logged;
+  if (o.seconds_per_unit != 1)
+    for (double& x : t) x *= o.seconds_per_unit;
   const std::size_t n = t.size();
   if (n < 2)
     throw Error(source + ":" + col + "expected at least 2 samples to determine the sample time, got " + std::to_string(n));
@@ -226,7 +236,7 @@ inline TimeGrid make_time_grid(const std::vector<double>& t, const std::string& 
   TimeGridReport& r = g.report;
   r.rows_in = n;
   r.median_step = med;
-  if (detail::float32_time_grid(t, o.on_grid_tolerance, g)) return g;
+  if (detail::float32_time_grid(logged, t, o.seconds_per_unit, o.on_grid_tolerance, g)) return g;
   const auto coarse = [&] {
     return 10 * (r.doubled + r.dropped) > n - 1 &&
            detail::coarse_clock_grid(t, *std::min_element(steps.begin(), steps.end()), values, g);
