@@ -778,6 +778,12 @@ TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give th
   write(dir / "trailing.csv", trailing);
   write(dir / "text.csv", text);
   for (const char* log : {"spaces.csv", "comma.csv", "trailing.csv", "text.csv"}) CHECK(fit(log, {}).first == M);
+  // A logger's settings above the names, without '#': skipped, with a warning that names the lines.
+  write(dir / "preamble.csv", "Sample rate: 1 kHz\nOperator: rig 3\n\n" + csv);
+  const auto preamble = fit("preamble.csv", {});
+  CHECK(preamble.first == M);
+  CHECK(preamble.second.find("preamble.csv: the column names are on line 4; the 3 line(s) from line 1 above them are not a "
+                             "table (a logger's settings) and were skipped") != std::string::npos);
   // Missing values (empty, NaN, NA) between logged rows are filled, and the log's last row with one
   // is dropped, with a warning.
   std::string gaps;

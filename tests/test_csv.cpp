@@ -114,7 +114,7 @@ TEST_CASE("csv skips comment lines before the header; numpy.savetxt's '# names' 
   CHECK(csv::read("t,u\n1,2\n", "log.csv").header_line == 1);
   CHECK_THAT(read_error("# a\n# b\nt,u\n1,2\n3,x\n"), Contains("log.csv:5:2: column 'u': expected a number, got 'x'"));
   CHECK_THAT(read_error("# t,u\n1,2\n3\n"), Contains("log.csv:3: expected 2 fields (t, u), got 1"));
-  CHECK_THAT(read_error("# a\n\nt,u\n1,2\n"), Contains("log.csv:2: expected a header line with column names, got an empty line"));
+  CHECK_THAT(read_error("# a\n\nt,u\n"), Contains("log.csv:2: expected a header line with column names, got an empty line"));
   CHECK_THAT(read_error("# only a comment\n#\n"), Contains("log.csv: only comment lines (starting with '#')"));
   CHECK_THAT(read_error("# a\nt,u\n"), Contains("log.csv: no data rows (only the header line)"));
   // A '#' after the header is not a comment: the log must not silently lose rows.
@@ -122,6 +122,35 @@ TEST_CASE("csv skips comment lines before the header; numpy.savetxt's '# names' 
   CHECK_THAT(read_error("t,u\n1,2\n# a,b\n3,4\n"), Contains("log.csv:3:1: column 't': expected a number, got '# a'"));
   // check_uniform_time's line numbers follow the header line.
   CHECK_THAT(error_of([] { csv::check_uniform_time({0, 1, 1}, "log.csv", "t", 0.01, 3); }), Contains("data row 3 (line 6)"));
+}
+
+TEST_CASE("csv skips a logger's preamble above the column names", "[csv]") {
+  // Settings without '#', a blank line, then the table: the names and rows are read, line numbers
+  // count the preamble, and Table::preamble_lines says how many lines were skipped.
+  const auto t = csv::read("Sample rate: 500 Hz\nOperator: x\n\nt,q,u\n0,1,2\n0.002,1.5,2.5\n", "log.csv");
+  CHECK(t.names == std::vector<std::string>{"t", "q", "u"});
+  CHECK(t.column("q") == std::vector<double>{1, 1.5});
+  CHECK(t.names_line == 4);
+  CHECK(t.preamble_lines == 3);
+  CHECK_THAT(read_error("Sample rate: 500 Hz\nt,u\n1,2\n3,x\n"), Contains("log.csv:4:2: column 'u': expected a number, got 'x'"));
+  // Key;value lines with numbers in them (a scope's export), after comments; a units line under the names.
+  const auto s = csv::read("# exported\nName;Scope\nStartTime;133512345\n\nt;q\ns;rad\n0;1\n1;2\n", "s.csv");
+  CHECK(s.names == std::vector<std::string>{"t", "q"});
+  CHECK(s.units == std::vector<std::string>{"s", "rad"});
+  CHECK(s.preamble_lines == 3);
+  CHECK(s.header_line == 6);
+  // Without a preamble nothing moves: a first row with a missing value is not a header, and a data
+  // row is never skipped as one.
+  csv::Options nan;
+  nan.missing_as_nan = true;
+  const auto m = csv::read("t,u\n1,NA\n2,3\n", "m.csv", nan);
+  CHECK(m.names == std::vector<std::string>{"t", "u"});
+  CHECK(m.rows() == 2);
+  CHECK(m.preamble_lines == 0);
+  CHECK(csv::read("t,u\n1,2\n", "log.csv").preamble_lines == 0);
+  CHECK_THAT(read_error("t,u\n1,x\nq,u\n3,4\n"), Contains("log.csv:3:1: column 't': expected a number, got 'q'"));
+  CHECK(csv::read("Rate;500\nt;u\n1;2\n", "log.csv").names == std::vector<std::string>{"Rate", "500"});
+  CHECK(csv::read("Rate;500\n\nt;u\n1;2\n", "log.csv").preamble_lines == 2);
 }
 
 TEST_CASE("csv reads whitespace-separated logs, a separator ending every line, and a log with text columns", "[csv]") {
@@ -216,7 +245,7 @@ TEST_CASE("csv structural errors name file and line", "[csv]") {
   CHECK_THAT(read_error("\xEF\xBB\xBF\r\n\n  \n"), Contains("log.csv: empty file"));
   CHECK_THAT(read_error("t,u\n"), Contains("log.csv: no data rows (only the header line)"));
   CHECK_THAT(read_error("t,u"), Contains("log.csv: no data rows"));
-  CHECK_THAT(read_error("\nt,u\n1,2\n"), Contains("log.csv:1: expected a header line with column names, got an empty line"));
+  CHECK_THAT(read_error("\nt,u\n"), Contains("log.csv:1: expected a header line with column names, got an empty line"));
   CHECK_THAT(read_error("t,u\n1,2\n\n3,4\n"), Contains("log.csv:3: expected a row of numbers, got an empty line"));
   CHECK_THAT(read_error("t,u,u\n1,2,3\n"), Contains("log.csv:1:3: duplicated column name 'u' (also column 2)"));
   CHECK_THAT(read_error("t,\"u\",u\n1,2,3\n"), Contains("log.csv:1:3: duplicated column name 'u' (also column 2)"));

@@ -308,6 +308,11 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
   preprocess::RawRecord raw;
   raw.source = file;
   raw.header_line = t.header_line;
+  if (t.preamble_lines > 0)
+    raw.warnings.push_back(file + ": the column names are on line " + std::to_string(t.names_line) + "; the " +
+                           std::to_string(t.preamble_lines) + " line(s) from line " +
+                           std::to_string(t.names_line - t.preamble_lines) +
+                           " above them are not a table (a logger's settings) and were skipped");
   raw.time_column = o.time_column;
   raw.position_column = o.features == "reference" ? o.reference_column : o.position_column;
   raw.input_column = o.input_column;

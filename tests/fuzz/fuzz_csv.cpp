@@ -37,6 +37,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!table.units.empty() && (table.units.size() != table.names.size() || table.header_line != table.names_line + 1))
     std::abort();
   if (table.units.empty() && table.header_line != table.names_line) std::abort();
+  if (table.preamble_lines >= table.names_line) std::abort();  // a preamble lies above the names
   for (std::size_t i = 0; i < table.columns.size(); ++i) {
     if (table.names[i].empty()) std::abort();
     if (!table.errors[i].empty()) {  // a column that is not all numbers: empty, and column() throws its error

@@ -7,7 +7,9 @@
 // settings there); where the first line after them is already a row of numbers, the last comment
 // is the header (numpy.savetxt writes "# t,q,u"). A line under the column names without a single
 // number ("s,rad,Nm", as data loggers write) is their units: Table::units, not a data row. A field
-// in double quotes is read without them ("1.5"); quotes do not protect a separator.
+// in double quotes is read without them ("1.5"); quotes do not protect a separator. Lines above
+// the names that are not a table's head (a logger's settings without '#', blank lines among them)
+// are a preamble: skipped, and counted in Table::preamble_lines.
 #include <pgnn/detail/text.hpp>
 #include <pgnn/error.hpp>
 #include <pgnn/io/atomic_file.hpp>
@@ -41,6 +43,7 @@ struct Table {
   // The header's last line (the names, or the units under them): data row i is on line header_line + 1 + i.
   std::size_t header_line = 1;
   std::size_t row_count = 0;
+  std::size_t preamble_lines = 0;  // lines between the '#' comments and the names, skipped (a logger's settings)
 
   std::size_t rows() const { return row_count; }
   bool has(const std::string& name) const { return std::find(names.begin(), names.end(), name) != names.end(); }
@@ -187,6 +190,19 @@ inline std::string name_list(const std::vector<std::string>& names) {
   return list;
 }
 
+// A line of text, no field of it a number: column names, or a preamble's title.
+inline bool text_row(std::string_view line, char separator) {
+  bool number = false;
+  for_each_field(line, separator, [&](std::string_view field, std::size_t) {
+    double x = 0.0;
+    field = unquoted(field);
+    if (field.empty() || parse_field(field, separator, x) != pgnn::detail::NumberStatus::invalid || field == "NA" ||
+        field == "N/A")
+      number = true;
+  });
+  return !number;
+}
+
 }  // namespace detail
 
 // The separator of a header line: ',' if it has one, else ';' or a tab (spreadsheet exports in
@@ -205,6 +221,48 @@ inline char detect_separator(std::string_view header, std::string_view first_row
   if (n >= 2 && count(first_row) == n) return ' ';
   return ',';
 }
+
+namespace detail {
+
+// Lines i.. are a table's head: at least two column names (no field a number), optionally their
+// units, then a row of as many numbers. A separator ending both lines is not a field. separator:
+// Options::separator (0: as detect_separator finds it for the names and the next line).
+inline bool table_starts_at(const std::vector<std::string_view>& lines, std::size_t i, char separator) {
+  if (i + 1 >= lines.size()) return false;
+  const char sep = separator != 0 ? separator : detect_separator(lines[i], lines[i + 1]);
+  const auto cut = [sep](std::string_view l) {
+    l = trim(l, sep);
+    if (sep != ' ' && !l.empty() && l.back() == sep) l.remove_suffix(1);
+    return l;
+  };
+  const auto count = [sep](std::string_view l) { return for_each_field(l, sep, [](std::string_view, std::size_t) {}); };
+  const std::string_view names = cut(lines[i]);
+  if (count(names) < 2 || !text_row(names, sep)) return false;
+  std::size_t d = i + 1;
+  if (d + 1 < lines.size() && units_row(cut(lines[d]), lines[d + 1], sep)) ++d;
+  return numeric_row(cut(lines[d]), sep) && count(cut(lines[d])) == count(names);
+}
+
+// Where the column names are: right after the comments (the usual case), or after a preamble of a
+// logger's settings ("Sample rate: 500 Hz") that is not a table's head itself. The search ends at
+// the first row of numbers. A preamble line under its last blank line must not have as many fields
+// as the names: that would be the table's own head or a bad row of it, which must stay an error.
+inline std::size_t names_index(const std::vector<std::string_view>& lines, std::size_t comments, char separator) {
+  if (table_starts_at(lines, comments, separator)) return comments;
+  for (std::size_t i = comments + 1; i < lines.size() && i < comments + 1000; ++i) {
+    if (numeric_row(lines[i - 1], separator != 0 ? separator : detect_separator(lines[i - 1])))
+      break;  // data before any head: no preamble
+    if (!table_starts_at(lines, i, separator)) continue;
+    const char sep = separator != 0 ? separator : detect_separator(lines[i], lines[i + 1]);
+    const auto count = [sep](std::string_view l) { return for_each_field(l, sep, [](std::string_view, std::size_t) {}); };
+    for (std::size_t j = i; j-- > comments && !blank(lines[j], sep);)
+      if (count(lines[j]) == count(lines[i])) return comments;
+    return i;
+  }
+  return comments;
+}
+
+}  // namespace detail
 
 // Parses CSV text; `source` (usually the file name) starts every error message.
 inline Table read(std::string_view text, const std::string& source, const Options& options = {}) {
@@ -227,8 +285,9 @@ inline Table read(std::string_view text, const std::string& source, const Option
   }
   const bool ends_with_newline = !text.empty() && text.back() == '\n';
   const std::size_t comments = detail::leading_comments(lines);
+  const std::size_t start = detail::names_index(lines, comments, options.separator);  // after a preamble, if there is one
   const auto line_at = [&](std::size_t i) { return i < lines.size() ? lines[i] : std::string_view{}; };
-  const char sep = options.separator != 0 ? options.separator : detect_separator(line_at(comments), line_at(comments + 1));
+  const char sep = options.separator != 0 ? options.separator : detect_separator(line_at(start), line_at(start + 1));
   // Blank lines are only allowed at the end: a blank line inside usually means concatenated or
   // truncated logs, and forbidding them keeps "file line = header line + 1 + data row".
   while (lines.size() > comments && detail::blank(lines.back(), sep)) lines.pop_back();
@@ -236,8 +295,8 @@ inline Table read(std::string_view text, const std::string& source, const Option
   if (comments == lines.size()) {
     throw Error(source + ": only comment lines (starting with '#'), expected a header line with column names");
   }
-  std::size_t header = comments;  // index of the header line
-  if (comments > 0 && detail::numeric_row(lines[comments], sep)) {
+  std::size_t header = start;  // index of the header line
+  if (start == comments && comments > 0 && detail::numeric_row(lines[comments], sep)) {
     --header;  // numpy.savetxt's "# name,name": the last comment names the columns
     lines[header] = detail::trim(detail::trim(lines[header], sep).substr(1), sep);
   }
@@ -252,6 +311,7 @@ inline Table read(std::string_view text, const std::string& source, const Option
   Table table;
   table.source = source;
   table.header_line = header + 1;
+  table.preamble_lines = start - comments;
   const auto where = [&](std::size_t line, std::size_t field) {
     return source + ":" + std::to_string(line) + ":" + std::to_string(field + 1) + ": ";
   };
