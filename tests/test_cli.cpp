@@ -778,6 +778,23 @@ TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give th
   write(dir / "trailing.csv", trailing);
   write(dir / "text.csv", text);
   for (const char* log : {"spaces.csv", "comma.csv", "trailing.csv", "text.csv"}) CHECK(fit(log, {}).first == M);
+  // Date-times in the time column (ISO 8601, from 10:00:00 with the log's time), read as seconds
+  // from the first; --time-unit does not apply to them.
+  std::string iso = "t,q,u\n";
+  for (std::size_t a = csv.find('\n') + 1; a < csv.size();) {
+    const std::size_t c = csv.find(',', a), e = csv.find('\n', a);
+    const double t = std::stod(csv.substr(a, c - a));
+    char stamp[64];
+    std::snprintf(stamp, sizeof stamp, "2026-12-23T10:%02d:%09.6f", int(t / 60), std::fmod(t, 60.0));
+    iso += stamp + csv.substr(c, e + 1 - c);
+    a = e + 1;
+  }
+  write(dir / "iso.csv", iso);
+  CHECK(std::abs(fit("iso.csv", {}).first - M) <= 1e-9 * M);
+  const Run iso_ms = run(dir, {"fit", "--data", dir / "iso.csv", "--time-unit", "ms", "--out", dir / "iso_ms.json"});
+  CHECK(iso_ms.exit_code != 0);
+  CHECK(iso_ms.err.find("holds date-times (the first is 2026-12-23T10:00:00.000000), read as seconds: --time-unit ms does not "
+                        "apply to it") != std::string::npos);
   // A logger's settings above the names, without '#': skipped, with a warning that names the lines.
   write(dir / "preamble.csv", "Sample rate: 1 kHz\nOperator: rig 3\n\n" + csv);
   const auto preamble = fit("preamble.csv", {});

@@ -153,6 +153,49 @@ TEST_CASE("csv skips a logger's preamble above the column names", "[csv]") {
   CHECK(csv::read("Rate;500\n\nt;u\n1;2\n", "log.csv").preamble_lines == 2);
 }
 
+TEST_CASE("timestamp::parse reads ISO 8601 date-times and times of day", "[csv]") {
+  using pgnn::timestamp::Timestamp;
+  const auto at = [](const char* text) {
+    Timestamp t;
+    INFO(text);
+    REQUIRE(pgnn::timestamp::parse(text, t));
+    return t;
+  };
+  CHECK(at("1970-01-01T00:00:00").seconds == 0);
+  CHECK(at("2000-03-01 00:00:00").seconds == 951868800);  // after a leap day
+  CHECK(at("2026-12-23T15:32:15Z").seconds == 1798039935);
+  CHECK(at("2026-12-23T16:32:15+01:00").seconds == 1798039935);
+  CHECK(at("2026-12-23T10:02:15-0530").seconds == 1798039935);
+  CHECK(at("2026-12-23T15:32:15.125").fraction == 0.125);
+  CHECK(at("15:32:15,25").fraction == 0.25);
+  CHECK_FALSE(at("15:32:15").has_date);
+  CHECK(pgnn::timestamp::difference(at("2026-12-24T00:00:00.0001"), at("2026-12-23T23:59:59.9999")) ==
+        Approx(2e-4).epsilon(1e-9));
+  Timestamp t;
+  for (const char* bad : {"2026-02-29T00:00:00", "2026-13-01T00:00:00", "2026-12-23", "2026-12-23T24:00:00", "15:32", "15:32:15.",
+                          "15:32:15 ", "1.5", "2026-12-23T15:32:15+1", "15:32:15Z"}) {
+    INFO(bad);
+    CHECK_FALSE(pgnn::timestamp::parse(bad, t));
+  }
+}
+
+TEST_CASE("csv reads a date-time column as seconds from its first value", "[csv]") {
+  const auto t = csv::read("t,u\n2026-12-23T15:32:15.000,1\n2026-12-23T15:32:15.002,2\n2026-12-23T15:32:15.004,3\n", "d.csv");
+  CHECK(t.date_times == std::vector<std::string>{"2026-12-23T15:32:15.000", ""});
+  REQUIRE(t.column("t").size() == 3);
+  CHECK(t.column("t")[0] == 0);
+  CHECK(t.column("t")[2] == Approx(0.004).epsilon(1e-12));
+  // A time of day over midnight goes on into the next day; a decimal comma with ';'.
+  const auto m = csv::read("t;u\n23:59:59,998;1\n23:59:59,999;2\n00:00:00,000;3\n", "m.csv");
+  CHECK(m.column("t")[2] == Approx(0.002).epsilon(1e-9));
+  // A value of another form in a date-time column is that column's error, with the first row's form.
+  const auto e = csv::read("t,u\n2026-12-23 15:32:15,1\n1.5,2\n", "e.csv");
+  CHECK_THAT(error_of([&] { e.column("t"); }),
+             Contains("e.csv:3:1: column 't': expected a date-time of the first row's form ('2026-12-23 15:32:15'), got '1.5'"));
+  CHECK(e.column("u").size() == 2);
+  CHECK(csv::read("t,u\n0,1\n", "n.csv").date_times == std::vector<std::string>{"", ""});
+}
+
 TEST_CASE("csv reads whitespace-separated logs, a separator ending every line, and a log with text columns", "[csv]") {
   const std::vector<double> t_expected{1.0, 3.0}, u_expected{2.0, 4.0};
   // Runs of spaces (MATLAB's save -ascii, gnuplot data, numpy.savetxt's default with "# t u").
@@ -188,7 +231,7 @@ TEST_CASE("csv reads whitespace-separated logs, a separator ending every line, a
   CHECK(t.column("t") == t_expected);
   CHECK(t.column("u") == u_expected);
   CHECK_THAT(error_of([&] { t.column("state"); }), Contains("log.csv:2:2: column 'state': expected a number, got 'run'"));
-  CHECK_THAT(error_of([&] { t.column("stamp"); }), Contains("log.csv:2:4: column 'stamp': expected a number, got '10:00:01'"));
+  CHECK(t.column("stamp") == std::vector<double>{0, 1});  // a time of day: seconds from the first
   CHECK(t.errors[0].empty());
   CHECK_FALSE(t.errors[1].empty());
   const auto late = csv::read("t,u\n1,2\n3,nan\n5,x\n", "log.csv");

@@ -331,6 +331,16 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
                                 : "did you mean --time '" + near + "'?"));
     }
     raw.time = t.column(o.time_column);
+    // Date-times are read as seconds (csv.hpp); a time unit kept from a model made on a log in ms
+    // must not scale them.
+    const std::string& first =
+        t.date_times[std::size_t(std::find(t.names.begin(), t.names.end(), o.time_column) - t.names.begin())];
+    if (!first.empty() && o.time_unit != "s") {
+      if (o.time_unit_explicit)
+        throw Error(file + ": time column '" + o.time_column + "' holds date-times (the first is " + first +
+                    "), read as seconds: --time-unit " + o.time_unit + " does not apply to it");
+      for (double& x : raw.time) x /= time_scale(o.time_unit);
+    }
     detail::check_logged_unit(t, o.time_column, "time", o.time_unit, o.time_unit_explicit, "--time-unit", raw.warnings);
   }
   // A --position-scale takes charge of the unit too (counts, or a factor the user worked out).

@@ -38,6 +38,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     std::abort();
   if (table.units.empty() && table.header_line != table.names_line) std::abort();
   if (table.preamble_lines >= table.names_line) std::abort();  // a preamble lies above the names
+  if (table.date_times.size() != table.names.size()) std::abort();
+  for (std::size_t i = 0; i < table.names.size(); ++i)  // a date-time column counts from its first value
+    if (!table.date_times[i].empty() && table.errors[i].empty() &&
+        !(table.columns[i][0] == 0.0 || std::isnan(table.columns[i][0])))
+      std::abort();
   for (std::size_t i = 0; i < table.columns.size(); ++i) {
     if (table.names[i].empty()) std::abort();
     if (!table.errors[i].empty()) {  // a column that is not all numbers: empty, and column() throws its error

@@ -9,15 +9,19 @@
 // number ("s,rad,Nm", as data loggers write) is their units: Table::units, not a data row. A field
 // in double quotes is read without them ("1.5"); quotes do not protect a separator. Lines above
 // the names that are not a table's head (a logger's settings without '#', blank lines among them)
-// are a preamble: skipped, and counted in Table::preamble_lines.
+// are a preamble: skipped, and counted in Table::preamble_lines. A column whose first value is a
+// date-time (ISO 8601, or a time of day: io/timestamp.hpp) is read as seconds from that first
+// value (Table::date_times); a time of day that passes midnight goes on into the next day.
 #include <pgnn/detail/text.hpp>
 #include <pgnn/error.hpp>
 #include <pgnn/io/atomic_file.hpp>
+#include <pgnn/io/timestamp.hpp>
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <string_view>
@@ -38,6 +42,7 @@ struct Table {
   std::vector<std::vector<double>> columns;  // columns[i] belongs to names[i]; empty where errors[i] is set
   std::vector<std::string> errors;           // errors[i]: column i's first field that is not a number, or ""
   std::vector<std::string> units;            // units[i] of names[i] from a units line ("" where blank); empty without one
+  std::vector<std::string> date_times;  // date_times[i]: column i's first date-time as logged, its values seconds from it; or ""
   std::string source;
   std::size_t names_line = 1;  // 1-based file line of the column names
   // The header's last line (the names, or the units under them): data row i is on line header_line + 1 + i.
@@ -361,6 +366,9 @@ inline Table read(std::string_view text, const std::string& source, const Option
   }
   table.columns.assign(n_cols, {});
   table.errors.assign(n_cols, {});
+  table.date_times.assign(n_cols, {});
+  std::vector<timestamp::Timestamp> origin(n_cols);
+  std::vector<std::int64_t> day(n_cols, 0);  // a time of day's seconds past its first day, at midnight
   for (auto& c : table.columns) c.reserve(lines.size() - header - 1);
   for (std::size_t li = header + 1; li < lines.size(); ++li) {
     const std::size_t line_no = li + 1;
@@ -373,8 +381,27 @@ inline Table read(std::string_view text, const std::string& source, const Option
       if (i >= n_cols || !table.errors[i].empty()) return;  // the count is checked below; a column's first error is kept
       field = detail::unquoted(field);
       double x = 0.0;
-      const pgnn::detail::NumberStatus r =
+      pgnn::detail::NumberStatus r =
           field.empty() ? pgnn::detail::NumberStatus::invalid : detail::parse_field(field, sep, x);  // underflow reads as +-0
+      timestamp::Timestamp stamp;
+      if (li == header + 1 && r == pgnn::detail::NumberStatus::invalid && timestamp::parse(field, stamp)) {
+        table.date_times[i] = std::string(field);
+        origin[i] = stamp;
+      }
+      if (!table.date_times[i].empty()) {
+        if (!timestamp::parse(field, stamp) || stamp.has_date != origin[i].has_date) {
+          r = pgnn::detail::NumberStatus::invalid;
+        } else {
+          stamp.seconds += day[i];
+          if (!stamp.has_date && !table.columns[i].empty() &&
+              timestamp::difference(stamp, origin[i]) < table.columns[i].back() - 43200) {
+            day[i] += 86400;
+            stamp.seconds += 86400;
+          }
+          x = timestamp::difference(stamp, origin[i]);
+          r = pgnn::detail::NumberStatus::ok;
+        }
+      }
       if (r == pgnn::detail::NumberStatus::ok && std::isfinite(x) && std::fabs(x) <= options.max_abs) {
         table.columns[i].push_back(x);
         return;
@@ -391,6 +418,9 @@ inline Table read(std::string_view text, const std::string& source, const Option
       } else if (r == pgnn::detail::NumberStatus::overflow) {
         error = prefix + "expected a number of magnitude at most " + detail::format_double(options.max_abs) +
                 " (csv::Options::max_abs), got " + detail::excerpt(field) + ", beyond the range of a double";
+      } else if (r != pgnn::detail::NumberStatus::ok && !table.date_times[i].empty()) {
+        error = prefix + "expected a date-time of the first row's form (" + detail::excerpt(table.date_times[i]) + "), got " +
+                detail::excerpt(field);
       } else if (r != pgnn::detail::NumberStatus::ok) {
         error = prefix + "expected a number, got " + detail::excerpt(field);
       } else if (!std::isfinite(x)) {
