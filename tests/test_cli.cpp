@@ -1180,6 +1180,43 @@ TEST_CASE("pgnn CLI: a unit the log states (a units line, 't [ms]') is checked a
   // So does a --position-scale (here deg to rad by hand).
   REQUIRE(fit("deg.csv", {"--position-scale", "0.017453292519943295"}).exit_code == 0);
   CHECK(M("deg.csv") == Approx(M("rad.csv")).epsilon(1e-6));
+  // The input's stated unit goes into the model file: eval of a log in mA with a model made from
+  // one in N m was a 1000x feedforward error (99.9 % relative error, no message); now it is
+  // refused, and an --input-scale takes charge of it. Records of different input units do not fit
+  // together.
+  std::string milli = "t,q,u\ns,deg,mN m\n";
+  const std::string deg_body = body(deg);
+  for (std::size_t a = 0; a < deg_body.size();) {
+    const std::size_t c2 = deg_body.find(',', deg_body.find(',', a) + 1), e = deg_body.find('\n', a);
+    char u[40];
+    std::snprintf(u, sizeof u, "%.12g", 1e3 * std::stod(deg_body.substr(c2 + 1, e - c2 - 1)));
+    milli += deg_body.substr(a, c2 + 1 - a) + u + "\n";
+    a = e + 1;
+  }
+  write(dir / "milli.csv", milli);
+  REQUIRE(fit("deg.csv", {"--position-unit", "deg"}).exit_code == 0);
+  const auto eval = [&](const std::string& log, std::vector<std::string> extra) {
+    std::vector<std::string> args = {"eval",    "--model", dir / "deg.csv.json",     "--data",
+                                     dir / log, "--out",   dir / (log + ".eval.csv")};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return run(dir, args);
+  };
+  r = eval("milli.csv", {});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("milli.csv: the input column 'u' is logged in mN m, and the model was made from a log with the input in N m: "
+                   "convert the log, or give --input-scale K") != std::string::npos);
+  CHECK_FALSE(std::filesystem::exists(dir / "milli.csv.eval.csv"));
+  REQUIRE(eval("deg.csv", {}).exit_code == 0);
+  r = eval("milli.csv", {"--input-scale", "0.001"});
+  CHECK(r.exit_code == 0);
+  CHECK(r.err.find("read with --input-scale 0.001, as the options say") != std::string::npos);
+  const auto rms = [&](const std::string& log) {
+    return pgnn::json::parse_file(dir / (log + ".eval.report.json")).at("residual").at("rms").as_number();
+  };
+  CHECK(rms("milli.csv") == Approx(rms("deg.csv")).epsilon(1e-6));
+  r = fit("deg.csv", {"--position-unit", "deg", "--data", dir / "milli.csv"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("milli.csv: the input is logged in mN m, in " + (dir / "deg.csv") + " in N m") != std::string::npos);
 }
 
 TEST_CASE("pgnn CLI: fit and discover share the robust starting fit (pendulum-like roll axis)", "[cli][records]") {

@@ -138,7 +138,8 @@ inline json::Value position_unit_json(const PositionUnitCheck<double>& c) {
 //   {"command_line": "...", "preprocessing": {"--time": "t", "--cutoff": 100, ...}}
 // keyed by the option that sets each value, so eval can reuse it. The cut-off stored is the one
 // used (not 0 for "sample rate / 10"). Older model files hold the command line as plain text.
-inline std::string provenance_options(const std::string& command_line, const LoadedData& d) {
+// "input_unit", where the training logs state one, is checked against the log eval reads.
+inline std::string provenance_options(const std::string& command_line, const LoadedData& d, const std::string& input_unit) {
   const DataOptions& o = d.options;
   json::Value pre = json::Value::object();
   pre["--time"] = o.time_column;
@@ -161,6 +162,7 @@ inline std::string provenance_options(const std::string& command_line, const Loa
   json::Value j = json::Value::object();
   j["command_line"] = command_line;
   j["preprocessing"] = pre;
+  if (!input_unit.empty()) j["input_unit"] = input_unit;
   return json::dump(j);
 }
 
@@ -214,6 +216,7 @@ inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const 
     return out;  // an older model file: the command line as plain text
   }
   if (!j.is_object() || !j.contains("preprocessing")) return out;
+  if (j.contains("input_unit")) d.model_input_unit = j.at("input_unit").as_string();
   const json::Value& pre = j.at("preprocessing");
   out.stored = true;
   auto take = [&](const char* opt, auto apply) {

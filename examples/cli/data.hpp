@@ -71,6 +71,7 @@ struct DataOptions {
   bool input_explicit = false;          // --input was given: then the column must exist
   bool time_unit_explicit = false;      // --time-unit was given: it wins over a unit the log states
   bool position_unit_explicit = false;  // --position-unit was given: likewise
+  std::string model_input_unit;         // eval: the input unit the model's training log stated ("" if none)
 };
 
 // The log after preprocessing; all vectors have the same length (samples kept).
@@ -84,6 +85,7 @@ struct LoadedData {
   std::string hash;             // FNV-1a 64 of the file, hex
   std::string features;         // "measured" | "reference"
   std::string position_column;  // the column the motion was built from
+  std::string input_unit;       // as the log states it ("" if it does not)
   double cutoff_hz = 0;         // the cut-off used (0: no filter)
   DataOptions options;
   preprocess::PreparedRecord prepared;  // what the library did (choices, time grid, warnings)
@@ -277,6 +279,35 @@ inline std::string known_unit(std::string u, const std::string& role) {
   return {};
 }
 
+// The input unit that records state (unit, file): "" if none does; refused where two differ, as
+// joining them would fit one model to inputs that many times apart.
+inline std::string same_input_unit(const std::vector<std::pair<std::string, std::string>>& units) {
+  const std::pair<std::string, std::string>* first = nullptr;
+  for (const auto& u : units) {
+    if (u.first.empty()) continue;
+    if (!first) first = &u;
+    else if (u.first != first->first)
+      throw Error(u.second + ": the input is logged in " + u.first + ", in " + first->second + " in " + first->first +
+                  ": convert one of the logs so that they share a unit");
+  }
+  return first ? first->first : std::string();
+}
+
+// eval: a log that states its input in another unit than the model's training log did (A against
+// mA, N m against % of rated torque) gives a feedforward that many times off: refused, unless an
+// --input-scale takes charge of it (then a warning).
+inline void check_model_input_unit(const DataOptions& o, const std::string& file, const std::string& unit,
+                                   std::vector<std::string>& warnings) {
+  if (unit.empty() || o.model_input_unit.empty() || unit == o.model_input_unit) return;
+  const std::string what = file + ": the input column '" + o.input_column + "' is logged in " + unit +
+                           ", and the model was made from a log with the input in " + o.model_input_unit;
+  if (o.input_scale != 1.0) {
+    warnings.push_back(what + "; read with --input-scale " + json::detail::format_number(o.input_scale) + ", as the options say");
+    return;
+  }
+  throw Error(what + ": convert the log, or give --input-scale K (model units per logged unit)");
+}
+
 // A column whose log states a unit other than the one it is read in: refused unless the unit was
 // given (a log in ms or deg read as s or rad fits a model with parameters 10^3 or 57 times off);
 // where it was given, it wins and `warnings` says so.
@@ -319,7 +350,11 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
   raw.position = o.features == "reference" ? detail::column(t, o.reference_column, "--reference", "reference")
                                            : detail::column(t, o.position_column, "--position", "position");
   const bool want_input = o.input_required || o.input_explicit || t.has(o.input_column);
-  if (want_input) raw.input = detail::column(t, o.input_column, "--input", "input");
+  if (want_input) {
+    raw.input = detail::column(t, o.input_column, "--input", "input");
+    raw.input_unit = detail::logged_unit(t, o.input_column);
+    detail::check_model_input_unit(o, file, raw.input_unit, raw.warnings);
+  }
   if (o.dt <= 0) {
     if (!t.has(o.time_column)) {
       std::string list;
@@ -395,6 +430,7 @@ inline LoadedData load_data(const DataOptions& o, const std::function<void(doubl
   const preprocess::RawRecord raw = read_record(o, o.file, &rows, &hash);
   if (check_sample_time) check_sample_time(record_sample_time(raw, o));
   LoadedData d = loaded_from(o, o.file, preprocess::prepare_record(raw, record_options(o)));
+  d.input_unit = raw.input_unit;
   d.rows = rows;
   d.hash = hash;
   return d;
@@ -414,8 +450,12 @@ inline LoadedData load_records(const DataOptions& o, const std::vector<std::stri
     raws.push_back(read_record(o, files[i], &rows, &hash));
     if (i == 0) rows0 = rows, hash0 = hash;
   }
+  std::vector<std::pair<std::string, std::string>> units;
+  for (const auto& r : raws) units.emplace_back(r.input_unit, r.source);
+  const std::string input_unit = detail::same_input_unit(units);
   preprocess::PreparedRecords all = preprocess::prepare_records(raws, record_options(o), o.sample_time_tolerance);
   LoadedData d = loaded_from(o, files.front(), all.records.front());
+  d.input_unit = input_unit;
   d.motion = all.motion;
   d.input = all.input;
   std::vector<ObservationMap<double>> maps;
@@ -444,6 +484,7 @@ inline json::Value LoadedData::describe() const {
   j["position_column"] = position_column;
   j["input_column"] = has_input() ? json::Value(options.input_column) : json::Value();
   j["input_scale"] = options.input_scale;
+  j["input_unit"] = input_unit.empty() ? json::Value() : json::Value(input_unit);
   j["preprocessing"] = prepared.describe();
   j["samples_kept"] = static_cast<double>(motion.size());
   j["kept_sample_time"] = kept_sample_time;

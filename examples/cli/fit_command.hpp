@@ -216,6 +216,7 @@ struct FitData {
   VectorX<double> input;
   VectorX<double> time;  // each record's own time, shifted to follow the previous record (plots)
   double sample_time = 0;
+  std::string input_unit;              // the unit the records state for the input ("" if none does)
   ObservationMap<double> observation;  // with decimation: the records' full-rate motion and its map to the rows
   Index size() const { return motion.size(); }
   const LoadedData& first() const { return records.front().data; }
@@ -246,6 +247,9 @@ inline FitData load_records(const FitOptions& o) {
   std::vector<std::string> names;
   for (const FitRecord& r : fd.records) times.push_back(r.data.sample_time), names.push_back(r.data.options.file);
   preprocess::check_same_sample_time(times, names, o.data.sample_time_tolerance);
+  std::vector<std::pair<std::string, std::string>> units;
+  for (const FitRecord& r : fd.records) units.emplace_back(r.data.input_unit, r.data.options.file);
+  fd.input_unit = detail::same_input_unit(units);
   Index n = 0;
   for (FitRecord& r : fd.records) {
     if (!o.cutoff.reason.empty()) r.data.prepared.cutoff_reason = o.cutoff.reason;
@@ -719,7 +723,7 @@ int fit_with(const ArgParser& p, const FitOptions& o, const FitData& fd) {
   ff.sample_time = fd.sample_time;
   ff.provenance.data_file = detail::files_of(fd);
   ff.provenance.data_hash = fd.first().hash;
-  ff.provenance.options = provenance_options(o.command_line, fd.first());
+  ff.provenance.options = provenance_options(o.command_line, fd.first(), fd.input_unit);
   ff.provenance.version = kVersion;
 
   R.fit = fit_physical_model<Entry>(p, o, fd, split, ff.model, R.input_sign, R.position_unit);

@@ -63,6 +63,7 @@ struct RawRecord {
   std::size_t header_line = 1;    // file line of the column names (csv::Table::header_line), for messages
   std::string time_column = "t", position_column = "q", input_column = "u";
   std::vector<double> time, position, input;  // input may be empty; NaN is a missing value (fill_missing)
+  std::string input_unit;                     // the unit the log states for the input, as written ("" if none)
   std::vector<std::string> warnings;          // repairs made while reading (fill_missing); prepare_record passes them on
 };
 
