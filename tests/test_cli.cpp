@@ -1214,6 +1214,12 @@ TEST_CASE("pgnn CLI: a unit the log states (a units line, 't [ms]') is checked a
     return pgnn::json::parse_file(dir / (log + ".eval.report.json")).at("residual").at("rms").as_number();
   };
   CHECK(rms("milli.csv") == Approx(rms("deg.csv")).epsilon(1e-6));
+  // A scale kept in the model from its own fit does not take charge of another log's unit.
+  REQUIRE(fit("milli.csv", {"--position-unit", "deg", "--input-scale", "0.001"}).exit_code == 0);
+  r = run(dir, {"eval", "--model", dir / "milli.csv.json", "--data", dir / "deg.csv", "--out", dir / "back.eval.csv"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("deg.csv: the input column 'u' is logged in N m, and the model was made from a log with the input in mN m") !=
+        std::string::npos);
   r = fit("deg.csv", {"--position-unit", "deg", "--data", dir / "milli.csv"});
   CHECK(r.exit_code == 1);
   CHECK(r.err.find("milli.csv: the input is logged in mN m, in " + (dir / "deg.csv") + " in N m") != std::string::npos);

@@ -71,6 +71,7 @@ struct DataOptions {
   bool input_explicit = false;          // --input was given: then the column must exist
   bool time_unit_explicit = false;      // --time-unit was given: it wins over a unit the log states
   bool position_unit_explicit = false;  // --position-unit was given: likewise
+  bool input_scale_explicit = false;    // --input-scale was given on the command line (not kept from a model)
   std::string model_input_unit;         // eval: the input unit the model's training log stated ("" if none)
 };
 
@@ -160,6 +161,7 @@ inline void finish_data_options(const ArgParser& p, DataOptions& d) {
   d.input_explicit = p.given("--input");
   d.time_unit_explicit = p.given("--time-unit");
   d.position_unit_explicit = p.given("--position-unit");
+  d.input_scale_explicit = p.given("--input-scale");
 }
 
 // seconds per unit of the time column.
@@ -301,7 +303,7 @@ inline void check_model_input_unit(const DataOptions& o, const std::string& file
   if (unit.empty() || o.model_input_unit.empty() || unit == o.model_input_unit) return;
   const std::string what = file + ": the input column '" + o.input_column + "' is logged in " + unit +
                            ", and the model was made from a log with the input in " + o.model_input_unit;
-  if (o.input_scale != 1.0) {
+  if (o.input_scale_explicit) {
     warnings.push_back(what + "; read with --input-scale " + json::detail::format_number(o.input_scale) + ", as the options say");
     return;
   }
