@@ -848,6 +848,9 @@ TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give th
   CHECK(unscaled.first > 1e5 * M);
   CHECK(unscaled.second.find("pgnn fit: warning: " + (dir / "ms.csv") +
                              ": time column 't': the sample time is 1 s, slow for a motion log") != std::string::npos);
+  // Whole numbers in steps of one: a time in ms, or a sample counter, for which --dt is the way.
+  CHECK(unscaled.second.find("if it counts samples (0, 1, 2, ...), give the sample time instead (pgnn --dt SECONDS") !=
+        std::string::npos);
   // eval takes the unit from the model file.
   const Run e = run(dir, {"eval", "--model", dir / "ms.csv.json", "--data", dir / "ms.csv", "--out", dir / "ff.csv"});
   INFO(e.err);

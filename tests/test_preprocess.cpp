@@ -326,6 +326,7 @@ TEST_CASE("a time column in ms: time_scale gives the record in seconds; unscaled
   REQUIRE(wrong.warnings.size() == 1);
   CHECK(contains(wrong.warnings[0], "roll.csv: time column 't': the sample time is 2 s, slow for a motion log"));
   CHECK(contains(wrong.warnings[0], "--time-unit ms|us"));
+  CHECK_FALSE(contains(wrong.warnings[0], "counts samples"));  // steps of 2: not a sample counter
   // Stored with the options; a file written before time_scale existed reads as seconds.
   const json::Value j = to_json(r.resolved_options());
   CHECK(record_options_from_json(j).time_scale == 1e-3);
