@@ -355,15 +355,21 @@ TEST_CASE("not in the library: a significant but small leftover is not a missing
 
 TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a linear spring and a cubic") {
   // A pure cubic (q / q0)^3 (the evaluation's "hardening spring" family, seed 1001 of its tuning
-  // range): the one-column linear spring scores higher per amplitude and is named first; the cubic
-  // stiffness named after it contains it, and it is dropped.
+  // range): the one-column linear spring scores higher per amplitude, but the cubic, which
+  // contains it, removes far more than container_share of what it leaves, so the cubic is named
+  // at once. With that rule off the linear spring is named first, and the cubic named after it
+  // makes it redundant: it is dropped. Either way one cubic stiffness is named.
   const SyntheticOptions so = hardening_options(1001);
-  const Rep rep = run(hardening_record(so), hardening_discovery());
-  INFO(names(rep));
-  REQUIRE(rep.effects.size() == 1);
-  CHECK(rep.effects[0].name == "cubic_stiffness");
-  CHECK(dropped_as_redundant(rep, "linear_spring", "cubic_stiffness"));
-  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+  for (const double container_share : {0.2, 2.0}) {
+    DiscoveryOptions<double> opt = hardening_discovery();
+    opt.naming.container_share = container_share;
+    const Rep rep = run(hardening_record(so), opt);
+    INFO("container_share " << container_share << ": " << names(rep));
+    REQUIRE(rep.effects.size() == 1);
+    CHECK(rep.effects[0].name == "cubic_stiffness");
+    CHECK(dropped_as_redundant(rep, "linear_spring", "cubic_stiffness") == (container_share > 1));
+    CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+  }
 }
 
 TEST_CASE("redundancy: a hardening spring is one cubic stiffness, not a one-sided spring and a cubic") {

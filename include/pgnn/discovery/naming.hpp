@@ -43,6 +43,8 @@ struct NamingOptions {
   std::uint64_t seed = 12345;
   int refine_iterations = 30;
   int null_cleanup = 3;  // candidates removed from the residual before it is resampled
+  double container_share =
+      0.2;  // a containing kind is named in the winner's place when it removes this share of what the winner leaves
 };
 
 template <class S>
@@ -354,6 +356,20 @@ NamingResult<S> name_missing_effect(const MatrixX<S>& tangent, const std::vector
     }
   }
   if (win < 0) win = top;
+  // A kind that contains the winner (a cubic stiffness a linear spring) and removes at least
+  // container_share of what the winner leaves is named instead: its further columns are needed.
+  if (cands[std::size_t(win)].kind) {
+    const double fw = res.scores[std::size_t(win)].fraction;
+    int outer = -1;
+    for (std::size_t c = 0; c < res.scores.size(); ++c) {
+      const auto& s = res.scores[c];
+      if (!s.identifiable || !cands[c].kind || !effect_contains(*cands[c].kind, *cands[std::size_t(win)].kind) ||
+          !(s.fraction > q_hi[c]) || s.fraction - fw < o.container_share * (1 - fw))
+        continue;
+      if (outer < 0 || s.fraction > res.scores[std::size_t(outer)].fraction) outer = int(c);
+    }
+    if (outer >= 0) win = outer;
+  }
   res.winner = win;
 
   // Refine the winner's nonlinear parameter by golden section between its grid neighbours.
