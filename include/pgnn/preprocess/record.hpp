@@ -307,10 +307,10 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
       r.warnings.push_back(src + ": time column '" + raw.time_column + "': " + g.report.summary());
     // A motion log sampled this slowly is more likely a time column in ms read as seconds (the
     // model's mass would come out 10^6 times too large).
-    // Whole numbers in steps of one may as well be a sample counter, for which --dt is the way.
-    const bool counter = std::all_of(raw.time.begin(), raw.time.end(), [](double x) { return x == std::round(x); }) &&
-                         std::abs(r.sample_time / o.time_scale - 1) < 1e-9;
-    if (r.sample_time >= kSlowSampleTime)
+    if (r.sample_time >= kSlowSampleTime) {
+      // Whole numbers in steps of one may as well be a sample counter, for which --dt is the way.
+      const bool counter = std::abs(r.sample_time / o.time_scale - 1) < 1e-9 &&
+                           std::all_of(raw.time.begin(), raw.time.end(), [](double x) { return x == std::round(x); });
       r.warnings.push_back(src + ": time column '" + raw.time_column + "': the sample time is " +
                            detail::fmt(r.sample_time, "%.6g") +
                            " s, slow for a motion log: if the column is not in seconds, give its unit "
@@ -318,6 +318,7 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
                            (counter ? "; if it counts samples (0, 1, 2, ...), give the sample time instead (pgnn --dt "
                                       "SECONDS, RecordOptions::dt)"
                                     : ""));
+    }
   }
   const double fs = 1 / r.sample_time;
   const std::size_t n = q.size();
