@@ -1176,6 +1176,31 @@ TEST_CASE("pgnn CLI: a unit the log states (a units line, 't [ms]') is checked a
   REQUIRE(fit("ms.csv", {"--time", "t [ms]", "--time-unit", "ms"}).exit_code == 0);
   CHECK(M("deg.csv") == Approx(M("rad.csv")).epsilon(1e-6));
   CHECK(M("ms.csv") == Approx(M("rad.csv")).epsilon(1e-6));
+  // A unit the tool does not read is refused with the unit and scale to give (a log in turns read
+  // as rad was a model 2 pi off in every parameter, with no message); encoder counts, a velocity
+  // named as the position and a sample counter as the time, each with its own way out.
+  write(dir / "rev.csv", "t,q,u\ns,rev,N m\n" + body(pendulum_log(3000, 2e-3, 0.5 / M_PI)));
+  r = fit("rev.csv", {});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("rev.csv: column 'q' is logged in rev (line 2), which the tool does not read: give --position-unit rad "
+                   "--position-scale 6.283185307179586 (rad per rev)") != std::string::npos);
+  REQUIRE(fit("rev.csv", {"--position-scale", "6.283185307179586"}).exit_code == 0);
+  CHECK(M("rev.csv") == Approx(M("rad.csv")).epsilon(1e-6));
+  write(dir / "counts.csv", "t,q [counts],u\n" + body(rad));
+  r = fit("counts.csv", {"--position", "q [counts]"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("column 'q [counts]' is logged in counts (its name), encoder counts, which the tool does not read as a "
+                   "position: give --position-scale K") != std::string::npos);
+  write(dir / "velocity.csv", "t,q,u\ns,rad/s,N m\n" + body(rad));
+  r = fit("velocity.csv", {});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("column 'q' is logged in rad/s (line 2), a velocity, not a position: name the position column with "
+                   "--position NAME") != std::string::npos);
+  write(dir / "counter.csv", "t,q,u\nsamples,rad,N m\n" + body(rad));
+  r = fit("counter.csv", {});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("column 't' is logged in samples (line 2), a sample counter, not a time: give --dt SECONDS") !=
+        std::string::npos);
   // A unit given on the command line wins, with a warning.
   REQUIRE(fit("deg.csv", {"--position-unit", "rad"}).exit_code == 0);
   const std::string warnings = pgnn::json::dump(pgnn::json::parse_file(dir / "deg.csv.report.json").at("data"));

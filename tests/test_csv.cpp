@@ -169,11 +169,18 @@ TEST_CASE("timestamp::parse reads ISO 8601 date-times and times of day", "[csv]"
   CHECK(at("2026-12-23T15:32:15.125").fraction == 0.125);
   CHECK(at("15:32:15,25").fraction == 0.25);
   CHECK_FALSE(at("15:32:15").has_date);
+  // A year first with '/', a day first with '.' (German, Swiss and Scandinavian loggers).
+  CHECK(at("2026/12/23 15:32:15").seconds == 1798039935);
+  CHECK(at("23.12.2026 15:32:15,5").seconds == 1798039935);
+  CHECK(at("23.12.2026 15:32:15,5").fraction == 0.5);
+  CHECK(at("29.02.2000 00:00:00").seconds == 951782400);
   CHECK(pgnn::timestamp::difference(at("2026-12-24T00:00:00.0001"), at("2026-12-23T23:59:59.9999")) ==
         Approx(2e-4).epsilon(1e-9));
   Timestamp t;
   for (const char* bad : {"2026-02-29T00:00:00", "2026-13-01T00:00:00", "2026-12-23", "2026-12-23T24:00:00", "15:32", "15:32:15.",
-                          "15:32:15 ", "1.5", "2026-12-23T15:32:15+1", "15:32:15Z"}) {
+                          "15:32:15 ", "1.5", "2026-12-23T15:32:15+1", "15:32:15Z",
+                          // a day first with '/' is March or April; mixed separators; a day past the month's end
+                          "03/04/2026 15:32:15", "2026/12-23 15:32:15", "31.02.2026 00:00:00", "1.12.2026 15:32:15"}) {
     INFO(bad);
     CHECK_FALSE(pgnn::timestamp::parse(bad, t));
   }
@@ -194,6 +201,13 @@ TEST_CASE("csv reads a date-time column as seconds from its first value", "[csv]
              Contains("e.csv:3:1: column 't': expected a date-time of the first row's form ('2026-12-23 15:32:15'), got '1.5'"));
   CHECK(e.column("u").size() == 2);
   CHECK(csv::read("t,u\n0,1\n", "n.csv").date_times == std::vector<std::string>{"", ""});
+  // A day-first date with a decimal comma and ';', as a European spreadsheet writes it.
+  const auto eu = csv::read("t;u\n31.12.2026 23:59:59,999;1,5\n01.01.2027 00:00:00,001;2,5\n", "eu.csv");
+  CHECK(eu.column("t")[1] == Approx(0.002).epsilon(1e-9));
+  CHECK(eu.column("u")[1] == 2.5);
+  const auto us = csv::read("t,u\n12/23/2026 15:32:15,1\n", "us.csv");
+  CHECK_THAT(error_of([&] { us.column("t"); }),
+             Contains("us.csv:2:1: column 't': expected a number or a date-time, got '12/23/2026 15:32:15' (date-times read:"));
 }
 
 TEST_CASE("csv reads whitespace-separated logs, a separator ending every line, and a log with text columns", "[csv]") {

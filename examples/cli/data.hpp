@@ -281,6 +281,56 @@ inline std::string known_unit(std::string u, const std::string& role) {
   return {};
 }
 
+// A stated unit the tool does not read, and what to give for it: "" for a unit it reads or text it
+// does not recognise as a unit (a name's annotation, "q (joint 1)"). Reading such a column as rad, m
+// or s gives a model whose every parameter is that factor off.
+inline std::string foreign_unit_remedy(std::string u, const std::string& role) {
+  for (char& c : u) c = char(std::tolower(static_cast<unsigned char>(c)));
+  const auto any = [&](std::initializer_list<const char*> names) {
+    return std::any_of(names.begin(), names.end(), [&](const char* n) { return u == n; });
+  };
+  const bool counter = any({"count", "counts", "cnt", "cnts", "inc", "incr", "increment", "increments", "tick", "ticks", "step",
+                            "steps", "sample", "samples", "cycle", "cycles", "#"});
+  if (role == "time") {
+    if (counter) return "a sample counter, not a time: give --dt SECONDS, the sample time";
+    if (any({"min", "mins", "minute", "minutes", "h", "hr", "hour", "hours"}))
+      return "which the tool does not read: convert the column to seconds, or give --dt SECONDS, the sample time";
+    return {};
+  }
+  if (u.find("/s") != std::string::npos || u.find("/min") != std::string::npos || u == "rpm")
+    return "a velocity, not a position: name the position column with --position NAME";
+  if (counter)
+    return "encoder counts, which the tool does not read as a position: give --position-scale K, the rad per count "
+           "(with --position-unit m, the m per count), e.g. 0.0015339807878856412 for 4096 counts per turn";
+  struct Scale {
+    const char* name;
+    const char* unit;
+    const char* factor;
+  };
+  static const Scale scales[] = {{"mrad", "rad", "0.001"},
+                                 {"urad", "rad", "1e-06"},
+                                 {"rev", "rad", "6.283185307179586"},
+                                 {"revs", "rad", "6.283185307179586"},
+                                 {"revolution", "rad", "6.283185307179586"},
+                                 {"revolutions", "rad", "6.283185307179586"},
+                                 {"turn", "rad", "6.283185307179586"},
+                                 {"turns", "rad", "6.283185307179586"},
+                                 {"arcmin", "rad", "0.0002908882086657216"},
+                                 {"arcsec", "rad", "4.84813681109536e-06"},
+                                 {"grad", "rad", "0.015707963267948967"},
+                                 {"gon", "rad", "0.015707963267948967"},
+                                 {"cm", "m", "0.01"},
+                                 {"nm", "m", "1e-09"},
+                                 {"in", "m", "0.0254"},
+                                 {"inch", "m", "0.0254"},
+                                 {"inches", "m", "0.0254"}};
+  for (const Scale& x : scales)
+    if (u == x.name)
+      return std::string("which the tool does not read: give --position-unit ") + x.unit + " --position-scale " + x.factor +
+             " (" + x.unit + " per " + x.name + ")";
+  return {};
+}
+
 // The input unit that records state (unit, file): "" if none does; refused where two differ, as
 // joining them would fit one model to inputs that many times apart.
 inline std::string same_input_unit(const std::vector<std::pair<std::string, std::string>>& units) {
@@ -317,8 +367,14 @@ inline void check_logged_unit(const csv::Table& t, const std::string& column, co
                               bool given, const char* option, std::vector<std::string>& warnings) {
   const std::string stated = logged_unit(t, column);
   const std::string known = known_unit(stated, role);
-  if (known.empty() || known == used) return;
   const std::string where = t.units.empty() ? "its name" : "line " + std::to_string(t.header_line);
+  if (const std::string remedy = known.empty() ? foreign_unit_remedy(stated, role) : std::string(); !remedy.empty()) {
+    const std::string what = t.source + ": column '" + column + "' is logged in " + stated + " (" + where + ")";
+    if (!given) throw Error(what + ", " + remedy);
+    warnings.push_back(what + ", read with the options' unit and scale");
+    return;
+  }
+  if (known.empty() || known == used) return;
   const std::string what = t.source + ": column '" + column + "' is logged in " + known + " (" + where + ")";
   if (given) {
     warnings.push_back(what + " but read in " + used + ", as the options say");

@@ -421,6 +421,10 @@ inline Table read(std::string_view text, const std::string& source, const Option
       } else if (r != pgnn::detail::NumberStatus::ok && !table.date_times[i].empty()) {
         error = prefix + "expected a date-time of the first row's form (" + detail::excerpt(table.date_times[i]) + "), got " +
                 detail::excerpt(field);
+      } else if (r != pgnn::detail::NumberStatus::ok && field.find(':') != std::string_view::npos) {
+        error = prefix + "expected a number or a date-time, got " + detail::excerpt(field) +
+                " (date-times read: 2026-12-23 15:32:15.5, 2026/12/23 15:32:15.5, 23.12.2026 15:32:15.5, a time of day "
+                "15:32:15.5; a day-first date with '/' is not read, as 03/04 is March or April)";
       } else if (r != pgnn::detail::NumberStatus::ok) {
         error = prefix + "expected a number, got " + detail::excerpt(field);
       } else if (!std::isfinite(x)) {

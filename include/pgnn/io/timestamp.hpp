@@ -1,7 +1,8 @@
 #pragma once
 // Date-time text as data loggers write a time column: ISO 8601 ("2026-12-23T15:32:15.123",
-// a space for the 'T', "Z" or a "+01:00" offset) or a time of day alone ("15:32:15.123"); the
-// fraction may have a decimal comma ("15:32:15,123"), as ISO 8601 allows. A Timestamp keeps whole
+// a space for the 'T', "Z" or a "+01:00" offset), the date as "2026/12/23" or "23.12.2026", or a
+// time of day alone ("15:32:15.123"); the fraction may have a decimal comma ("15:32:15,123"), as
+// ISO 8601 allows. A Timestamp keeps whole
 // seconds and the fraction apart, so that differences are exact to the digits logged (a double of
 // seconds since 1970 resolves only 0.4 us).
 #include <cstdint>
@@ -54,8 +55,14 @@ inline bool parse(std::string_view text, Timestamp& t) {
   Timestamp r;
   std::size_t i = 0;
   unsigned y = 0, mo = 0, d = 0, h = 0, mi = 0, s = 0;
-  if (text.size() >= 10 && text[4] == '-' && text[7] == '-') {
-    if (!digits(text, 0, 4, y) || !digits(text, 5, 2, mo) || !digits(text, 8, 2, d)) return false;
+  // Year first with '-' (ISO) or '/', or day first with '.' (DD.MM.YYYY); a day first with '/' is
+  // not read: 03/04/2026 is April in Europe and March in the US.
+  const bool year_first = text.size() >= 10 && (text[4] == '-' || text[4] == '/') && text[7] == text[4];
+  const bool day_first = text.size() >= 10 && text[2] == '.' && text[5] == '.';
+  if (year_first || day_first) {
+    const bool read = year_first ? digits(text, 0, 4, y) && digits(text, 5, 2, mo) && digits(text, 8, 2, d)
+                                 : digits(text, 0, 2, d) && digits(text, 3, 2, mo) && digits(text, 6, 4, y);
+    if (!read) return false;
     static const unsigned month_days[] = {31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31};
     if (mo < 1 || mo > 12 || d < 1 || d > month_days[mo - 1] + (mo == 2 && detail::leap(y))) return false;
     if (text.size() == 10 || (text[10] != 'T' && text[10] != ' ')) return false;
