@@ -231,6 +231,7 @@ struct Scenario {
   std::vector<EffectKind> left_out;              // library gap: kinds removed from the candidate set
   std::string gap_variable;                      // library gap: the variable the residual depends on (q*qdd: h(q) qdd)
   SimulationError<LinearAxisModeld> simulation;  // closed loop with the loop known: the simulation view
+  Motion<double> instrument;                     // closed loop with its reference: the reference's motion
 };
 
 struct FamilyResult {
@@ -277,7 +278,8 @@ std::vector<double> quantised(const VectorX<double>& q, double quantum = kQuantu
 // Measured position only: q as logged by the encoder, qd and qdd through the library's automatic
 // preprocessing with the cut-off chosen by the linear axis's validation residual, as pgnn discover
 // does by default (examples/cli/cutoff.hpp).
-void measured_position(Scenario& sc, const std::vector<double>& q_meas, const VectorX<double>& u, double Ts) {
+preprocess::PreparedRecord measured_position(Scenario& sc, const std::vector<double>& q_meas, const VectorX<double>& u,
+                                             double Ts) {
   preprocess::RawRecord raw;
   raw.source = "synthetic";
   raw.position = q_meas;
@@ -290,6 +292,16 @@ void measured_position(Scenario& sc, const std::vector<double>& q_meas, const Ve
   const auto pr = preprocess::prepare_record(raw, o);
   sc.rec.m = pr.motion;
   sc.rec.u = pr.input;
+  return pr;
+}
+
+// The reference's motion on the rows of a prepared record, through the same filter and edges, as
+// `pgnn discover` prepares a logged reference column beside the measured position.
+Motion<double> prepared_like(const preprocess::PreparedRecord& pr, const VectorX<double>& reference) {
+  preprocess::RawRecord raw;
+  raw.source = "reference";
+  raw.position.assign(reference.data(), reference.data() + reference.size());
+  return preprocess::prepare_record(raw, pr.resolved_options()).motion;
 }
 
 // Closed loop: the linear axis with the hidden effects as the plant, under a PID position loop
@@ -301,8 +313,10 @@ void measured_position(Scenario& sc, const std::vector<double>& q_meas, const Ve
 // of the log itself (the true model's residual on the same log without them), like every other
 // family's.
 // With known_loop, the scenario carries the simulation view of that loop (discover's veto of an
-// addition that makes the simulated position worse), as `pgnn discover --controller` gives it.
-void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEffect> h, bool known_loop) {
+// addition that makes the simulated position worse), as `pgnn discover --controller` gives it;
+// with_reference, the reference's motion as the instrument (DiscoveryOptions::instrument), as
+// `pgnn discover` takes it from a logged reference column.
+void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEffect> h, bool known_loop, bool with_reference) {
   const Motion<double> ref = multisine_motion(so);
   VectorX<double> uff(ref.size());
   for (Index k = 0; k < ref.size(); ++k)
@@ -337,7 +351,8 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
     Scenario out;
     out.fixed = sc.fixed;
     q_logged = quantised(sim.q, kFineQuantum);
-    measured_position(out, q_logged, logged, so.Ts);
+    const auto pr = measured_position(out, q_logged, logged, so.Ts);
+    if (with_reference) out.instrument = prepared_like(pr, ref.q);
     return out;
   };
   if (!h.empty()) {
@@ -351,6 +366,7 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
   }
   const Scenario s = run(h);
   sc.rec = s.rec;
+  sc.instrument = s.instrument;
   if (known_loop) {
     // The loop as `discover --controller` describes it: the PID and the nominal feedforward, driven
     // by the reference; its simulated position against the logged (encoder) one.
@@ -524,7 +540,7 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
     sc.gap_variable = "q";
   }
   if (family.rfind("closed loop", 0) == 0 || family.rfind("null, closed loop", 0) == 0) {
-    closed_loop(sc, so, h, family.find("known loop") != std::string::npos);
+    closed_loop(sc, so, h, family.find("known loop") != std::string::npos, family.find("reference") != std::string::npos);
     return sc;
   }
   sc.rec = make_synthetic(so, h);
@@ -547,6 +563,7 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
     DiscoveryOptions<double> opt;
     opt.fit.fixed = sc.fixed;
     if (quick) opt.naming.replicates = 99;
+    opt.instrument = sc.instrument;
     for (EffectKind k : sc.left_out)
       opt.candidates.kinds.erase(std::find(opt.candidates.kinds.begin(), opt.candidates.kinds.end(), k));
     const auto rep = discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), sc.rec.m, sc.rec.u,
@@ -615,6 +632,7 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
                                              "null, measured position",
                                              "null, closed loop",
                                              "null, closed loop, known loop",
+                                             "null, closed loop, reference",
                                              "single",
                                              "single, new kinds",
                                              "tanh Coulomb",
@@ -626,6 +644,7 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
                                              "measured position, 1 kHz",
                                              "closed loop, 1 kHz",
                                              "closed loop, 1 kHz, known loop",
+                                             "closed loop, 1 kHz, reference",
                                              "two effects",
                                              "two effects, shape variants",
                                              "three effects, shape variants",

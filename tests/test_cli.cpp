@@ -1092,7 +1092,11 @@ TEST_CASE("pgnn CLI: discover --controller runs the loop in the model's unit; ga
                             "--max-effects", "1", "--replicates", "19", "--report", dir / (file + ".json")});
     INFO(file << ": " << r.err);
     REQUIRE(r.exit_code == 0);
-    return pgnn::json::parse_file(dir / (file + ".json")).at("simulation_error_before").as_number();
+    const auto report = pgnn::json::parse_file(dir / (file + ".json"));
+    // The logged reference beside the measured position is the instrument (prepared to the same
+    // rows, missing samples included).
+    CHECK(report.at("instrument").as_string() == "reference");
+    return report.at("simulation_error_before").as_number();
   };
   const double in_m = simulated("m.csv", "m", gains_m), in_mm = simulated("mm.csv", "mm", "pid:kp=2,kd=0.1,tf=0.002");
   INFO("simulated position error RMS before: m " << in_m << ", mm " << in_mm);
@@ -1102,6 +1106,10 @@ TEST_CASE("pgnn CLI: discover --controller runs the loop in the model's unit; ga
   // Missing samples in the reference and position columns are filled there as for the fit.
   const double with_gaps = simulated("gaps.csv", "m", gains_m);
   CHECK(std::abs(with_gaps - in_m) <= 0.02 * in_m);
+  const Run none = run(dir, {"discover", "--data", dir / "m.csv", "--position-unit", "m", "--reference", "r", "--instrument",
+                             "none", "--max-effects", "1", "--replicates", "19", "--report", dir / "none.json"});
+  REQUIRE(none.exit_code == 0);
+  CHECK(pgnn::json::parse_file(dir / "none.json").at("instrument").as_string() == "none");
 }
 
 TEST_CASE("pgnn CLI: an angle logged in degrees is named, not fitted silently as radians", "[cli][reliability]") {

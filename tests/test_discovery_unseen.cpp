@@ -6,8 +6,11 @@
 #include <cmath>
 #include <string>
 
+#include <pgnn/discovery/controller_view.hpp>
 #include <pgnn/discovery/discovery.hpp>
 #include <pgnn/pgnn.hpp>
+#include <pgnn/preprocess/cutoff_search.hpp>
+#include <pgnn/preprocess/record.hpp>
 
 using namespace pgnn;
 using namespace pgnn::discovery;
@@ -95,6 +98,63 @@ bool replaced_by_cubic(const Rep& rep, const std::string& name) {
   for (const auto& e : rep.rejected)
     if (e.name == name && e.rejected_because.rfind("replaced with the other spring by one cubic_stiffness", 0) == 0) return true;
   return false;
+}
+
+// A closed-loop log of the linear axis with `hidden` in the plant: a PID position loop (5 Hz,
+// damping 0.7, derivative on the velocity, filtered at 50 Hz) with the nominal feedforward follows
+// the multisine reference; an AR(1) force disturbance acts at the plant's input. The log holds the
+// controller's output and the position on a 20-bit encoder, differentiated by the library's
+// preprocessing with the cut-off the physical model chooses; `reference` is the reference's motion
+// prepared the same way, as pgnn discover prepares a logged reference column.
+struct ClosedLoopLog {
+  Motion<double> m, reference;
+  VectorX<double> u;
+};
+ClosedLoopLog closed_loop_log(const SyntheticOptions& so, const std::vector<HiddenEffect>& hidden) {
+  const Motion<double> ref = multisine_motion(so);
+  VectorX<double> uff(ref.size());
+  for (Index k = 0; k < ref.size(); ++k)
+    uff(k) = so.M * ref.qdd(k) + so.Fv * ref.qd(k) + so.Fc * smooth_sign(ref.qd(k), 0.0) + so.offset;
+  sim::PositionControllerSpec spec;
+  const double w = 2 * 3.14159265358979323846 * 5;
+  spec.kp = so.M * w * w;
+  spec.kd = 2 * 0.7 * so.M * w;
+  spec.tf = 1 / (2 * 3.14159265358979323846 * 50);
+  spec.on = sim::DerivativeOn::velocity;
+  AugmentedModel<LinearAxisModeld> plant;
+  std::vector<double> z = {so.M, so.Fv, so.Fc, so.offset};
+  for (const auto& he : hidden) {
+    plant.add_effect(he.effect);
+    z.insert(z.end(), he.amplitude.begin(), he.amplitude.end());
+  }
+  const double quantum = 6.283185307179586 / 1048576;
+  const LoopController<double> pid = position_controller_loop(spec, ref, so.Ts, uff);
+  SplitMix64 rng(so.seed ^ 0x5EEDull);
+  const double innov = so.noise_std * std::sqrt(1 - so.noise_ar * so.noise_ar);
+  std::vector<double> logged(std::size_t(ref.size()));
+  double d = so.noise_std * rng.normal();
+  const LoopController<double> loop = [&](Index k, double q) {
+    const double u = pid(k, quantum * std::round(q / quantum));
+    logged[std::size_t(k)] = u;
+    d = so.noise_ar * d + innov * rng.normal();
+    return u + d;
+  };
+  const auto sim = simulate_model_loop(plant, VectorX<double>(Eigen::Map<const VectorX<double>>(z.data(), Index(z.size()))),
+                                       ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
+  preprocess::RawRecord raw;
+  raw.source = "closed loop";
+  for (Index k = 0; k < sim.q.size(); ++k) raw.position.push_back(quantum * std::round(sim.q(k) / quantum));
+  raw.input = logged;
+  preprocess::RecordOptions o;
+  o.dt = so.Ts;
+  o.cutoff_hz = preprocess::choose_cutoff_by_model(
+                    raw, o, preprocess::physical_validation_score(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4)))
+                    .cutoff_hz;
+  const auto pr = preprocess::prepare_record(raw, o);
+  preprocess::RawRecord rr;
+  rr.source = "reference";
+  rr.position.assign(ref.q.data(), ref.q.data() + ref.size());
+  return {pr.motion, preprocess::prepare_record(rr, pr.resolved_options()).motion, pr.input};
 }
 
 }  // namespace
@@ -701,4 +761,37 @@ TEST_CASE("naming: a position bump is not named as a ripple and a spring; it is 
                      e.rejected_because.find("does not hold") != std::string::npos;
     CHECK(range_check);
   }
+}
+
+TEST_CASE("closed loop: a time shift fitted to the loop's response to a disturbance is not confirmed through the reference") {
+  // The loop turns the force disturbance into motion, so the jerk of the measured motion fits part
+  // of the residual: without the reference a time shift is named beside the true drag. Built from
+  // the reference's motion, the time shift's change of the model does not lower the held-out
+  // residual; the drag's does, about as much as on the measured motion.
+  SyntheticOptions so;
+  so.seed = 1;
+  so.Ts = 0.001;
+  so.samples = 15000;
+  const ClosedLoopLog log = closed_loop_log(so, {scaled(EffectKind::velocity_squared_drag, {0, 0, 0}, {1.0}, 0.15, so)});
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  const auto discover_log = [&] {
+    return discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), log.m, log.u, interleaved_split(log.m.size()),
+                    opt);
+  };
+  const Rep plain = discover_log();
+  INFO("without the reference: " << names(plain));
+  CHECK(sorted_effects(plain) == std::vector<std::string>{"time_shift", "velocity_squared_drag"});
+  opt.instrument = log.reference;
+  const Rep rep = discover_log();
+  INFO("with it: " << names(rep));
+  REQUIRE(sorted_effects(rep) == std::vector<std::string>{"velocity_squared_drag"});
+  CHECK(rep.effects[0].instrument_z > 0.5 * rep.effects[0].heldout_z);
+  bool said = false;
+  for (const auto& e : rep.rejected)
+    said |= e.name == "time_shift" && e.rejected_because.rfind("not confirmed through the reference motion", 0) == 0;
+  CHECK(said);
+  // The reference must be the record's rows.
+  opt.instrument = select_rows(log.reference, std::vector<Index>{0, 1, 2});
+  CHECK_THROWS_WITH(discover_log(), Catch::Contains("the instrument (reference motion) has 3 rows"));
 }

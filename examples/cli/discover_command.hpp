@@ -40,6 +40,7 @@ struct DiscoverOptions {
   long long seed = 12345;
   std::string effects;  // comma-separated kinds; empty: all
   std::string controller = "none";
+  std::string instrument = "auto";  // auto: the logged reference's motion, beside a measured position
   double kp = 160.18, kv = 243.45;
   std::string report, plot_dir, out;
   bool idim_ls = false;  // the same as --preset idim-ls
@@ -170,6 +171,29 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       };
     }
   }
+  // The instrument: a logged reference beside the measured position, prepared exactly as the record
+  // (the same grid, filter and edges). An addition must then also be confirmed through it: a closed
+  // loop turns a disturbance into motion, which the measured motion's columns fit and the
+  // reference's do not (DiscoveryOptions::instrument).
+  bool instrumented = false;
+  if (o.instrument == "auto" && o.data.features == "measured" && !o.data.reference_column.empty()) {
+    if (d.observation) {
+      std::fprintf(stderr,
+                   "pgnn discover: note: the record is decimated (--decimate, --preset idim-ls), so additions are not "
+                   "confirmed through the reference (--instrument)\n");
+    } else {
+      DataOptions read = o.data;
+      read.features = "reference";
+      read.input_required = false;
+      const auto ref = preprocess::prepare_record(read_record(read, o.data.file), d.prepared.resolved_options());
+      if (ref.motion.size() != d.motion.size())
+        throw Error(o.data.file + ": the reference column '" + o.data.reference_column + "' prepares to " +
+                    std::to_string(ref.motion.size()) + " rows, the measured position to " + std::to_string(d.motion.size()) +
+                    ": give --instrument none");
+      opt.instrument = ref.motion;
+      instrumented = true;
+    }
+  }
   // The same robust start as pgnn fit, on the training rows, and the same checks of the input's sign
   // and the angle's unit.
   InputSignCheck<double> sign;
@@ -221,6 +245,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
     x["p_value"] = e.p_value;
     x["heldout_gain"] = e.heldout_gain;
     x["heldout_z"] = e.heldout_z;
+    x["instrument_z"] = number_or_null(e.instrument_z);
     x["rms_before"] = e.rms_before;
     x["rms_after"] = e.rms_after;
     x["heldout_rms_before"] = e.heldout_rms_before;
@@ -265,6 +290,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   j["relative_error_after"] = rep.relative_error_after;
   j["input_sign"] = input_sign_json(sign);
   j["position_unit"] = position_unit_json(unit);
+  j["instrument"] = instrumented ? "reference" : "none";
   j["simulation_error_before"] = number_or_null(rep.sim_error_before);
   j["simulation_error_after"] = number_or_null(rep.sim_error_after);
   json::Value rej = json::Value::array();
@@ -445,6 +471,10 @@ inline int run_discover(int argc, char** argv) {
                "(force = input scale * u, gains --kp, --kv), or a described loop pid:kp=K[,ki=K,kd=K,tf=T,"
                "on=error|measurement|velocity,umax=U] | cascade:kp=K,kv=K[,ti=T,tf=T,umax=U] in the log's units "
                "(docs/controller.md); needs --reference");
+  p.add_choice("--instrument", &o.instrument, {"auto", "none"},
+               "auto: with --reference and --features measured, an effect must also be confirmed on the held-out rows "
+               "through the reference's motion (in a closed loop, a disturbance moves the axis, and columns of the measured "
+               "motion such as a time shift's jerk fit it); none: not");
   p.add_double("--kp", "K", &o.kp, "position gain of the emps-* loops", 0.0, 1e12);
   p.add_double("--kv", "K", &o.kv, "velocity gain of the emps-* loops", 0.0, 1e12);
   p.section("Output");

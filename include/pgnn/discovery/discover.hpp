@@ -78,6 +78,11 @@ struct DiscoveryOptions {
   double backward_alpha = 0.1;  // at the end, drop a named effect without which the family test's p exceeds this (0: no check)
   bool exchange = true;  // at the end, exchange a named effect for a kind that does better, or as well with fewer parameters
   GapOptions gap{};      // the "not in the library" analysis of the final residual
+  // The reference motion of a closed-loop log, row for row with the record (empty: none). The loop
+  // turns a force disturbance into motion, so a column built from the measured motion (a jerk
+  // above all) can correlate with the residual where there is no effect; one built from the
+  // reference cannot. An addition must then be confirmed on the held-out rows through it too.
+  Motion<S> instrument{};
 };
 
 // The simulation view: RMS of (simulated - measured) position for a model and its parameters.
@@ -99,6 +104,7 @@ struct FoundEffect {
   double relative_error_after = 0;                       // ||u - f_M|| / ||u|| over all rows, after
   double sim_error_before = NAN, sim_error_after = NAN;  // simulation view (if given)
   std::vector<NamedValue> base_before, base_after;       // original physical parameters
+  double instrument_z = NAN;     // held-out confirmation through the reference motion (if DiscoveryOptions::instrument)
   double share = 0;              // share of the step's residual energy beyond noise (outside the span) it removes
   std::string rejected_because;  // why a rejected pick was not named
 };
@@ -190,8 +196,12 @@ struct LoopContext {
     if (s.train.size() < 20 || s.test.size() < 20) PGNN_THROW("discover: need at least 20 training and 20 held-out rows");
     if (observed() && o.observation.full.size() < m.size())
       PGNN_THROW("discover: the observation map's full-rate motion is shorter than the record");
+    if (o.instrument.size() > 0 && o.instrument.size() != m.size())
+      PGNN_THROW("discover: the instrument (reference motion) has " + std::to_string(o.instrument.size()) + " rows, the record " +
+                 std::to_string(m.size()));
   }
   bool observed() const { return bool(opt.observation); }
+  bool instrumented() const { return opt.instrument.size() > 0 && !observed(); }
   // The model's prediction and tangent on the record's rows.
   VectorX<S> predict(const Model& md, const VectorX<S>& z) const { return observed_prediction(md, z, opt.observation, m); }
   MatrixX<S> tangent(const Model& md, const VectorX<S>& z) const { return observed_jacobian(md, z, opt.observation, m); }
@@ -654,6 +664,17 @@ AddOutcome add_winner(const LoopContext<Base>& cx, LoopState<Base>& st, Discover
                           std::to_string(int(std::lround(100 * cx.opt.partial_share))) +
                           " % needed): the residual is not one of the library's kinds";
   if (fe.rejected_because.empty() && !cx.confirmed(c)) fe.rejected_because = "not confirmed on held-out data";
+  // Through the reference: the model's change (the effect with the refit of the rest) evaluated on
+  // the reference's motion must lower the held-out residual as the change itself does.
+  if (fe.rejected_because.empty() && cx.instrumented()) {
+    const VectorX<S> change = nm.evaluate(cx.opt.instrument, nf.zeta) - st.model.evaluate(cx.opt.instrument, st.zeta);
+    const auto ci = cx.confirm(st.r_all, VectorX<S>(st.r_all - change));
+    fe.instrument_z = ci.z;
+    if (!cx.confirmed(ci))
+      fe.rejected_because = "not confirmed through the reference motion (held-out z " + pgnn::detail::effect_number(ci.z) +
+                            "): the part of the residual it fits follows the measured motion, not the reference, as a "
+                            "closed loop's response to a disturbance does";
+  }
   // The simulation view, when a loop simulator is given: a correct addition brings the simulated
   // motion closer to the measured one; one that fits the equation error at the cost of the
   // simulation (a term that only patches the input, or destabilises the loop) is not named.
