@@ -304,55 +304,24 @@ Motion<double> prepared_like(const preprocess::PreparedRecord& pr, const VectorX
   return preprocess::prepare_record(raw, pr.resolved_options()).motion;
 }
 
-// Closed loop: the linear axis with the hidden effects as the plant, under a PID position loop
-// (5 Hz bandwidth, damping 0.7, velocity-type derivative on the encoder's position, filtered at
-// 50 Hz) with the nominal model as feedforward, following the multi-sine reference. The AR(1)
-// noise is a force disturbance at the plant's input; the log has the controller's output and the
-// encoder's position. The loop feeds the encoder's quantisation back into the logged input, so the
-// residual's noise is larger than the disturbance: the hidden effects are sized against the noise
-// of the log itself (the true model's residual on the same log without them), like every other
-// family's.
-// With known_loop, the scenario carries the simulation view of that loop (discover's veto of an
-// addition that makes the simulated position worse), as `pgnn discover --controller` gives it;
-// with_reference, the reference's motion as the instrument (DiscoveryOptions::instrument), as
-// `pgnn discover` takes it from a logged reference column.
+// Closed loop: the linear axis with the hidden effects as the plant, under the PID position loop
+// of pid_loop_setup (discovery/scenarios.hpp), with the AR(1) noise as a force disturbance; the
+// log has the controller's output and the encoder's position. The loop feeds the encoder's quantisation back into the logged
+// input, so the residual's noise is larger than the disturbance: the hidden effects are sized against the noise of the log itself
+// (the true model's residual on the same log without them), like every other family's. With known_loop, the scenario carries the
+// simulation view of that loop (discover's veto of an addition that makes the simulated position worse), as `pgnn discover
+// --controller` gives it; with_reference, the reference's motion as the instrument (DiscoveryOptions::instrument), as `pgnn
+// discover` takes it from a logged reference column.
 void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEffect> h, bool known_loop, bool with_reference) {
-  const Motion<double> ref = multisine_motion(so);
-  VectorX<double> uff(ref.size());
-  for (Index k = 0; k < ref.size(); ++k)
-    uff(k) = so.M * ref.qdd(k) + so.Fv * ref.qd(k) + so.Fc * smooth_sign(ref.qd(k), 0.0) + so.offset;
-  sim::PositionControllerSpec spec;
-  const double w = 2 * 3.14159265358979323846 * 5;
-  spec.kp = so.M * w * w;
-  spec.kd = 2 * 0.7 * so.M * w;
-  spec.tf = 1 / (2 * 3.14159265358979323846 * 50);
-  spec.on = sim::DerivativeOn::velocity;
+  const PidLoopSetup setup = pid_loop_setup(so);
   std::vector<double> q_logged;  // the encoder's position of the last run
   auto run = [&](const std::vector<HiddenEffect>& hidden) {
-    AugmentedModel<LinearAxisModeld> plant;
-    std::vector<double> z = {so.M, so.Fv, so.Fc, so.offset};  // [base | amplitudes]: no nonlinear base parameters
-    for (const auto& he : hidden) {
-      plant.add_effect(he.effect);
-      z.insert(z.end(), he.amplitude.begin(), he.amplitude.end());
-    }
-    const VectorX<double> zeta = Eigen::Map<const VectorX<double>>(z.data(), Index(z.size()));
-    const LoopController<double> pid = position_controller_loop(spec, ref, so.Ts, uff);
-    SplitMix64 rng(so.seed ^ 0x5EEDull);
-    const double innov = so.noise_std * std::sqrt(1 - so.noise_ar * so.noise_ar);
-    VectorX<double> logged(ref.size());
-    double d = so.noise_std * rng.normal();
-    const LoopController<double> loop = [&](Index k, double q) {
-      const double u = pid(k, kFineQuantum * std::round(q / kFineQuantum));
-      logged(k) = u;
-      d = so.noise_ar * d + innov * rng.normal();
-      return u + d;
-    };
-    const auto sim = simulate_model_loop(plant, zeta, ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
+    PidLoopLog log = simulate_pid_loop(setup, so, hidden, kFineQuantum);
     Scenario out;
     out.fixed = sc.fixed;
-    q_logged = quantised(sim.q, kFineQuantum);
-    const auto pr = measured_position(out, q_logged, logged, so.Ts);
-    if (with_reference) out.instrument = prepared_like(pr, ref.q);
+    q_logged = std::move(log.position);
+    const auto pr = measured_position(out, q_logged, log.input, so.Ts);
+    if (with_reference) out.instrument = prepared_like(pr, setup.reference.q);
     return out;
   };
   if (!h.empty()) {
@@ -370,9 +339,9 @@ void closed_loop(Scenario& sc, const SyntheticOptions& so, std::vector<HiddenEff
   if (known_loop) {
     // The loop as `discover --controller` describes it: the PID and the nominal feedforward, driven
     // by the reference; its simulated position against the logged (encoder) one.
-    sc.simulation = [ref, uff, spec, Ts = so.Ts, qm = q_logged](const AugmentedModel<LinearAxisModeld>& md,
-                                                                const VectorX<double>& z) {
-      const LoopController<double> pid = position_controller_loop(spec, ref, Ts, uff);
+    sc.simulation = [setup, Ts = so.Ts, qm = q_logged](const AugmentedModel<LinearAxisModeld>& md, const VectorX<double>& z) {
+      const Motion<double>& ref = setup.reference;
+      const LoopController<double> pid = position_controller_loop(setup.pid, ref, Ts, setup.feedforward);
       const LoopController<double> loop = [&](Index k, double q) { return pid(k, kFineQuantum * std::round(q / kFineQuantum)); };
       const auto sim = simulate_model_loop(md, z, ref.size(), Ts, ref.q(0), ref.qd(0), loop, 4);
       double e = 0;

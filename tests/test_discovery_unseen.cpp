@@ -6,7 +6,6 @@
 #include <cmath>
 #include <string>
 
-#include <pgnn/discovery/controller_view.hpp>
 #include <pgnn/discovery/discovery.hpp>
 #include <pgnn/pgnn.hpp>
 #include <pgnn/preprocess/cutoff_search.hpp>
@@ -100,51 +99,23 @@ bool replaced_by_cubic(const Rep& rep, const std::string& name) {
   return false;
 }
 
-// A closed-loop log of the linear axis with `hidden` in the plant: a PID position loop (5 Hz,
-// damping 0.7, derivative on the velocity, filtered at 50 Hz) with the nominal feedforward follows
-// the multisine reference; an AR(1) force disturbance acts at the plant's input. The log holds the
-// controller's output and the position on a 20-bit encoder, differentiated by the library's
-// preprocessing with the cut-off the physical model chooses; `reference` is the reference's motion
-// prepared the same way, as pgnn discover prepares a logged reference column.
+// A closed-loop log of the linear axis with `hidden` in the plant (simulate_pid_loop: a PID
+// position loop with the nominal feedforward, an AR(1) force disturbance, a 20-bit encoder),
+// differentiated by the library's preprocessing with the cut-off the physical model chooses;
+// `reference` is the reference's motion prepared the same way, as pgnn discover prepares a logged
+// reference column.
 struct ClosedLoopLog {
   Motion<double> m, reference;
   VectorX<double> u;
 };
 ClosedLoopLog closed_loop_log(const SyntheticOptions& so, const std::vector<HiddenEffect>& hidden) {
-  const Motion<double> ref = multisine_motion(so);
-  VectorX<double> uff(ref.size());
-  for (Index k = 0; k < ref.size(); ++k)
-    uff(k) = so.M * ref.qdd(k) + so.Fv * ref.qd(k) + so.Fc * smooth_sign(ref.qd(k), 0.0) + so.offset;
-  sim::PositionControllerSpec spec;
-  const double w = 2 * 3.14159265358979323846 * 5;
-  spec.kp = so.M * w * w;
-  spec.kd = 2 * 0.7 * so.M * w;
-  spec.tf = 1 / (2 * 3.14159265358979323846 * 50);
-  spec.on = sim::DerivativeOn::velocity;
-  AugmentedModel<LinearAxisModeld> plant;
-  std::vector<double> z = {so.M, so.Fv, so.Fc, so.offset};
-  for (const auto& he : hidden) {
-    plant.add_effect(he.effect);
-    z.insert(z.end(), he.amplitude.begin(), he.amplitude.end());
-  }
-  const double quantum = 6.283185307179586 / 1048576;
-  const LoopController<double> pid = position_controller_loop(spec, ref, so.Ts, uff);
-  SplitMix64 rng(so.seed ^ 0x5EEDull);
-  const double innov = so.noise_std * std::sqrt(1 - so.noise_ar * so.noise_ar);
-  std::vector<double> logged(std::size_t(ref.size()));
-  double d = so.noise_std * rng.normal();
-  const LoopController<double> loop = [&](Index k, double q) {
-    const double u = pid(k, quantum * std::round(q / quantum));
-    logged[std::size_t(k)] = u;
-    d = so.noise_ar * d + innov * rng.normal();
-    return u + d;
-  };
-  const auto sim = simulate_model_loop(plant, VectorX<double>(Eigen::Map<const VectorX<double>>(z.data(), Index(z.size()))),
-                                       ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
+  const PidLoopSetup setup = pid_loop_setup(so);
+  const PidLoopLog log = simulate_pid_loop(setup, so, hidden, 6.283185307179586 / 1048576);
+  const Motion<double>& ref = setup.reference;
   preprocess::RawRecord raw;
   raw.source = "closed loop";
-  for (Index k = 0; k < sim.q.size(); ++k) raw.position.push_back(quantum * std::round(sim.q(k) / quantum));
-  raw.input = logged;
+  raw.position = log.position;
+  raw.input.assign(log.input.data(), log.input.data() + log.input.size());
   preprocess::RecordOptions o;
   o.dt = so.Ts;
   o.cutoff_hz = preprocess::choose_cutoff_by_model(

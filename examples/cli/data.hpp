@@ -202,6 +202,14 @@ namespace detail {
 
 // The names a column of each role is often logged under; a header holding exactly one of them is
 // suggested when the given name is missing (a log with "time, position, torque" and the default --time t).
+inline std::string lowercase(std::string u) {
+  for (char& c : u) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return u;
+}
+inline bool one_of(const std::string& u, std::initializer_list<const char*> names) {
+  return std::any_of(names.begin(), names.end(), [&](const char* n) { return u == n; });
+}
+
 inline const std::vector<std::string>& usual_names(const std::string& role) {
   static const std::vector<std::string> time = {"t", "time", "timestamp", "time_s"};
   static const std::vector<std::string> position = {"q", "position", "pos", "angle", "theta", "x"};
@@ -214,20 +222,16 @@ inline const std::vector<std::string>& usual_names(const std::string& role) {
 // A header name for a missing column: the same name in another case or with a unit suffix
 // ("Time [s]", "q_rad"), else the one header name that is a usual name of the role; "" if none.
 inline std::string near_name(const std::vector<std::string>& names, const std::string& name, const std::string& role = "") {
-  const auto lower = [](std::string s) {
-    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-  };
   const auto matches = [&](const std::string& have, const std::string& want) {
     return have == want || (have.size() > want.size() && have.compare(0, want.size(), want) == 0 &&
                             std::string(" [(_").find(have[want.size()]) != std::string::npos);
   };
   for (const auto& n : names)
-    if (matches(lower(n), lower(name))) return n;
+    if (matches(lowercase(n), lowercase(name))) return n;
   std::string pick;
   for (const auto& n : names)
     for (const auto& usual : usual_names(role))
-      if (matches(lower(n), usual) && n != pick) {
+      if (matches(lowercase(n), usual) && n != pick) {
         if (!pick.empty()) return {};  // two candidates: the user chooses
         pick = n;
         break;
@@ -261,11 +265,9 @@ inline std::string logged_unit(const csv::Table& t, const std::string& column) {
 }
 
 // A stated unit as one of the tool's (kTimeUnits or kPositionUnits), or "" when it is none of them.
-inline std::string known_unit(std::string u, const std::string& role) {
-  for (char& c : u) c = char(std::tolower(static_cast<unsigned char>(c)));
-  const auto any = [&](std::initializer_list<const char*> names) {
-    return std::any_of(names.begin(), names.end(), [&](const char* n) { return u == n; });
-  };
+inline std::string known_unit(const std::string& stated, const std::string& role) {
+  const std::string u = lowercase(stated);
+  const auto any = [&](std::initializer_list<const char*> names) { return one_of(u, names); };
   if (role == "time") {
     if (any({"s", "sec", "secs", "second", "seconds"})) return "s";
     if (any({"ms", "msec", "millisecond", "milliseconds"})) return "ms";
@@ -284,11 +286,9 @@ inline std::string known_unit(std::string u, const std::string& role) {
 // A stated unit the tool does not read, and what to give for it: "" for a unit it reads or text it
 // does not recognise as a unit (a name's annotation, "q (joint 1)"). Reading such a column as rad, m
 // or s gives a model whose every parameter is that factor off.
-inline std::string foreign_unit_remedy(std::string u, const std::string& role) {
-  for (char& c : u) c = char(std::tolower(static_cast<unsigned char>(c)));
-  const auto any = [&](std::initializer_list<const char*> names) {
-    return std::any_of(names.begin(), names.end(), [&](const char* n) { return u == n; });
-  };
+inline std::string foreign_unit_remedy(const std::string& stated, const std::string& role) {
+  const std::string u = lowercase(stated);
+  const auto any = [&](std::initializer_list<const char*> names) { return one_of(u, names); };
   const bool counter = any({"count", "counts", "cnt", "cnts", "inc", "incr", "increment", "increments", "tick", "ticks", "step",
                             "steps", "sample", "samples", "cycle", "cycles", "#"});
   if (role == "time") {

@@ -14,8 +14,10 @@
 #include "../sim/closed_loop.hpp"
 #include "../sim/trajectory.hpp"
 #include "closed_loop.hpp"
+#include "controller_view.hpp"
 #include "decimation.hpp"
 #include "discover.hpp"
+#include "synthetic.hpp"
 
 namespace pgnn::discovery {
 
@@ -241,6 +243,64 @@ SimulationError<Base> roll_axis_simulation_error(const RollAxisScenario& s) {
     for (Index k = 0; k < sim.q.size(); ++k) e += std::pow(sim.q(k) - s.rec.theta_meas[std::size_t(k)], 2);
     return std::sqrt(e / double(sim.q.size()));
   };
+}
+
+// A synthetic closed-loop log of the linear axis (SyntheticOptions' M, Fv, Fc, offset): a PID
+// position loop (5 Hz bandwidth, damping 0.7, derivative on the velocity, filtered at 50 Hz) with
+// the nominal model as feedforward follows the multisine reference; an AR(1) force disturbance
+// (noise_std, noise_ar) acts at the plant's input. The loop and the log see the position through
+// an encoder of `quantum`.
+struct PidLoopSetup {
+  Motion<double> reference;
+  VectorX<double> feedforward;
+  sim::PositionControllerSpec pid;
+};
+inline PidLoopSetup pid_loop_setup(const SyntheticOptions& so) {
+  PidLoopSetup s;
+  s.reference = multisine_motion(so);
+  const Motion<double>& ref = s.reference;
+  s.feedforward.resize(ref.size());
+  for (Index k = 0; k < ref.size(); ++k)
+    s.feedforward(k) = so.M * ref.qdd(k) + so.Fv * ref.qd(k) + so.Fc * smooth_sign(ref.qd(k), 0.0) + so.offset;
+  const double w = 2 * 3.14159265358979323846 * 5;
+  s.pid.kp = so.M * w * w;
+  s.pid.kd = 2 * 0.7 * so.M * w;
+  s.pid.tf = 1 / (2 * 3.14159265358979323846 * 50);
+  s.pid.on = sim::DerivativeOn::velocity;
+  return s;
+}
+
+struct PidLoopLog {
+  std::vector<double> position;  // the encoder's
+  VectorX<double> input;         // the controller's output (without the disturbance)
+};
+// The loop of `setup` with `hidden` in the plant.
+inline PidLoopLog simulate_pid_loop(const PidLoopSetup& setup, const SyntheticOptions& so,
+                                    const std::vector<HiddenEffect>& hidden, double quantum) {
+  AugmentedModel<LinearAxisModeld> plant;
+  std::vector<double> z = {so.M, so.Fv, so.Fc, so.offset};  // [base | amplitudes]: no nonlinear base parameters
+  for (const auto& he : hidden) {
+    plant.add_effect(he.effect);
+    z.insert(z.end(), he.amplitude.begin(), he.amplitude.end());
+  }
+  const VectorX<double> zeta = Eigen::Map<const VectorX<double>>(z.data(), Index(z.size()));
+  const Motion<double>& ref = setup.reference;
+  const LoopController<double> pid = position_controller_loop(setup.pid, ref, so.Ts, setup.feedforward);
+  SplitMix64 rng(so.seed ^ 0x5EEDull);
+  const double innov = so.noise_std * std::sqrt(1 - so.noise_ar * so.noise_ar);
+  PidLoopLog log;
+  log.input.resize(ref.size());
+  double d = so.noise_std * rng.normal();
+  const LoopController<double> loop = [&](Index k, double q) {
+    const double u = pid(k, quantum * std::round(q / quantum));
+    log.input(k) = u;
+    d = so.noise_ar * d + innov * rng.normal();
+    return u + d;
+  };
+  const auto sim = simulate_model_loop(plant, zeta, ref.size(), so.Ts, ref.q(0), ref.qd(0), loop, 4);
+  log.position.resize(std::size_t(sim.q.size()));
+  for (Index k = 0; k < sim.q.size(); ++k) log.position[std::size_t(k)] = quantum * std::round(sim.q(k) / quantum);
+  return log;
 }
 
 }  // namespace pgnn::discovery
