@@ -252,6 +252,16 @@ VectorX<double> smooth_spring(const Motion<double>& m, double q0, double w) {
   }
   return x;
 }
+// The same end stop with another smooth onset, a quadratic blend over w (as hard stops are
+// regularised in simulation): 0 above q0, -(q0 - q)^2 / (2 w) within w of it, -(q0 - q - w / 2) beyond.
+VectorX<double> blended_spring(const Motion<double>& m, double q0, double w) {
+  VectorX<double> x(m.size());
+  for (Index k = 0; k < m.size(); ++k) {
+    const double d = q0 - m.q(k);
+    x(k) = d <= 0 ? 0.0 : (d < w ? -d * d / (2 * w) : -(d - w / 2));
+  }
+  return x;
+}
 // A position-dependent bump (e.g. a cable or a seal at one place): exp(-((q - qb) / w)^2).
 VectorX<double> position_bump(const Motion<double>& m, double qb, double w) {
   VectorX<double> x(m.size());
@@ -469,6 +479,10 @@ Scenario make_scenario(const std::string& family, std::uint64_t seed, bool quick
     add_component(11, 3.0);
   } else if (family == "smooth spring onset") {
     add_component(12, 3.0);
+  } else if (family == "spring onset, quadratic blend") {
+    const double q0 = onset(-0.4 - 0.4 * rng.uniform()), w = 0.02 + 0.08 * rng.uniform();
+    add_term(with_rms(blended_spring(motion(), q0, w), 3.0 * so.noise_std));
+    sc.expect.push_back("one_sided_spring");
   } else if (family == "hardening spring") {
     add_component(13, 3.0);
   } else if (family == "200 Hz" || family == "1 kHz" || family == "5 kHz" || family == "measured position, 1 kHz" ||
@@ -571,6 +585,9 @@ FamilyResult run_family(const std::string& family, int seeds, std::uint64_t base
           for (const auto& a : e.parameters) log << " " << a.name << " " << a.value;
           log << "\n";
         }
+        for (const auto& r : rep.refinements)
+          log << "    refined " << r.parameter << " " << r.before << " -> " << r.after << " at step " << r.step
+              << (r.accepted ? "" : " (not kept)") << ", held-out z " << r.heldout_z << "\n";
         for (const auto& e : rep.rejected)
           log << "    rejected " << e.name << ": " << e.rejected_because << " (held-out z " << e.heldout_z << " gain "
               << e.heldout_gain << " share " << e.share << ")\n";
@@ -606,6 +623,7 @@ int run_unseen(const std::string& doc, std::uint64_t base, bool quick, int null_
                                              "single, new kinds",
                                              "tanh Coulomb",
                                              "smooth spring onset",
+                                             "spring onset, quadratic blend",
                                              "hardening spring",
                                              "200 Hz",
                                              "1 kHz",

@@ -766,3 +766,29 @@ TEST_CASE("closed loop: a time shift fitted to the loop's response to a disturba
   opt.instrument = select_rows(log.reference, std::vector<Index>{0, 1, 2});
   CHECK_THROWS_WITH(discover_log(), Catch::Contains("the instrument (reference motion) has 3 rows"));
 }
+
+TEST_CASE("refine before adding: a one-sided spring with a smooth onset gets its onset width, not a second spring") {
+  // An end stop met gradually: -w softplus(-(q - q0) / w), w = 0.06 rad, q0 = -0.6 rad.
+  SyntheticOptions so;
+  so.samples = 10000;
+  SyntheticRecord rec = make_synthetic(so, {});
+  const double q0 = -0.6, w = 0.06;
+  VectorX<double> x(rec.m.size());
+  for (Index k = 0; k < x.size(); ++k) {
+    const double z = -(rec.m.q(k) - q0) / w;
+    x(k) = -w * (z > 30 ? z : std::log1p(std::exp(z)));
+  }
+  x.array() -= x.mean();
+  rec.u += x * (0.25 / std::sqrt(x.squaredNorm() / double(x.size())));
+  DiscoveryOptions<double> opt;
+  opt.naming.replicates = 99;
+  const Rep rep = run(rec, opt);
+  INFO(names(rep));
+  CHECK(sorted_effects(rep) == std::vector<std::string>{"one_sided_spring"});
+  double width = 0;
+  for (const auto& r : rep.refinements)
+    if (r.parameter == "one_sided_spring.w" && r.accepted) width = r.after;
+  CHECK(width > 0.5 * w);
+  CHECK(width < 1.5 * w);
+  CHECK(rep.heldout_rms_after < 1.05 * so.noise_std);
+}

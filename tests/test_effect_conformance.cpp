@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <set>
 #include <string>
 #include <type_traits>
@@ -97,6 +99,12 @@ std::vector<EffectCase<S>> all_effect_cases() {
     c.plausible = d.example_plausible;
     c.implausible = d.example_implausible;
     c.has_implausible = d.has_implausible;
+    out.push_back(c);
+  }
+  // The one-sided spring with a smooth onset (w > 0), both sides: the same properties.
+  for (S side : {S(-1), S(1)}) {
+    EffectCase<S> c = out[static_cast<std::size_t>(EffectKind::one_sided_spring)];
+    c.e = make_effect<S>(EffectKind::one_sided_spring, {S(0.4) * side, side, S(0.05)});
     out.push_back(c);
   }
   EffectCase<S> u;
@@ -283,6 +291,52 @@ TEMPLATE_TEST_CASE("Every effect kind: saved and loaded bit-identically, real ti
     // The discovery candidates' columns are the model's.
     CHECK(discovery::effect_regressor(c.e, m) == E);
   }
+}
+
+TEST_CASE("one_sided_spring: the onset width w is 0 for the hinge and tends to it; a file without w loads as the hinge",
+          "[conformance][effects]") {
+  using S = double;
+  auto col = [](S q, S w) {
+    EffectState<S> st;
+    S out[kMaxEffectColumns];
+    make_effect<S>(EffectKind::one_sided_spring, {S(-0.5), S(-1), w}).eval(q, 0, 0, st, out);
+    return out[0];
+  };
+  for (S q : {-1.0, -0.6, -0.51, -0.5, -0.49, 0.0, 0.8}) {
+    CHECK(col(q, 0) == std::min(q + 0.5, 0.0));
+    CHECK(std::abs(col(q, 1e-7) - col(q, 0)) < 1e-7);  // w -> 0: the hinge
+    CHECK(col(q, 0.05) <= col(q, 0));                  // a smooth onset begins earlier, on the same side
+  }
+  CHECK(col(-0.5, 0.05) == Approx(-0.05 * std::log(2.0)));
+  CHECK(std::abs(col(-1.0, 0.05) - col(-1.0, 0)) < 1e-3);  // and is the same spring beyond it
+  CHECK_THROWS_WITH(make_effect<S>(EffectKind::one_sided_spring, {S(-0.5), S(-1), S(-0.01)}).validate("effect"),
+                    Catch::Contains("onset's width"));
+
+  // A model file written before the parameter existed has no "w": it loads as the hinge.
+  AugmentedModel<LinearAxisModel<S>> model;
+  model.add_effect(make_effect<S>(EffectKind::one_sided_spring, {S(-0.5), S(-1), S(0)}));
+  const auto ff = saved_like(model, 3);
+  const fs::path path = fs::temp_directory_path() / "pgnn_conformance_spring_without_w.json";
+  save_model(ff, path.string());
+  std::string text;
+  {
+    std::ifstream in(path);
+    text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  const auto at = text.find("\"w\"");
+  REQUIRE(at != std::string::npos);
+  const auto end = text.find_first_of(",}", at);
+  text.erase(text[end] == ',' ? at : text.rfind(',', at), text[end] == ',' ? end + 1 - at : end - text.rfind(',', at));
+  REQUIRE(text.find("\"w\"") == std::string::npos);
+  {
+    std::ofstream out(path, std::ios::trunc);
+    out << text;
+  }
+  const auto back = load_model<LinearAxisModel<S>>(path.string());
+  REQUIRE(back.model.effects.size() == 1);
+  CHECK(back.model.effects[0].p[2] == S(0));
+  CHECK(back.model.effects[0].p[0] == S(-0.5));
+  fs::remove(path);
 }
 
 TEMPLATE_TEST_CASE("Every effect kind: a plausible and an implausible example", "[conformance][effects][plausibility]", double,

@@ -327,6 +327,8 @@ std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, dou
         // The onset, or the cubic's centre: chosen on the grid against the model of its step.
         const double q0 = double(e.p[0]);
         v.push_back({ej, 0, false, false, q0 - 0.05 * qrange, q0 + 0.05 * qrange, n + "q0"});
+        // A spring's onset width (0: the exact hinge), after its place.
+        if (e.kind == EffectKind::one_sided_spring) v.push_back({ej, 2, true, true, 1e-3 * qrange, 0.05 * qrange, n + "w"});
         break;
       }
       default:

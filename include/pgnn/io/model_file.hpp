@@ -234,7 +234,11 @@ PgnnFeedforward<Base> model_from_json(const json::Value& j, const EffectRegistry
       ef.kind = EffectKind::user;
     }
     const auto pn = ef.parameter_names();
-    for (std::size_t i = 0; i < pn.size(); ++i) ef.p[i] = finite(e.at("parameters").at(pn[i]));
+    for (std::size_t i = 0; i < pn.size(); ++i) {
+      const json::Value& pv = e.at("parameters");
+      if (!ef.is_user() && effect_parameter_defaults_to_zero(ef.kind, int(i)) && !pv.contains(pn[i])) ef.p[i] = S(0);
+      else ef.p[i] = finite(pv.at(pn[i]));
+    }
     try {
       ef.validate("effect");
     } catch (const Error& err) {

@@ -30,7 +30,7 @@ enum class EffectKind {
   stribeck_friction,                 // sgn_eps(qd) exp(-(qd/v_s)^2);        p = [v_s, v_eps]
   asymmetric_friction,               // [|qd|, |sgn_eps(qd)|];               p = [v_eps]
   configuration_dependent_friction,  // sgn_eps(qd) * n(q);                  p = [v_eps, form, psi]
-  one_sided_spring,                  // side<0: min(q-q0,0); side>0: max(q-q0,0); p = [q0, side]
+  one_sided_spring,                  // side<0: min(q-q0,0); side>0: max(q-q0,0), onset width w; p = [q0, side, w]
   position_ripple,                   // [sin(2 pi q/P), cos(2 pi q/P)];      p = [P]
   offset,                            // 1
   configuration_dependent_inertia,   // [qdd cos q, qdd sin q]
@@ -317,16 +317,30 @@ struct configuration_dependent_friction {
 
 template <class S>
 struct one_sided_spring {
+  // The deflection beyond the onset q0 on the side p[1], with an onset of width w = p[2]:
+  // side * w softplus(side (q - q0) / w), which tends to the hinge max(side (q - q0), 0) side as
+  // w -> 0 (w = 0: the exact hinge). A contact that stiffens gradually has w > 0.
+  static S softplus(S x) noexcept { return x > S(30) ? x : std::log1p(std::exp(x)); }
+  static S logistic(S x) noexcept { return S(1) / (S(1) + std::exp(-x)); }
   static void columns(S q, S, S, const P<S>& p, EffectState<S>&, S* out) noexcept {
-    const S dq = q - p[0];
-    out[0] = p[1] < S(0) ? (dq < S(0) ? dq : S(0)) : (dq > S(0) ? dq : S(0));
+    const S dq = q - p[0], side = p[1] < S(0) ? S(-1) : S(1), w = p[2];
+    if (w > S(0)) out[0] = side * w * softplus(side * dq / w);
+    else out[0] = side * dq > S(0) ? dq : S(0);
   }
-  static void derivative(S q, S, S, const P<S>& p, int, S* out) noexcept {
-    const S dq = q - p[0];
-    out[0] = (p[1] < S(0) ? dq < S(0) : dq > S(0)) ? S(-1) : S(0);
+  static void derivative(S q, S, S, const P<S>& p, int i, S* out) noexcept {
+    const S dq = q - p[0], side = p[1] < S(0) ? S(-1) : S(1), w = p[2];
+    if (!(w > S(0))) {
+      out[0] = i == 0 && side * dq > S(0) ? S(-1) : S(0);
+      return;
+    }
+    const S x = side * dq / w;
+    out[0] = i == 0 ? -logistic(x) : side * (softplus(x) - x * logistic(x));
   }
   static std::string check(const P<S>& p) {
-    return p[1] == S(-1) || p[1] == S(1) ? std::string() : "parameter 'side' must be -1 or +1";
+    if (!(p[1] == S(-1) || p[1] == S(1))) return "parameter 'side' must be -1 or +1";
+    return p[2] >= S(0) && std::isfinite(double(p[2]))
+               ? std::string()
+               : "parameter 'w' (the onset's width) must be 0 or a positive finite number";
   }
   static std::string plausible(const P<S>&, const S* a, const PhysicalContext&) {
     return a[0] >= S(0) ? std::string()
@@ -597,8 +611,8 @@ inline constexpr std::array<EffectDescriptor<S>, kEffectKinds> kBuiltinEffects =
      true},
     {EffectKind::one_sided_spring,
      "one_sided_spring",
-     2,
-     {"q0", "side", nullptr},
+     3,
+     {"q0", "side", "w"},
      1,
      {"k", nullptr, nullptr, nullptr},
      false,
@@ -606,13 +620,13 @@ inline constexpr std::array<EffectDescriptor<S>, kEffectKinds> kBuiltinEffects =
      &effect_kinds::one_sided_spring<S>::derivative,
      &effect_kinds::one_sided_spring<S>::check,
      &effect_kinds::one_sided_spring<S>::plausible,
-     1,
-     {{{0, ShapeScale::position, 0.03, 0.97, false}, {}, {}}},
+     2,
+     {{{0, ShapeScale::position, 0.03, 0.97, false}, {2, ShapeScale::length, 0.001, 0.05, true}, {}}},
      40,
      &effect_kinds::one_sided_spring<S>::grid,
      0,
      false,
-     0b11,
+     0b111,
      {S(-0.6), S(-1), S(0)},
      {2.0, 0, 0, 0},
      {-2.0, 0, 0, 0},
@@ -849,6 +863,12 @@ inline std::vector<std::string> effect_parameter_names(EffectKind k) {
   if (k == EffectKind::user) return {};
   const auto& d = kBuiltinEffects<double>[static_cast<std::size_t>(k)];
   return std::vector<std::string>(d.parameter_names.begin(), d.parameter_names.begin() + d.num_parameters);
+}
+
+// A parameter added to a kind after model files were written: absent from such a file, it takes
+// the value that reproduces the kind as it was (the one-sided spring's onset width w: 0, the hinge).
+inline bool effect_parameter_defaults_to_zero(EffectKind k, int i) noexcept {
+  return k == EffectKind::one_sided_spring && i == 2;
 }
 
 // Whether every column of `inner` lies in the span of `outer`'s columns (with the model's offset)
