@@ -726,6 +726,84 @@ TEST_CASE("pgnn CLI: eval reuses the model's preprocessing; options given overri
   CHECK(r.err.find("overridden on the command line: --cutoff") != std::string::npos);
 }
 
+TEST_CASE("pgnn CLI: --split-at-gaps fits a log with a gap as its two pieces in two files; eval reuses it",
+          "[cli][records][split]") {
+  if (!binary_present()) return;
+  TempDir dir;
+  // Rows 1501-1700 of the log cut out: a gap of 201 sample times; a.csv and b.csv hold the pieces.
+  const std::string text = synthetic_log(4000);
+  std::vector<std::string> lines;
+  for (std::size_t a = 0, b; a < text.size(); a = b + 1) lines.push_back(text.substr(a, (b = text.find('\n', a)) - a + 1));
+  std::string gap = lines[0], a = lines[0], b = lines[0];
+  for (std::size_t i = 1; i < lines.size(); ++i) {
+    if (i <= 1500) gap += lines[i], a += lines[i];
+    if (i > 1700) gap += lines[i], b += lines[i];
+  }
+  write(dir / "gap.csv", gap);
+  write(dir / "a.csv", a);
+  write(dir / "b.csv", b);
+  const std::vector<std::string> common{"--method", "physical", "--cutoff", "30", "--quiet"};
+  const auto fit = [&](std::vector<std::string> args) {
+    args.insert(args.begin(), "fit");
+    args.insert(args.end(), common.begin(), common.end());
+    return run(dir, args);
+  };
+  Run r = fit({"--data", dir / "gap.csv", "--out", dir / "refused.json"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("before data row 1501 (line 1502)") != std::string::npos);
+  CHECK(r.err.find("(split the log there, or pass --split-at-gaps)") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "refused.json"));
+
+  r = fit({"--data", dir / "gap.csv", "--split-at-gaps", "--out", dir / "split.json"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  r = fit({"--data", dir / "a.csv", "--data", dir / "b.csv", "--out", dir / "two.json"});
+  REQUIRE(r.exit_code == 0);
+  const pgnn::json::Value split = pgnn::json::parse_file(dir / "split.report.json");
+  const pgnn::json::Value two = pgnn::json::parse_file(dir / "two.report.json");
+  CHECK(split.at("samples").as_number() == two.at("samples").as_number());
+  for (const char* p : {"M", "Fv", "Fc", "offset"})
+    CHECK(split.at("parameters").at(p).as_number() == two.at("parameters").at(p).as_number());
+  CHECK(split.at("residual").at("relative").as_number() == two.at("residual").at("relative").as_number());
+  REQUIRE(split.at("records").size() == 2);
+  CHECK(split.at("records").at(1).at("data").at("file").as_string() == dir / "gap.csv" + " rows 1501-3800");
+  CHECK(split.at("records").at(1).at("first_sample").as_number() == two.at("records").at(1).at("first_sample").as_number());
+  const auto& brk = split.at("split_at_gaps").at(0).at("breaks").at(0);
+  CHECK(brk.at("line").as_number() == 1502);
+  CHECK(brk.at("sample_times").as_number() == 201);
+  CHECK_FALSE(two.contains("split_at_gaps"));
+  // The automatic cut-off is chosen on the pieces, as on the two files.
+  r = run(dir, {"fit", "--data", dir / "gap.csv", "--split-at-gaps", "--out", dir / "split_auto.json", "--method", "physical"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  r = run(dir, {"fit", "--data", dir / "a.csv", "--data", dir / "b.csv", "--out", dir / "two_auto.json", "--method", "physical"});
+  REQUIRE(r.exit_code == 0);
+  const pgnn::json::Value sa = pgnn::json::parse_file(dir / "split_auto.report.json");
+  const pgnn::json::Value ta = pgnn::json::parse_file(dir / "two_auto.report.json");
+  const auto cutoff = [](const pgnn::json::Value& rep) { return rep.at("data").at("preprocessing").at("cutoff_hz").as_number(); };
+  CHECK(cutoff(sa) == cutoff(ta));
+  CHECK(sa.at("parameters").at("M").as_number() == ta.at("parameters").at("M").as_number());
+
+  // eval reuses --split-at-gaps from the model file, as the other data options.
+  r = run(dir, {"eval", "--model", dir / "split.json", "--data", dir / "gap.csv", "--out", dir / "ff.csv"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.err.find("gap.csv: --split-at-gaps: 2 pieces at 1 break of the time column; 2 kept as records") != std::string::npos);
+  const pgnn::json::Value ev = pgnn::json::parse_file(dir / "ff.report.json");
+  CHECK(contains(ev.at("preprocessing_source").at("from_model"), "--split-at-gaps"));
+  CHECK(ev.at("samples").as_number() == split.at("samples").as_number());
+  CHECK(ev.at("records").size() == 2);
+  // A model fitted without it refuses the log, and writes nothing.
+  r = run(dir, {"eval", "--model", dir / "two.json", "--data", dir / "gap.csv", "--out", dir / "ff2.csv"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("or pass --split-at-gaps") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "ff2.csv"));
+  // With --dt there is no time column to split.
+  r = fit({"--data", dir / "gap.csv", "--split-at-gaps", "--dt", "0.001", "--out", dir / "dt.json"});
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("--split-at-gaps") != std::string::npos);
+}
+
 TEST_CASE("pgnn CLI: a ';' log, a time column in ms and a position in mm give the same model (--time-unit, --position-unit)",
           "[cli][reliability]") {
   if (!binary_present()) return;

@@ -266,6 +266,118 @@ TEST_CASE("time grid: jitter, dropped and doubled samples are repaired and repor
   }
 }
 
+TEST_CASE("time breaks: the pieces between backward time and gaps longer than max_gap_samples", "[preprocess][time]") {
+  const auto pieces = [](const TimeBreaks& b) {
+    std::vector<std::pair<std::size_t, std::size_t>> p;
+    for (const TimePiece& x : b.pieces) p.emplace_back(x.begin, x.end);
+    return p;
+  };
+  using Pieces = std::vector<std::pair<std::size_t, std::size_t>>;
+  SECTION("no break: one piece of every row, and make_time_grid takes the log") {
+    std::vector<double> t = steps_of(1e-3, 20);
+    for (std::size_t i = 12; i < 20; ++i) t[i] += 4e-3;  // a step of 5 sample times: filled by make_time_grid
+    const TimeBreaks b = find_time_breaks(t, "a.csv", "t");
+    CHECK(b.breaks.empty());
+    CHECK(pieces(b) == Pieces{{0, 20}});
+    CHECK(b.median_step == Approx(1e-3).epsilon(1e-12));
+    CHECK_NOTHROW(make_time_grid(t, "a.csv", "t"));
+  }
+  SECTION("a gap: the rule of make_time_grid, which refuses what breaks") {
+    std::vector<double> t = steps_of(1e-3, 20);
+    for (std::size_t i = 10; i < 20; ++i) t[i] += 0.01;
+    const TimeBreaks b = find_time_breaks(t, "b.csv", "t", {}, 4);
+    REQUIRE(b.breaks.size() == 1);
+    CHECK(b.breaks[0].row == 10);
+    CHECK_FALSE(b.breaks[0].backwards);
+    CHECK(b.breaks[0].sample_times == 11);
+    CHECK(b.breaks[0].before == Approx(0.009));
+    CHECK(b.breaks[0].after == Approx(0.02));
+    CHECK(pieces(b) == Pieces{{0, 10}, {10, 20}});
+    CHECK(b.breaks[0].describe(4) == "a gap of 0.011 s (11 sample times) before data row 11 (line 15), t = 0.009 s to 0.02 s");
+    CHECK(contains(error_of([&] { make_time_grid(t, "b.csv", "t"); }), "(split the log there, or pass --split-at-gaps)"));
+    TimeGridOptions wide;
+    wide.max_gap_samples = 11;  // then a repair, not a break
+    CHECK(find_time_breaks(t, "b.csv", "t", wide).breaks.empty());
+    CHECK_NOTHROW(make_time_grid(t, "b.csv", "t", wide));
+  }
+  SECTION("backward time, in a log in ms") {
+    std::vector<double> t = steps_of(1, 20);  // ms
+    t[7] = 5.5;
+    TimeGridOptions ms;
+    ms.seconds_per_unit = 1e-3;
+    const TimeBreaks b = find_time_breaks(t, "c.csv", "t", ms);
+    REQUIRE(b.breaks.size() == 1);
+    CHECK(b.breaks[0].backwards);
+    CHECK(b.breaks[0].row == 7);
+    CHECK(pieces(b) == Pieces{{0, 7}, {7, 20}});
+    CHECK(b.breaks[0].describe() == "time goes backwards at data row 8 (line 9): t = 0.0055 s after 0.006 s");
+    CHECK(contains(error_of([&] { make_time_grid(t, "c.csv", "t", ms); }), "split the log there, or pass --split-at-gaps"));
+  }
+  SECTION("two breaks at the very start and end leave one-row and two-row pieces") {
+    std::vector<double> t = steps_of(1e-3, 30);
+    t[0] = -1;          // a gap of 1 s after row 0
+    t[28] = t[27] - 1;  // backwards before the last two rows
+    t[29] = t[28] + 1e-3;
+    const TimeBreaks b = find_time_breaks(t, "d.csv", "t");
+    REQUIRE(b.breaks.size() == 2);
+    CHECK_FALSE(b.breaks[0].backwards);
+    CHECK(b.breaks[1].backwards);
+    CHECK(pieces(b) == Pieces{{0, 1}, {1, 28}, {28, 30}});
+    CHECK(b.pieces[0].rows() == 1);
+    CHECK(b.pieces[2].rows() == 2);
+  }
+  SECTION("what is no break stays an error, naming file, line and time") {
+    std::vector<double> t = steps_of(1e-3, 20);
+    t[5] = std::numeric_limits<double>::quiet_NaN();
+    CHECK(contains(error_of([&] { find_time_breaks(t, "e.csv", "t"); }),
+                   "e.csv: column 't': expected a finite time at data row 6 (line 7), got nan"));
+    CHECK(contains(error_of([] { find_time_breaks({0.0}, "e.csv", "t"); }), "expected at least 2 samples"));
+    CHECK(contains(error_of([] { find_time_breaks({1.0, 1.0, 1.0}, "e.csv", "t"); }), "the time never increases"));
+  }
+}
+
+TEST_CASE("a record's rows: a piece named by its rows, line numbers kept; the shortest record prepare_record takes",
+          "[preprocess][time]") {
+  RawRecord raw;
+  raw.source = "log.csv";
+  raw.header_line = 3;
+  for (int k = 0; k < 4000; ++k) {
+    const double t = 1e-3 * k;
+    raw.time.push_back(t);
+    raw.position.push_back(0.3 * std::sin(2 * kPi * 0.7 * t) + 1e-5 * std::sin(977.0 * k));
+    raw.input.push_back(std::cos(2 * kPi * 0.7 * t));
+  }
+  raw.warnings = {"a warning of the whole file"};
+  const RawRecord piece = record_rows(raw, 1000, 2500);
+  CHECK(piece.source == "log.csv rows 1001-2500");
+  CHECK(piece.header_line == 1003);  // data row 1 of the piece is line 1004, data row 1001 of the file
+  CHECK(piece.time.size() == 1500);
+  CHECK(piece.time.front() == raw.time[1000]);
+  CHECK(piece.position.back() == raw.position[2499]);
+  CHECK(piece.input.size() == 1500);
+  CHECK(piece.warnings.empty());
+  CHECK(contains(error_of([&] { record_rows(raw, 10, 10); }), "log.csv: record_rows: expected rows"));
+
+  // min_record_samples is prepare_record's own check: that many samples prepare, one fewer does not.
+  RecordOptions given, dec, edges, idim, automatic;
+  given.cutoff_hz = 20;
+  dec.cutoff_hz = 20, dec.decimate = 3;
+  edges.cutoff_hz = 20, edges.edge_samples = 7, edges.pick_every = 2;
+  idim.preset = "idim-ls", idim.decimate = 2;
+  for (const RecordOptions* o : {&given, &dec, &edges, &idim}) {
+    const RecordMinimum m = min_record_samples(*o, 1e-3);
+    INFO("preset " << o->preset << ", cut-off " << o->cutoff_hz << ", decimate " << o->decimate << ": " << m.reason);
+    REQUIRE(m.samples < raw.time.size());
+    CHECK_NOTHROW(prepare_record(record_rows(raw, 0, m.samples), *o));
+    CHECK(contains(error_of([&] { prepare_record(record_rows(raw, 0, m.samples - 1), *o); }), "too few samples"));
+  }
+  // A cut-off chosen from the record: its edges are known only then; the choice needs 64 samples.
+  CHECK(min_record_samples(automatic, 1e-3).samples == kMinCutoffChoiceSamples);
+  CHECK(contains(error_of([&] { prepare_record(record_rows(raw, 0, kMinCutoffChoiceSamples - 1), automatic); }),
+                 "expected at least 64 to choose the cut-off"));
+  CHECK(contains(min_record_samples(edges, 1e-3).reason, "7 dropped at each end (--edge-samples)"));
+}
+
 TEST_CASE("records of one loop agree on the sample time within a tolerance", "[preprocess][time]") {
   CHECK(same_sample_time(0.99998e-3, 1.00001e-3));
   CHECK_FALSE(same_sample_time(1e-3, 1.01e-3));

@@ -172,6 +172,39 @@ TEST_CASE("discovery: a hidden user effect is named, added, refitted, and the lo
   fs::remove_all(d);
 }
 
+TEST_CASE("discovery: a user effect's declared shape parameter is refined after it is added and not patched by a second effect") {
+  // The candidate grid misses c = 0.37 by 0.07 and has no refinement of its own (refine_index -1);
+  // the declared shape lets discovery refine c jointly with the model once the effect is added.
+  // Without that refinement a linear spring patches the misfit 2 a (c - c_grid) q.
+  EffectRegistryd reg;
+  UserEffect<double> quadratic = quadratic_position<double>();
+  quadratic.shape = {ShapeParameter{0, ShapeScale::absolute, -0.9, 0.9, false}};
+  const auto def = reg.add(quadratic);
+  SyntheticOptions so;
+  const HiddenEffect hq = scaled_effect(make_user_effect(def, {0.37, 0, 0}), {1.0}, 4 * so.noise_std, multisine_motion(so));
+  const SyntheticRecord rec = make_synthetic(so, {hq});
+  DiscoveryOptions<double> opt;
+  std::vector<ParamPoint<double>> grid;
+  for (int i = 0; i <= 12; ++i) grid.push_back({-0.9 + 0.15 * i, 0, 0});
+  opt.extra_candidates.push_back(user_candidate<double>(def, grid, -1));
+  const auto rep =
+      discover(AugmentedModel<LinearAxisModeld>(), VectorX<double>::Zero(4), rec.m, rec.u, interleaved_split(rec.m.size()), opt);
+  std::string diag;
+  for (const auto& e : rep.effects) diag += e.name + " ";
+  for (const auto& r : rep.refinements)
+    diag += "[refined " + r.parameter + " " + std::to_string(r.before) + " -> " + std::to_string(r.after) +
+            (r.accepted ? "" : " not kept") + "] ";
+  INFO(diag);
+  REQUIRE(rep.effects.size() == 1);
+  REQUIRE(rep.effects[0].name == "quadratic_position");
+  bool refined = false;
+  for (const auto& r : rep.refinements) refined |= r.parameter == "quadratic_position.c" && r.accepted;
+  CHECK(refined);
+  REQUIRE(rep.model.effects.size() == 1);
+  CHECK(std::abs(rep.model.effects[0].p[0] - 0.37) < 0.02);
+  CHECK(rep.heldout_rms_after < 1.1 * so.noise_std);
+}
+
 TEMPLATE_TEST_CASE("A model with a user effect saves and loads bit-identically", "[user-effect][model-file]", double, float) {
   using S = TestType;
   EffectRegistry<S> reg;

@@ -159,6 +159,7 @@ inline std::string provenance_options(const std::string& command_line, const Loa
   pre["--pick-every"] = o.pick_every;
   pre["--preset"] = o.preset;
   pre["--features"] = o.features;
+  pre["--split-at-gaps"] = o.split_at_gaps;
   json::Value j = json::Value::object();
   j["command_line"] = command_line;
   j["preprocessing"] = pre;
@@ -249,6 +250,7 @@ inline PreprocessingSource apply_stored_preprocessing(const ArgParser& p, const 
   take("--pick-every", [&](const json::Value& v) { d.pick_every = v.as_int(1, 100000); });
   take("--preset", [&](const json::Value& v) { d.preset = v.as_string(); });
   take("--features", [&](const json::Value& v) { d.features = v.as_string(); });
+  take("--split-at-gaps", [&](const json::Value& v) { d.split_at_gaps = v.as_bool(); });
   return out;
 }
 

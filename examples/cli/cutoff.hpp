@@ -39,7 +39,8 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::vector<std::str
   PhysicalFitOptions<double> po;
   if (fix_mass) po.fixed = Entry::structurally_free();
   std::vector<preprocess::RawRecord> raws;
-  for (const std::string& f : files) raws.push_back(read_record(d, f));
+  for (const std::string& f : files)  // with --split-at-gaps the pieces, each a record as in the fit
+    for (preprocess::RawRecord& r : read_pieces(d, f).records) raws.push_back(std::move(r));
   const preprocess::RawRecord& raw = raws.front();
   const std::string& file = files.front();
   std::string all = file;  // the choice's warnings concern every training record
@@ -65,6 +66,7 @@ CutoffOutcome choose_cutoff_for_model(DataOptions& d, const std::vector<std::str
       return out;
     }
     d.cutoff_hz = choice.cutoff_hz;
+    d.cutoff_chosen = true;
     out.reason = choice.reason;
     // One record's best cut-off scatters with its trajectory (docs/preprocessing.md, "Several
     // training records"): say what would make the choice hold for the axis's other logs.

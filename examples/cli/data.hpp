@@ -22,6 +22,9 @@
 //     floor unless --cutoff), central differences;
 //  5. --decimate N with an anti-alias filter, --pick-every N without; edges dropped by the filters'
 //     settling time unless --edge-samples. --preset idim-ls: the published IDIM-LS preprocessing.
+// --split-at-gaps (load_file): a log whose time breaks (goes backwards, or a gap longer than
+// --max-gap) becomes one record per piece between the breaks, each through steps 2-5 on its own,
+// as separate files are; pieces too short to be a record are dropped and reported (LogSplit).
 #include <pgnn/io/atomic_file.hpp>
 #include <pgnn/io/csv.hpp>
 #include <pgnn/io/json.hpp>
@@ -34,6 +37,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -51,6 +55,7 @@ struct DataOptions {
   double dt = 0.0;                      // --dt; 0: from the time column
   double time_tolerance = 0.01;         // --time-tolerance: timestamps within this fraction of Ts are on the grid
   long max_gap = 5;                     // --max-gap: longest step (sample times) repaired by interpolation
+  bool split_at_gaps = false;           // --split-at-gaps: one record per piece between the time's breaks
   double sample_time_tolerance = 1e-3;  // --sample-time-tolerance: records of one loop (relative)
   std::string position_column = "q";
   std::string input_column = "u";
@@ -73,6 +78,7 @@ struct DataOptions {
   bool position_unit_explicit = false;  // --position-unit was given: likewise
   bool input_scale_explicit = false;    // --input-scale was given on the command line (not kept from a model)
   std::string model_input_unit;         // eval: the input unit the model's training log stated ("" if none)
+  bool cutoff_chosen = false;           // fit, discover: the cut-off was chosen on the pieces, which then needed 64 rows
 };
 
 // The log after preprocessing; all vectors have the same length (samples kept).
@@ -87,6 +93,7 @@ struct LoadedData {
   std::string features;         // "measured" | "reference"
   std::string position_column;  // the column the motion was built from
   std::string input_unit;       // as the log states it ("" if it does not)
+  std::string split_from;       // --split-at-gaps: the file this record is a piece of ("" if it is the whole file)
   double cutoff_hz = 0;         // the cut-off used (0: no filter)
   DataOptions options;
   preprocess::PreparedRecord prepared;  // what the library did (choices, time grid, warnings)
@@ -112,6 +119,10 @@ inline void add_data_options(ArgParser& p, DataOptions& d) {
             "longest time step, in sample times, that is filled by interpolation (and N - 1 missing values in a row); "
             "longer gaps are refused",
             1, 1000000);
+  p.add_flag("--split-at-gaps", &d.split_at_gaps,
+             "a log whose time goes backwards or has a gap longer than --max-gap becomes one record per piece between "
+             "the breaks, each on its own time grid and preprocessed on its own (nothing is interpolated or filtered "
+             "across a break); pieces too short to be a record are dropped and reported");
   p.add_double("--sample-time-tolerance", "FRACTION", &d.sample_time_tolerance,
                "relative difference of sample times up to which several logs count as one loop's", 0.0, 1.0);
   p.add_string("--position", "NAME", &d.position_column, "measured position column");
@@ -154,6 +165,9 @@ inline void finish_data_options(const ArgParser& p, DataOptions& d) {
     p.bad("--features", "reference needs the reference column: give --reference NAME");
   if (p.given("--cutoff") && d.filter_order == 0) p.bad("--cutoff", "has no effect with --filter-order 0 (no filter)");
   if (p.given("--time") && p.given("--dt")) p.bad("--dt", "replaces the time column; give --time or --dt, not both");
+  // Kept from a model file (eval), it yields to a --dt given: the time column is then not read.
+  if (d.split_at_gaps && d.dt > 0 && p.given("--split-at-gaps"))
+    p.bad("--split-at-gaps", "splits the log where its time column breaks; with --dt the time column is not read");
   if (d.input_scale == 0.0) p.bad("--input-scale", "expected a non-zero factor, got 0");
   if (d.position_factor == 0.0) p.bad("--position-scale", "expected a non-zero factor, got 0");
   if (d.preset == "idim-ls" && d.filter_order == 0) p.bad("--preset", "idim-ls filters the position: --filter-order must be > 0");
@@ -385,9 +399,10 @@ inline void check_logged_unit(const csv::Table& t, const std::string& column, co
 
 }  // namespace detail
 
-// One file's columns, as the library takes them; also the file's row count and hash.
+// One file's columns, as the library takes them; also the file's row count and hash. fill: missing
+// values repaired (fill_missing); read_pieces repairs them per piece instead.
 inline preprocess::RawRecord read_record(const DataOptions& o, const std::string& file, std::size_t* rows = nullptr,
-                                         std::string* hash = nullptr) {
+                                         std::string* hash = nullptr, bool fill = true) {
   const std::string text = read_text_file(file, csv::Options{}.max_file_bytes);
   if (hash) *hash = fnv1a_hex(text);
   csv::Options read_options;
@@ -439,7 +454,7 @@ inline preprocess::RawRecord read_record(const DataOptions& o, const std::string
   // A --position-scale takes charge of the unit too (counts, or a factor the user worked out).
   detail::check_logged_unit(t, raw.position_column, "position", o.position_unit,
                             o.position_unit_explicit || o.position_factor != 1.0, "--position-unit", raw.warnings);
-  raw = preprocess::fill_missing(std::move(raw), record_options(o).time);
+  if (fill) raw = preprocess::fill_missing(std::move(raw), record_options(o).time);
   // A constant input under a moving axis (a drive that was off, or the wrong column) leaves nothing
   // to fit: every parameter but the offset would come out 0 and the file would look like a model.
   // Without motion either, the identifiability report says more.
@@ -494,6 +509,197 @@ inline LoadedData load_data(const DataOptions& o, const std::function<void(doubl
   return d;
 }
 
+// What --split-at-gaps did to one file: its breaks, and its pieces kept as records or dropped.
+struct LogSplit {
+  struct Dropped {
+    preprocess::TimePiece rows;  // data rows [begin, end)
+    std::size_t samples = 0;     // on the piece's time grid
+    std::string reason;          // what a record needs
+  };
+  std::string file;
+  std::size_t header_line = 1;
+  preprocess::TimeBreaks breaks;
+  std::vector<std::string> records;  // the names of the pieces kept
+  std::vector<Dropped> dropped;
+
+  std::string dropped_text(const Dropped& x) const {
+    return file + " rows " + std::to_string(x.rows.begin + 1) + "-" + std::to_string(x.rows.end) + " (lines " +
+           std::to_string(header_line + 1 + x.rows.begin) + "-" + std::to_string(header_line + x.rows.end) +
+           "): " + std::to_string(x.samples) + " sample(s), expected " + x.reason;
+  }
+  // For stderr: what was split, each break, and (warnings) each piece dropped.
+  std::vector<std::string> notes() const {
+    const std::size_t k = breaks.breaks.size();
+    std::vector<std::string> n{file + ": --split-at-gaps: " + std::to_string(breaks.pieces.size()) + " pieces at " +
+                               std::to_string(k) + (k == 1 ? " break" : " breaks") + " of the time column; " +
+                               std::to_string(records.size()) + " kept as records"};
+    for (const auto& b : breaks.breaks) n.push_back(file + ": break: " + b.describe(header_line));
+    return n;
+  }
+  std::vector<std::string> warnings() const {
+    std::vector<std::string> w;
+    for (const auto& x : dropped) w.push_back(dropped_text(x) + ": too short to be a record, dropped (--split-at-gaps)");
+    return w;
+  }
+  json::Value describe() const {
+    json::Value j = json::Value::object();
+    j["file"] = file;
+    j["pieces"] = double(breaks.pieces.size());
+    j["median_step"] = breaks.median_step;
+    json::Value bs = json::Value::array();
+    for (const auto& b : breaks.breaks) {
+      json::Value x = json::Value::object();
+      x["kind"] = b.backwards ? "backwards" : "gap";
+      x["data_row"] = double(b.row + 1);
+      x["line"] = double(header_line + 1 + b.row);
+      x["time_before"] = b.before;
+      x["time_after"] = b.after;
+      x["gap_s"] = b.backwards ? json::Value() : json::Value(b.after - b.before);
+      x["sample_times"] = b.backwards ? json::Value() : json::Value(b.sample_times);
+      x["text"] = b.describe(header_line);
+      bs.push_back(x);
+    }
+    j["breaks"] = bs;
+    json::Value rs = json::Value::array();
+    for (const auto& r : records) rs.push_back(r);
+    j["records"] = rs;
+    json::Value ds = json::Value::array();
+    for (const auto& x : dropped) {
+      json::Value d = json::Value::object();
+      json::Value rows = json::Value::array();
+      rows.push_back(double(x.rows.begin + 1));
+      rows.push_back(double(x.rows.end));
+      d["rows"] = rows;
+      d["first_line"] = double(header_line + 1 + x.rows.begin);
+      d["samples"] = double(x.samples);
+      d["reason"] = "expected " + x.reason;
+      ds.push_back(d);
+    }
+    j["dropped"] = ds;
+    return j;
+  }
+};
+
+// The reports' "split_at_gaps": every file that was split (none: an empty list).
+inline json::Value splits_json(const std::vector<LogSplit>& splits) {
+  json::Value a = json::Value::array();
+  for (const LogSplit& s : splits) a.push_back(s.describe());
+  return a;
+}
+
+// One file's raw records: the file, or with --split-at-gaps and a time that breaks the pieces
+// between the breaks that are long enough to be records (split says what was done).
+struct LogPieces {
+  std::vector<preprocess::RawRecord> records;
+  std::optional<LogSplit> split;
+};
+
+inline LogPieces read_pieces(const DataOptions& o, const std::string& file, std::size_t* rows = nullptr,
+                             std::string* hash = nullptr) {
+  LogPieces out;
+  if (!o.split_at_gaps || o.dt > 0) {
+    out.records.push_back(read_record(o, file, rows, hash));
+    return out;
+  }
+  const preprocess::RecordOptions ro = record_options(o);
+  const preprocess::RawRecord raw = read_record(o, file, rows, hash, false);
+  preprocess::RawRecord filled = preprocess::fill_missing(raw, ro.time);
+  preprocess::TimeGridOptions to = ro.time;
+  to.seconds_per_unit = ro.time_scale;
+  LogSplit s;
+  s.file = file;
+  s.header_line = raw.header_line;
+  // The breaks are found on the repaired time; missing values are then repaired within each piece,
+  // never from rows across a break.
+  s.breaks = preprocess::find_time_breaks(filled.time, raw.source, raw.time_column, to, raw.header_line);
+  if (s.breaks.breaks.empty()) {
+    out.records.push_back(std::move(filled));
+    return out;
+  }
+  s.breaks.pieces.back().end = raw.position.size();  // the last piece's trailing rows with a missing value too
+  for (const preprocess::TimePiece& piece : s.breaks.pieces) {
+    preprocess::RawRecord r = preprocess::fill_missing(preprocess::record_rows(raw, piece.begin, piece.end), ro.time);
+    // The length check of prepare_record, on the samples of the piece's own time grid.
+    LogSplit::Dropped x{piece, piece.rows(), "at least 2 rows with increasing time, for a sample time"};
+    const bool increases = std::adjacent_find(r.time.begin(), r.time.end(), std::less<double>()) != r.time.end();
+    if (increases) {
+      const preprocess::TimeGrid g = preprocess::record_time_grid(r, ro);
+      preprocess::RecordMinimum need = preprocess::min_record_samples(ro, g.report.sample_time);
+      if (o.cutoff_chosen && need.samples < preprocess::kMinCutoffChoiceSamples)
+        need = {preprocess::kMinCutoffChoiceSamples, "at least " + std::to_string(preprocess::kMinCutoffChoiceSamples) +
+                                                         " samples (the cut-off was chosen on the pieces)"};
+      x.samples = g.report.rows_out, x.reason = need.reason;
+      if (x.samples >= need.samples) {
+        if (out.records.empty()) r.warnings.insert(r.warnings.begin(), raw.warnings.begin(), raw.warnings.end());
+        s.records.push_back(r.source);
+        out.records.push_back(std::move(r));
+        continue;
+      }
+    }
+    s.dropped.push_back(x);
+  }
+  if (out.records.empty()) {
+    std::string list;
+    for (const auto& x : s.dropped) list += "; " + s.dropped_text(x);
+    throw Error(file + ": --split-at-gaps: none of the " + std::to_string(s.breaks.pieces.size()) + " pieces between the " +
+                std::to_string(s.breaks.breaks.size()) + " break(s) of the time column is long enough to be a record" + list +
+                " (the first break: " + s.breaks.breaks.front().describe(s.header_line) + ")");
+  }
+  out.split = std::move(s);
+  return out;
+}
+
+// One file's records, each prepared on its own (with --split-at-gaps the pieces of read_pieces), as
+// load_data prepares a file; check_sample_time as in load_data, for every record.
+struct LoadedFile {
+  std::vector<LoadedData> records;
+  std::optional<LogSplit> split;
+};
+
+inline LoadedFile load_file(const DataOptions& o, const std::function<void(double)>& check_sample_time = {}) {
+  std::size_t rows = 0;
+  std::string hash;
+  LogPieces pieces = read_pieces(o, o.file, &rows, &hash);
+  LoadedFile out;
+  out.split = std::move(pieces.split);
+  for (const preprocess::RawRecord& raw : pieces.records) {
+    if (check_sample_time) check_sample_time(record_sample_time(raw, o));
+    LoadedData d = loaded_from(o, raw.source, preprocess::prepare_record(raw, record_options(o)));
+    d.input_unit = raw.input_unit;
+    d.rows = out.split ? raw.position.size() : rows;
+    d.hash = hash;
+    if (out.split) d.split_from = o.file;
+    out.records.push_back(std::move(d));
+  }
+  return out;
+}
+
+// Records of one file back to back (motion.starts: the seams), named by the file; the description,
+// options and choices are the first record's. The sample times must agree as separate files' do.
+inline LoadedData join_file(const LoadedFile& f, double sample_time_tolerance) {
+  if (f.records.size() == 1) return f.records.front();
+  std::vector<double> ts;
+  std::vector<std::string> names;
+  std::vector<Motion<double>> ms;
+  std::vector<ObservationMap<double>> maps;
+  std::vector<double> u, t;
+  for (const LoadedData& r : f.records) {
+    ts.push_back(r.sample_time), names.push_back(r.options.file);
+    ms.push_back(r.motion), maps.push_back(r.observation);
+    u.insert(u.end(), r.input.data(), r.input.data() + r.input.size());
+    t.insert(t.end(), r.time.data(), r.time.data() + r.time.size());
+  }
+  preprocess::check_same_sample_time(ts, names, sample_time_tolerance);
+  LoadedData d = f.records.front();
+  d.options.file = d.split_from;
+  d.motion = concatenate(ms);
+  d.observation = join_observations(maps, ms);
+  d.input = Eigen::Map<const VectorX<double>>(u.data(), Index(u.size()));
+  d.time = Eigen::Map<const VectorX<double>>(t.data(), Index(t.size()));
+  for (std::size_t i = 1; i < f.records.size(); ++i) d.rows += f.records[i].rows;
+  return d;
+}
+
 // Several files, each prepared on its own (nothing is filtered or differentiated across a seam),
 // joined back to back: motion.starts holds the seams; the sample times must agree within
 // --sample-time-tolerance. rows and hash are those of the first file; `prepared` of the first file.
@@ -531,6 +737,7 @@ inline LoadedData load_records(const DataOptions& o, const std::vector<std::stri
 inline json::Value LoadedData::describe() const {
   json::Value j = json::Value::object();
   j["file"] = options.file;
+  if (!split_from.empty()) j["split_from"] = split_from;
   j["hash"] = hash;
   j["rows"] = static_cast<double>(rows);
   j["sample_time"] = sample_time;

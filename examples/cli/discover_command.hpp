@@ -71,8 +71,9 @@ inline std::string fmt(double v, int prec = 3) {
   return b;
 }
 
+// d: the log's records joined (with --split-at-gaps the pieces of f, each prepared on its own).
 template <class Entry>
-int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData& d) {
+int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData& d, const LoadedFile& f) {
   using Base = typename Entry::Base;
   using Model = AugmentedModel<Base>;
   Model model(Entry::make(o.model_options));
@@ -122,6 +123,10 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   // Simulation view: the model in the known loop, driven by the logged reference.
   discovery::SimulationError<Base> simerr;
   std::vector<double> qref, qmeas;
+  if (o.controller != "none" && f.records.size() > 1)
+    throw Error(o.data.file + ": --controller simulates the loop over the whole log, which --split-at-gaps cut into " +
+                std::to_string(f.records.size()) +
+                " records at breaks of its time column: give --controller none, or a log without breaks");
   if (o.controller != "none") {
     // The reference and the measured position read as the fit reads a position (missing values
     // repaired, in the model's unit); the gains are per the log's unit (docs/controller.md), so
@@ -185,12 +190,16 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
       DataOptions read = o.data;
       read.features = "reference";
       read.input_required = false;
-      const auto ref = preprocess::prepare_record(read_record(read, o.data.file), d.prepared.resolved_options());
-      if (ref.motion.size() != d.motion.size())
+      std::vector<Motion<double>> refs;  // per record (piece), as the measured position was prepared
+      const std::vector<preprocess::RawRecord> raws = read_pieces(read, o.data.file).records;
+      for (std::size_t i = 0; i < raws.size() && i < f.records.size(); ++i)
+        refs.push_back(preprocess::prepare_record(raws[i], f.records[i].prepared.resolved_options()).motion);
+      const Motion<double> ref = concatenate(refs);
+      if (ref.size() != d.motion.size() || ref.starts != d.motion.starts)
         throw Error(o.data.file + ": the reference column '" + o.data.reference_column + "' prepares to " +
-                    std::to_string(ref.motion.size()) + " rows, the measured position to " + std::to_string(d.motion.size()) +
+                    std::to_string(ref.size()) + " rows, the measured position to " + std::to_string(d.motion.size()) +
                     ": give --instrument none");
-      opt.instrument = ref.motion;
+      opt.instrument = ref;
       instrumented = true;
     }
   }
@@ -345,6 +354,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   json::Value fin = json::Value::object();
   for (int i = 0; i < rep.model.num_params(); ++i) fin[rep.model.parameter_name(i)] = rep.zeta(i);
   j["final_parameters"] = fin;
+  if (o.data.split_at_gaps) j["split_at_gaps"] = splits_json(f.split ? std::vector<LogSplit>{*f.split} : std::vector<LogSplit>{});
   if (!o.report.empty()) write_file_atomic(o.report, json::dump(j) + "\n");
 
   // Text summary.
@@ -514,11 +524,16 @@ inline int run_discover(int argc, char** argv) {
     cutoff = choose_cutoff_for_model<decltype(entry)>(o.data, {o.data.file}, o.model_options, false, false, "discover");
     return 0;
   });
-  LoadedData d = load_data(o.data);
-  print_preprocessing_warnings(false, "discover", d);
+  const LoadedFile lf = load_file(o.data);
+  if (lf.split) {
+    for (const std::string& n : lf.split->notes()) print_note(false, "pgnn discover: note: " + n);
+    for (const std::string& w : lf.split->warnings()) print_note(false, "pgnn discover: warning: " + w);
+  }
+  for (const LoadedData& r : lf.records) print_preprocessing_warnings(false, "discover", r);
+  LoadedData d = join_file(lf, o.data.sample_time_tolerance);
   if (!cutoff.reason.empty()) d.prepared.cutoff_reason = cutoff.reason;
   for (const std::string& w : cutoff.warnings) d.prepared.warnings.push_back(w);
-  return with_model(o.model, [&](auto entry) { return discover_detail::discover_with<decltype(entry)>(p, o, d); });
+  return with_model(o.model, [&](auto entry) { return discover_detail::discover_with<decltype(entry)>(p, o, d, lf); });
 }
 
 }  // namespace pgnn::cli

@@ -95,8 +95,9 @@ inline void check_log_sample_time(const std::string& model_file, double Ts, doub
                 "; --sample-time-tolerance 1 evaluates a log at another rate)");
 }
 
+// d: the log's records joined (with --split-at-gaps the pieces of f, each prepared on its own).
 template <class Base>
-int eval_with(const EvalOptions& o, const LoadedData& d) {
+int eval_with(const EvalOptions& o, const LoadedData& d, const LoadedFile& f) {
   const PgnnFeedforward<Base> ff = load_model<Base>(o.model_file, d.sample_time, o.data.sample_time_tolerance);
   Index outside = 0;
   for (Index k = 0; k < d.size(); ++k)
@@ -151,6 +152,19 @@ int eval_with(const EvalOptions& o, const LoadedData& d) {
   r["preprocessing_source"] = o.preprocessing.to_json();
   r["split"] = json::Value();
   r["data"] = d.describe();
+  if (o.data.split_at_gaps) {
+    json::Value recs = json::Value::array();
+    Index first = 0;
+    for (const LoadedData& x : f.records) {
+      json::Value e = json::Value::object();
+      e["first_sample"] = static_cast<double>(first);
+      e["data"] = x.describe();
+      recs.push_back(e);
+      first += x.size();
+    }
+    r["records"] = recs;
+    r["split_at_gaps"] = splits_json(f.split ? std::vector<LogSplit>{*f.split} : std::vector<LogSplit>{});
+  }
   write_file_atomic(o.out, csv);
   json::Value files = json::Value::array();
   if (!o.plot_dir.empty()) {
@@ -244,7 +258,7 @@ inline int run_eval(int argc, char** argv) {
   prepare_output(p, "--report", o.report);
   const bool stored_cutoff = std::find(o.preprocessing.from_model.begin(), o.preprocessing.from_model.end(), "--cutoff") !=
                              o.preprocessing.from_model.end();
-  const LoadedData d = load_data(o.data, [&](double Ts) {
+  const LoadedFile lf = load_file(o.data, [&](double Ts) {
     check_log_sample_time(o.model_file, Ts, o.data.sample_time_tolerance,
                           o.data.dt > 0 ? "the log has --dt" : "the log's sample time is");
     if (stored_cutoff && o.data.filter_order > 0 && !(o.data.cutoff_hz < 0.5 / Ts))
@@ -252,8 +266,13 @@ inline int run_eval(int argc, char** argv) {
                   o.model_file + ") is not below the Nyquist frequency " + json::detail::format_number(0.5 / Ts) +
                   " Hz of this log: give --cutoff HZ below it");
   });
-  print_preprocessing_warnings(o.quiet, "eval", d);
-  return with_model(kind, [&](auto entry) { return eval_with<typename decltype(entry)::Base>(o, d); });
+  if (lf.split) {
+    for (const std::string& n : lf.split->notes()) print_note(o.quiet, "pgnn eval: note: " + n);
+    for (const std::string& w : lf.split->warnings()) print_note(false, "pgnn eval: warning: " + w);
+  }
+  for (const LoadedData& r : lf.records) print_preprocessing_warnings(o.quiet, "eval", r);
+  const LoadedData d = join_file(lf, o.data.sample_time_tolerance);
+  return with_model(kind, [&](auto entry) { return eval_with<typename decltype(entry)::Base>(o, d, lf); });
 }
 
 }  // namespace pgnn::cli

@@ -218,22 +218,33 @@ struct FitData {
   double sample_time = 0;
   std::string input_unit;              // the unit the records state for the input ("" if none does)
   ObservationMap<double> observation;  // with decimation: the records' full-rate motion and its map to the rows
+  std::vector<LogSplit> splits;        // --split-at-gaps: the files that were split into pieces
   Index size() const { return motion.size(); }
   const LoadedData& first() const { return records.front().data; }
 };
 
-// Step 1: every file loaded on its own with the shared data options, then joined.
+// Step 1: every file loaded on its own with the shared data options (with --split-at-gaps every
+// piece of a file, in the file's role), then joined.
 inline FitData load_records(const FitOptions& o) {
   FitData fd;
   auto add = [&](const std::vector<std::string>& files, const char* role) {
     for (const std::string& f : files) {
       DataOptions d = o.data;
       d.file = f;
-      FitRecord r;
-      r.data = load_data(d);
-      print_preprocessing_warnings(o.quiet, "fit", r.data);
-      r.role = role;
-      fd.records.push_back(std::move(r));
+      LoadedFile lf = load_file(d);
+      if (lf.split) {
+        for (const std::string& n : lf.split->notes()) print_note(o.quiet, "pgnn fit: note: " + n);
+        // Samples left out are news even with --quiet.
+        for (const std::string& w : lf.split->warnings()) print_note(false, "pgnn fit: warning: " + w);
+        fd.splits.push_back(*lf.split);
+      }
+      for (LoadedData& data : lf.records) {
+        FitRecord r;
+        r.data = std::move(data);
+        print_preprocessing_warnings(o.quiet, "fit", r.data);
+        r.role = role;
+        fd.records.push_back(std::move(r));
+      }
     }
   };
   add(o.data_files, "train");
@@ -592,6 +603,7 @@ json::Value fit_report(const FitOptions& o, const FitData& fd, const Split& spli
     recs.push_back(x);
   }
   r["records"] = recs;
+  if (o.data.split_at_gaps) r["split_at_gaps"] = splits_json(fd.splits);
   return r;
 }
 

@@ -188,10 +188,16 @@ struct LoopContext {
   const SimulationError<Base>& simulation;
   Motion<S> mtr;  // the training rows, with a seam wherever they skip samples (see select_rows)
   VectorX<S> utr;
+  EffectDataScale<double> data_scale;  // the record's ranges the shape parameters' bounds scale with
 
   LoopContext(const Motion<S>& m_, const VectorX<S>& u_, const Split& s, const DiscoveryOptions<S>& o,
               const SimulationError<Base>& se)
       : m(m_), u(u_), split(s), opt(o), simulation(se), mtr(select_rows(m_, s.train)), utr(select_rows(u_, s.train)) {
+    data_scale.vmax = double(m.qd.cwiseAbs().maxCoeff());
+    data_scale.q_lo = double(m.q.minCoeff());
+    data_scale.q_hi = double(m.q.maxCoeff());
+    data_scale.q_sorted.assign(m.q.data(), m.q.data() + m.size());
+    std::sort(data_scale.q_sorted.begin(), data_scale.q_sorted.end());
     if (u.size() != m.size()) PGNN_THROW("discover: input and motion have different lengths");
     if (s.train.size() < 20 || s.test.size() < 20) PGNN_THROW("discover: need at least 20 training and 20 held-out rows");
     if (observed() && o.observation.full.size() < m.size())
@@ -286,60 +292,56 @@ struct LoopState {
   double sim = NAN;
 };
 
-// One shape parameter of the model: an effect's p[index] (effect >= 0) or the base's v_eps (-1).
-struct ShapeParameter {
+// One shape parameter of the model as refined: an effect's p[index] (effect >= 0) or the base's
+// v_eps (-1), with its bounds on this record.
+struct RefinedShape {
   int effect = -1, index = 0;
   bool log_scale = true, allow_zero = false;
   double lo = 0, hi = 0;
   std::string name;
 };
 
+// A position (a spring's onset, a cubic's centre) was chosen on the candidate grid against the
+// model of its step; it moves at most this share of the position range when refined.
+inline constexpr double kPositionRefineWindow = 0.05;
+
+// Every shape parameter the model's effects declare (Effect::shape_parameters: built-in and user
+// kinds alike), with bounds scaled from the record; the base's sign smoothing as coulomb_friction
+// declares it, when the base's Coulomb level is free.
 template <class Base>
-std::vector<ShapeParameter> shape_parameters(const AugmentedModel<Base>& md, double vmax, double qrange,
-                                             const std::vector<int>& fixed) {
-  std::vector<ShapeParameter> v;
-  const double slo = 1e-4 * vmax, shi = 0.3 * vmax;
+std::vector<RefinedShape> shape_parameters(const AugmentedModel<Base>& md, const EffectDataScale<double>& d,
+                                           const std::vector<int>& fixed) {
+  auto refined = [&](const ShapeParameter& s, int effect, double value, std::string name) {
+    RefinedShape r{effect, s.index, s.log, s.zero, d.lower(s), d.upper(s), std::move(name)};
+    if (s.scale == ShapeScale::position) {
+      r.lo = std::max(r.lo, value - kPositionRefineWindow * d.range());
+      r.hi = std::min(r.hi, value + kPositionRefineWindow * d.range());
+    }
+    return r;
+  };
+  std::vector<RefinedShape> v;
   bool base_sign = false;
-  for (const auto& c : md.base.constants()) base_sign |= c.first == "v_eps";
-  // The base's sign smoothing matters only when its Coulomb level is free.
+  double base_v_eps = 0;
+  for (const auto& c : md.base.constants())
+    if (c.first == "v_eps") base_sign = true, base_v_eps = c.second;
   if (base_sign) {
     bool fc_free = false;
     for (int i = 0; i < Base::kLinear; ++i)
       if (std::string(Base::parameter_name(i)) == "Fc") fc_free = std::find(fixed.begin(), fixed.end(), i) == fixed.end();
-    if (fc_free) v.push_back({-1, 0, true, true, slo, shi, "v_eps"});
+    if (fc_free) v.push_back(refined(builtin_effect<double>(EffectKind::coulomb_friction).shape[0], -1, base_v_eps, "v_eps"));
   }
   for (std::size_t j = 0; j < md.effects.size(); ++j) {
     const auto& e = md.effects[j];
-    const std::string n = e.name() + ".";
-    const int ej = int(j);
-    switch (e.kind) {
-      case EffectKind::coulomb_friction:
-      case EffectKind::asymmetric_friction:
-      case EffectKind::configuration_dependent_friction:
-        v.push_back({ej, 0, true, true, slo, shi, n + "v_eps"});
-        break;
-      case EffectKind::stribeck_friction:
-        v.push_back({ej, 0, true, false, 0.004 * vmax, shi, n + "v_s"});
-        v.push_back({ej, 1, true, true, slo, shi, n + "v_eps"});
-        break;
-      case EffectKind::one_sided_spring:
-      case EffectKind::cubic_stiffness: {
-        // The onset, or the cubic's centre: chosen on the grid against the model of its step.
-        const double q0 = double(e.p[0]);
-        v.push_back({ej, 0, false, false, q0 - 0.05 * qrange, q0 + 0.05 * qrange, n + "q0"});
-        // A spring's onset width (0: the exact hinge), after its place.
-        if (e.kind == EffectKind::one_sided_spring) v.push_back({ej, 2, true, true, 1e-3 * qrange, 0.05 * qrange, n + "w"});
-        break;
-      }
-      default:
-        break;
-    }
+    const auto names = e.parameter_names();
+    for (const ShapeParameter& s : e.shape_parameters())
+      v.push_back(refined(s, int(j), double(e.p[std::size_t(s.index)]), e.name() + "." + names[std::size_t(s.index)]));
   }
+  v.erase(std::remove_if(v.begin(), v.end(), [](const RefinedShape& r) { return !(r.lo < r.hi); }), v.end());
   return v;
 }
 
 template <class Base>
-double get_shape(const AugmentedModel<Base>& md, const ShapeParameter& sp) {
+double get_shape(const AugmentedModel<Base>& md, const RefinedShape& sp) {
   if (sp.effect < 0) {
     for (const auto& c : md.base.constants())
       if (c.first == "v_eps") return c.second;
@@ -348,7 +350,7 @@ double get_shape(const AugmentedModel<Base>& md, const ShapeParameter& sp) {
   return double(md.effects[std::size_t(sp.effect)].p[std::size_t(sp.index)]);
 }
 template <class Base>
-void set_shape(AugmentedModel<Base>& md, const ShapeParameter& sp, double v) {
+void set_shape(AugmentedModel<Base>& md, const RefinedShape& sp, double v) {
   if (sp.effect < 0) md.base.set_constant("v_eps", v);
   else md.effects[std::size_t(sp.effect)].p[std::size_t(sp.index)] = typename Base::Scalar(v);
 }
@@ -359,8 +361,7 @@ void set_shape(AugmentedModel<Base>& md, const ShapeParameter& sp, double v) {
 template <class Base>
 void refine_shapes(const LoopContext<Base>& cx, LoopState<Base>& st, DiscoveryReport<Base>& rep) {
   using S = typename Base::Scalar;
-  const double vmax = double(cx.m.qd.cwiseAbs().maxCoeff()), qrange = double(cx.m.q.maxCoeff() - cx.m.q.minCoeff());
-  for (const ShapeParameter& sp : shape_parameters(st.model, vmax, qrange, st.fixed)) {
+  for (const RefinedShape& sp : shape_parameters(st.model, cx.data_scale, st.fixed)) {
     const double v0 = get_shape(st.model, sp);
     auto rss = [&](double v, PhysicalFit<S>* out) {
       AugmentedModel<Base> md = st.model;

@@ -70,7 +70,7 @@ struct PhysicalContext {
 // How the bounds of a shape parameter scale with the data.
 enum class ShapeScale {
   velocity,  // [lo, hi] * max |qd|
-  position,  // q_lo + [lo, hi] * (q_hi - q_lo)
+  position,  // between the lo and hi quantiles of the logged positions (where the data are)
   length,    // [lo, hi] * (q_hi - q_lo)
   absolute,  // [lo, hi] as given
 };
@@ -82,6 +82,7 @@ struct ShapeParameter {
   ShapeScale scale = ShapeScale::absolute;
   double lo = 0, hi = 0;  // bounds, in units of `scale`
   bool log = false;       // refine on a log scale (positive parameters)
+  bool zero = false;      // 0 is also a value: the exact form (an exact sign, a hinge), tried beside the bounds
 };
 
 // The data ranges the candidate grids and shape bounds are scaled from.
@@ -110,7 +111,7 @@ private:
       case ShapeScale::velocity:
         return S(x * double(vmax));
       case ShapeScale::position:
-        return S(double(q_lo) + x * double(range()));
+        return quantile(x);
       case ShapeScale::length:
         return S(x * double(range()));
       case ShapeScale::absolute:
@@ -533,7 +534,7 @@ inline constexpr std::array<EffectDescriptor<S>, kEffectKinds> kBuiltinEffects =
      &detail::no_check<S>,
      &effect_kinds::coulomb_friction<S>::plausible,
      1,
-     {{{0, ShapeScale::velocity, 1e-4, 0.05, true}, {}, {}}},
+     {{{0, ShapeScale::velocity, 1e-4, 0.3, true, true}, {}, {}}},
      1,
      &effect_kinds::coulomb_friction<S>::grid,
      -1,
@@ -555,7 +556,7 @@ inline constexpr std::array<EffectDescriptor<S>, kEffectKinds> kBuiltinEffects =
      &effect_kinds::stribeck_friction<S>::check,
      &effect_kinds::stribeck_friction<S>::plausible,
      2,
-     {{{0, ShapeScale::velocity, 0.004, 0.2, true}, {1, ShapeScale::velocity, 1e-4, 0.05, true}, {}}},
+     {{{0, ShapeScale::velocity, 0.004, 0.3, true}, {1, ShapeScale::velocity, 1e-4, 0.3, true, true}, {}}},
      12,
      &effect_kinds::stribeck_friction<S>::grid,
      0,
@@ -577,7 +578,7 @@ inline constexpr std::array<EffectDescriptor<S>, kEffectKinds> kBuiltinEffects =
      &detail::no_check<S>,
      &effect_kinds::asymmetric_friction<S>::plausible,
      1,
-     {{{0, ShapeScale::velocity, 1e-4, 0.05, true}, {}, {}}},
+     {{{0, ShapeScale::velocity, 1e-4, 0.3, true, true}, {}, {}}},
      1,
      &effect_kinds::asymmetric_friction<S>::grid,
      -1,
@@ -598,8 +599,10 @@ inline constexpr std::array<EffectDescriptor<S>, kEffectKinds> kBuiltinEffects =
      &effect_kinds::configuration_dependent_friction<S>::derivative,
      &effect_kinds::configuration_dependent_friction<S>::check,
      &effect_kinds::configuration_dependent_friction<S>::plausible,
-     1,
-     {{{2, ShapeScale::absolute, -1.5707963267948966, 1.5707963267948966, false}, {}, {}}},
+     2,
+     {{{0, ShapeScale::velocity, 1e-4, 0.3, true, true},
+       {2, ShapeScale::absolute, -1.5707963267948966, 1.5707963267948966, false},
+       {}}},
      24,
      &effect_kinds::configuration_dependent_friction<S>::grid,
      2,
@@ -621,7 +624,7 @@ inline constexpr std::array<EffectDescriptor<S>, kEffectKinds> kBuiltinEffects =
      &effect_kinds::one_sided_spring<S>::check,
      &effect_kinds::one_sided_spring<S>::plausible,
      2,
-     {{{0, ShapeScale::position, 0.03, 0.97, false}, {2, ShapeScale::length, 0.001, 0.05, true}, {}}},
+     {{{0, ShapeScale::position, 0.03, 0.97, false}, {2, ShapeScale::length, 0.001, 0.05, true, true}, {}}},
      40,
      &effect_kinds::one_sided_spring<S>::grid,
      0,

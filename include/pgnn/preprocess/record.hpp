@@ -1,7 +1,8 @@
 #pragma once
 // One logged record (one file) -> Motion and input, with every choice sized from the record:
 //  1. time: put on a uniform grid (time_grid.hpp: jitter, dropped and doubled samples repaired,
-//     backward time and long gaps refused), or a given sample time;
+//     backward time and long gaps refused; record_rows makes the pieces between them records of
+//     their own, find_time_breaks), or a given sample time;
 //  2. position and input scaled (unit conversion, input gain);
 //  3. the position low-passed by a zero-phase Butterworth whose cut-off is chosen from the record
 //     (derivative_filter.hpp) unless given, padded by its settling time;
@@ -38,6 +39,9 @@ constexpr double kSlowSampleTime = 0.05;
 // A position read as logged (position_scale 1) that holds whole numbers only, over a span of at
 // least this many, draws a warning that it may be encoder counts.
 constexpr double kCountsSpan = 64;
+// The shortest records prepare_record takes: samples kept after the edges, samples to choose the
+// cut-off from (the noise floor), and idim-ls rows per decimation step after its edge.
+constexpr std::size_t kMinKeptSamples = 10, kMinCutoffChoiceSamples = 64, kMinIdimRowsPerStep = 100;
 
 struct RecordOptions {
   std::string preset = "none";  // "none" | "idim-ls"
@@ -336,9 +340,10 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
       r.cutoff_hz = fs / 10;
       r.cutoff_reason = "idim-ls preset: fs / 10";
     } else {
-      if (n < 64)
-        throw Error(src + ": too few samples: " + std::to_string(n) +
-                    " data rows, expected at least 64 to choose the cut-off from the log (give the cut-off and "
+      if (n < kMinCutoffChoiceSamples)
+        throw Error(src + ": too few samples: " + std::to_string(n) + " data rows, expected at least " +
+                    std::to_string(kMinCutoffChoiceSamples) +
+                    " to choose the cut-off from the log (give the cut-off and "
                     "the edge samples, --cutoff and --edge-samples, for shorter logs)");
       CutoffCriterion c = o.criterion;
       c.order = o.filter_order;
@@ -374,9 +379,9 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
   if (idim) {
     b = o.edge_samples >= 0 ? std::size_t(std::max<long>(0, o.edge_samples - 1)) : 49;
     e = 0;
-    if (n < b + 100 * std::size_t(dec))
+    if (n < b + kMinIdimRowsPerStep * std::size_t(dec))
       throw Error(src + ": too few samples for the idim-ls preset: " + std::to_string(n) + " rows, expected at least " +
-                  std::to_string(b + 100 * std::size_t(dec)));
+                  std::to_string(b + kMinIdimRowsPerStep * std::size_t(dec)));
     const auto inner = [&](const std::vector<double>& x) { return std::vector<double>(x.begin() + std::ptrdiff_t(b), x.end()); };
     q = inner(q), qd = inner(qd), qdd = inner(qdd), time = inner(time);
     if (!u.empty()) u = inner(u);
@@ -417,7 +422,7 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
         return detail::pick(filtfilt_settled(aa, std::vector<double>(x.data(), x.data() + x.size())), b, n - e, step);
       };
     }
-    const std::size_t min_kept = 10;
+    const std::size_t min_kept = kMinKeptSamples;
     if (n < b + e + min_kept * step)
       throw Error(src + ": too few samples: " + std::to_string(n) + " data rows, expected at least " +
                   std::to_string(b + e + min_kept * step) + " (" + std::to_string(b) + " dropped at each end" +
@@ -443,6 +448,67 @@ inline PreparedRecord prepare_record(const RawRecord& raw, const RecordOptions& 
                     (s == 3 ? std::string("scaled input") : "estimated " + std::string(what[s])) + " is not finite near sample " +
                     std::to_string(rows[std::size_t(k)] + 1) + " (absurdly large values or scale?)");
   return r;
+}
+
+// Rows [begin, end) of a record (a piece between time breaks, find_time_breaks), a record of its own
+// named "source rows A-B" (data rows, 1-based, inclusive). Its messages count data rows from its
+// first row; the line numbers stay the file's. The warnings stay with the whole record.
+inline RawRecord record_rows(const RawRecord& raw, std::size_t begin, std::size_t end) {
+  const std::size_t n = raw.position.size();
+  if (!(begin < end && end <= n))
+    throw Error(raw.source + ": record_rows: expected rows 0 <= begin < end <= " + std::to_string(n) + ", got [" +
+                std::to_string(begin) + ", " + std::to_string(end) + ")");
+  const auto part = [&](const std::vector<double>& x) {
+    return x.size() == n ? std::vector<double>(x.begin() + std::ptrdiff_t(begin), x.begin() + std::ptrdiff_t(end)) : x;
+  };
+  RawRecord r = raw;
+  r.source = raw.source + " rows " + std::to_string(begin + 1) + "-" + std::to_string(end);
+  r.header_line = raw.header_line + begin;
+  r.time = part(raw.time), r.position = part(raw.position), r.input = part(raw.input);
+  r.warnings.clear();
+  return r;
+}
+
+// The fewest time-grid samples prepare_record takes with these options at this sample time, and what
+// they are made of (its own length checks, so that a caller can tell a record too short before
+// preparing it). With a cut-off chosen from the record (cutoff_hz 0) the edges are not known yet:
+// the samples that choice needs.
+struct RecordMinimum {
+  std::size_t samples = 4;
+  std::string reason = "at least 4 samples";
+};
+
+inline RecordMinimum min_record_samples(const RecordOptions& o, double sample_time) {
+  RecordMinimum m;
+  const bool idim = o.preset == "idim-ls";
+  const double fs = 1 / sample_time;
+  const int dec = idim && o.decimate == 0 ? 10 : std::max(1, o.decimate);
+  const std::size_t step = std::size_t(dec) * std::size_t(std::max(1, o.pick_every));
+  const double fc = o.cutoff_hz > 0 ? o.cutoff_hz : idim ? fs / 10 : 0;
+  const auto at_least = [&m](std::size_t n, const std::string& why) {
+    if (n > m.samples) m.samples = n, m.reason = "at least " + std::to_string(n) + " samples (" + why + ")";
+  };
+  if (o.filter_order > 0 && !(fc > 0)) {
+    at_least(kMinCutoffChoiceSamples, "to choose the cut-off from the log");
+    return m;
+  }
+  if (o.filter_order > 0 && !(fc < fs / 2)) return m;  // prepare_record names the cut-off
+  const signal::SosFilter flt = o.filter_order > 0 ? signal::butter_lowpass(o.filter_order, fc, fs) : signal::SosFilter{};
+  if (idim) {
+    const std::size_t b = o.edge_samples >= 0 ? std::size_t(std::max<long>(0, o.edge_samples - 1)) : 49;
+    if (o.filter_order > 0) at_least(std::size_t(signal::matlab_padlen(flt)) + 1, "the idim-ls filter's padding");
+    at_least(b + kMinIdimRowsPerStep * std::size_t(dec), std::to_string(b) + " dropped at the start by the idim-ls preset, and " +
+                                                             std::to_string(kMinIdimRowsPerStep) + " per decimation step");
+    return m;
+  }
+  std::size_t settle = o.filter_order > 0 ? settling_samples(flt, 1e-3) : 0;
+  if (dec > 1) settle = std::max(settle, settling_samples(detail::anti_alias_filter(dec), 1e-3));
+  const std::size_t b = o.edge_samples >= 0 ? std::size_t(o.edge_samples) : settle + 2;
+  at_least(2 * b + kMinKeptSamples * step, std::to_string(b) + " dropped at each end" +
+                                               (o.edge_samples >= 0 ? " (--edge-samples)" : " (the filters' settling time)") +
+                                               ", and at least " + std::to_string(kMinKeptSamples) + " kept after taking every " +
+                                               std::to_string(step) + "-th sample");
+  return m;
 }
 
 // Several records, each prepared on its own, joined with their seams in Motion::starts.

@@ -11,7 +11,8 @@
 //     of the grid, the samples are used as they are; otherwise all columns are interpolated
 //     linearly onto the grid.
 // Refused, with file, line and time: non-finite or backward time, and gaps longer than
-// `max_gap_samples` sample times (interpolating across them would invent motion).
+// `max_gap_samples` sample times (interpolating across them would invent motion). Where the user
+// asks for it, find_time_breaks gives the row ranges between such breaks, each a record of its own.
 // A clock coarser than the sampling (a 2 kHz log with its time written to 1 ms) repeats
 // timestamps on many steps, which step 1 would read as doubled samples (half of the log removed,
 // and the sample time doubled). Where step 1 would repair more than a tenth of the steps, the rows
@@ -223,7 +224,7 @@ inline TimeGrid make_time_grid(const std::vector<double>& logged, const std::str
     if (i == 0) continue;
     if (t[i] < t[i - 1])
       throw Error(source + ":" + col + "time goes backwards at " + detail::at_row(i, header_line) + ": t = " + detail::fmt(t[i]) +
-                  " s after " + detail::fmt(t[i - 1]) + " s (cannot be repaired; split the log there)");
+                  " s after " + detail::fmt(t[i - 1]) + " s (cannot be repaired; split the log there, or pass --split-at-gaps)");
     if (t[i] > t[i - 1]) steps.push_back(t[i] - t[i - 1]);
   }
   if (steps.empty()) throw Error(source + ":" + col + "the time never increases (all " + std::to_string(n) + " values equal)");
@@ -249,7 +250,7 @@ inline TimeGrid make_time_grid(const std::vector<double>& logged, const std::str
       throw Error(source + ":" + col + "a gap of " + detail::fmt(t[i] - t[i - 1]) + " s (" + detail::fmt(m, "%.0f") +
                   " sample times of " + detail::fmt(med) + " s) before " + detail::at_row(i, header_line) +
                   ", t = " + detail::fmt(t[i]) + " s; at most " + std::to_string(o.max_gap_samples) +
-                  " are filled by interpolation (split the log there)");
+                  " are filled by interpolation (split the log there, or pass --split-at-gaps)");
     k[i] = k[i - 1] + long(m);
     if (m == 0) {
       if (r.doubled++ == 0) r.first_doubled_row = i;
@@ -293,6 +294,73 @@ inline TimeGrid make_time_grid(const std::vector<double>& logged, const std::str
   }
   r.rows_out = g.time.size();
   return g;
+}
+
+// Where a log's time breaks: it goes backwards, or steps longer than max_gap_samples sample times.
+struct TimeBreak {
+  std::size_t row = 0;                                      // data row (0-based) after the break: the first row of the next piece
+  double before = 0, after = 0;                             // the time at rows row - 1 and row [s]
+  bool backwards = false;                                   // else a gap
+  double sample_times = 0;                                  // a gap's length in sample times (rounded)
+  std::string describe(std::size_t header_line = 1) const;  // kind, times and line, for messages
+};
+
+// Data rows [begin, end) between two breaks.
+struct TimePiece {
+  std::size_t begin = 0, end = 0;
+  std::size_t rows() const { return end - begin; }
+};
+
+struct TimeBreaks {
+  double median_step = 0;  // of the whole log [s]: what a gap is measured in
+  std::vector<TimeBreak> breaks;
+  std::vector<TimePiece> pieces;  // in order, covering every row; one piece when nothing breaks
+};
+
+inline std::string TimeBreak::describe(std::size_t header_line) const {
+  const std::string at = detail::at_row(row, header_line);
+  if (backwards) return "time goes backwards at " + at + ": t = " + detail::fmt(after) + " s after " + detail::fmt(before) + " s";
+  return "a gap of " + detail::fmt(after - before) + " s (" + detail::fmt(sample_times, "%.0f") + " sample times) before " + at +
+         ", t = " + detail::fmt(before) + " s to " + detail::fmt(after) + " s";
+}
+
+// The pieces of a log between the breaks that make_time_grid refuses (same arguments and units), so
+// that each can be put on a grid of its own: nothing is interpolated across a break. The sample time
+// a gap is measured in is the median step of the whole log (of its increasing steps), as in
+// make_time_grid. Non-finite time, fewer than 2 rows and a time that never increases stay errors.
+inline TimeBreaks find_time_breaks(const std::vector<double>& logged, const std::string& source, const std::string& column,
+                                   const TimeGridOptions& o = {}, std::size_t header_line = 1) {
+  const std::string col = " column '" + column + "': ";
+  if (o.max_gap_samples < 1 || !(o.seconds_per_unit > 0) || !std::isfinite(o.seconds_per_unit))
+    throw Error("find_time_breaks: max_gap_samples must be >= 1 and seconds_per_unit > 0");
+  const std::size_t n = logged.size();
+  if (n < 2)
+    throw Error(source + ":" + col + "expected at least 2 samples to determine the sample time, got " + std::to_string(n));
+  std::vector<double> t = logged, steps;
+  for (std::size_t i = 0; i < n; ++i) {
+    t[i] *= o.seconds_per_unit;
+    if (!std::isfinite(t[i]))
+      throw Error(source + ":" + col + "expected a finite time at " + detail::at_row(i, header_line) + ", got " +
+                  detail::fmt(t[i]));
+    if (i > 0 && t[i] > t[i - 1]) steps.push_back(t[i] - t[i - 1]);
+  }
+  if (steps.empty()) throw Error(source + ":" + col + "the time never increases (all " + std::to_string(n) + " values equal)");
+  std::nth_element(steps.begin(), steps.begin() + std::ptrdiff_t(steps.size() / 2), steps.end());
+  TimeBreaks b;
+  b.median_step = steps[steps.size() / 2];
+  std::size_t begin = 0;
+  for (std::size_t i = 1; i < n; ++i) {
+    TimeBreak k;
+    k.row = i, k.before = t[i - 1], k.after = t[i];
+    k.backwards = t[i] < t[i - 1];
+    k.sample_times = k.backwards ? 0 : std::round((t[i] - t[i - 1]) / b.median_step);
+    if (!k.backwards && !(k.sample_times > double(o.max_gap_samples))) continue;  // the rule of make_time_grid
+    b.breaks.push_back(k);
+    b.pieces.push_back({begin, i});
+    begin = i;
+  }
+  b.pieces.push_back({begin, n});
+  return b;
 }
 
 inline std::vector<double> TimeGrid::apply(const std::vector<double>& x) const {

@@ -228,6 +228,20 @@ inline double random_target_deg(std::mt19937_64& rng, double pos_deg, double p_s
   }
 }
 
+// Random moves from pos_deg until the estimated time t reaches t_end, then a move back to 0.
+inline void append_random_moves(std::mt19937_64& rng, std::vector<Move<double>>& moves, double pos_deg, double t, double t_end,
+                                double p_small) {
+  while (t < t_end) {
+    const double target = random_target_deg(rng, pos_deg, p_small);
+    const Move<double> m = random_limits_move(rng, target);
+    // Rough duration estimate; the exact one comes from the profile.
+    t += std::abs(target - pos_deg) / rad2deg(m.v_max) + 2.0 * rad2deg(m.v_max) / rad2deg(m.a_max) + m.dwell;
+    moves.push_back(m);
+    pos_deg = target;
+  }
+  moves.push_back(random_limits_move(rng, 0.0));
+}
+
 }  // namespace detail
 
 // About 90 s of random small and large moves over -60..+60 deg; Ts = 1/500 s gives ~45k samples.
@@ -244,15 +258,7 @@ inline Trajectory<double> make_training_trajectory(std::uint64_t seed, double Ts
     t += std::abs(target - pos) / TrajectoryLimits::v_max_deg + m.dwell;
     pos = target;
   }
-  while (t < 88.0) {
-    const double target = detail::random_target_deg(rng, pos, 0.35);
-    const Move<double> m = detail::random_limits_move(rng, target);
-    // Rough duration estimate; the exact one comes from the profile.
-    t += std::abs(target - pos) / rad2deg(m.v_max) + 2.0 * rad2deg(m.v_max) / rad2deg(m.a_max) + m.dwell;
-    moves.push_back(m);
-    pos = target;
-  }
-  moves.push_back(detail::random_limits_move(rng, 0.0));
+  detail::append_random_moves(rng, moves, pos, t, 88.0, 0.35);
   return sample(PointToPointProfile<double>(0.0, 0.5, moves), Ts);
 }
 
@@ -274,15 +280,7 @@ inline Trajectory<double> make_evaluation_trajectory(std::uint64_t seed, double 
     pos -= detail::uniform(rng, 2.0, 6.0);
     add(pos, 12.0, 25.0, detail::uniform(rng, 0.2, 0.5));
   }
-  double t = PointToPointProfile<double>(0.0, 0.5, moves).duration();
-  while (t < 38.0) {
-    const double target = detail::random_target_deg(rng, pos, 0.25);
-    const Move<double> m = detail::random_limits_move(rng, target);
-    t += std::abs(target - pos) / rad2deg(m.v_max) + 2.0 * rad2deg(m.v_max) / rad2deg(m.a_max) + m.dwell;
-    moves.push_back(m);
-    pos = target;
-  }
-  moves.push_back(detail::random_limits_move(rng, 0.0));
+  detail::append_random_moves(rng, moves, pos, PointToPointProfile<double>(0.0, 0.5, moves).duration(), 38.0, 0.25);
   return sample(PointToPointProfile<double>(0.0, 0.5, moves), Ts);
 }
 
@@ -304,15 +302,7 @@ inline Trajectory<double> make_selection_trajectory(std::uint64_t seed, double T
     pos += detail::uniform(rng, 2.0, 6.0);
     add(pos, 11.0, 22.0, detail::uniform(rng, 0.2, 0.5));
   }
-  double t = PointToPointProfile<double>(0.0, 0.5, moves).duration();
-  while (t < 38.0) {
-    const double target = detail::random_target_deg(rng, pos, 0.25);
-    const Move<double> m = detail::random_limits_move(rng, target);
-    t += std::abs(target - pos) / rad2deg(m.v_max) + 2.0 * rad2deg(m.v_max) / rad2deg(m.a_max) + m.dwell;
-    moves.push_back(m);
-    pos = target;
-  }
-  moves.push_back(detail::random_limits_move(rng, 0.0));
+  detail::append_random_moves(rng, moves, pos, PointToPointProfile<double>(0.0, 0.5, moves).duration(), 38.0, 0.25);
   return sample(PointToPointProfile<double>(0.0, 0.5, moves), Ts);
 }
 
