@@ -89,6 +89,17 @@ inline void print_preprocessing_warnings(bool quiet, const char* command, const 
   for (const std::string& w : d.prepared.warnings) print_note(quiet, "pgnn " + std::string(command) + ": warning: " + w);
 }
 
+// What --split-at-gaps did to a file: its pieces and breaks (notes), and the pieces dropped
+// (warnings, printed even when quiet: samples left out are news), then each record's warnings.
+inline void print_file_warnings(bool quiet, const char* command, const LoadedFile& f) {
+  const std::string head = "pgnn " + std::string(command) + ": ";
+  if (f.split) {
+    for (const std::string& n : f.split->notes()) print_note(quiet, head + "note: " + n);
+    for (const std::string& w : f.split->warnings()) print_note(false, head + "warning: " + w);
+  }
+  for (const LoadedData& r : f.records) print_preprocessing_warnings(quiet, command, r);
+}
+
 // A reversed input (fit/input_sign.hpp): what the fit on -u does better, and what to do.
 inline std::string input_sign_message(const std::string& files, const InputSignCheck<double>& c,
                                       const std::vector<std::string>& names, const std::vector<bool>& at_bound) {

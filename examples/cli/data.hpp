@@ -495,20 +495,6 @@ inline double record_sample_time(const preprocess::RawRecord& raw, const DataOpt
   return preprocess::record_time_grid(raw, ro).report.sample_time;
 }
 
-// check_sample_time, if given, sees the log's sample time before it is filtered (eval refuses a log
-// at another rate than the model's there, before the model's cut-off meets the log's Nyquist limit).
-inline LoadedData load_data(const DataOptions& o, const std::function<void(double)>& check_sample_time = {}) {
-  std::size_t rows = 0;
-  std::string hash;
-  const preprocess::RawRecord raw = read_record(o, o.file, &rows, &hash);
-  if (check_sample_time) check_sample_time(record_sample_time(raw, o));
-  LoadedData d = loaded_from(o, o.file, preprocess::prepare_record(raw, record_options(o)));
-  d.input_unit = raw.input_unit;
-  d.rows = rows;
-  d.hash = hash;
-  return d;
-}
-
 // What --split-at-gaps did to one file: its breaks, and its pieces kept as records or dropped.
 struct LogSplit {
   struct Dropped {
@@ -586,6 +572,9 @@ inline json::Value splits_json(const std::vector<LogSplit>& splits) {
   for (const LogSplit& s : splits) a.push_back(s.describe());
   return a;
 }
+inline json::Value splits_json(const std::optional<LogSplit>& split) {
+  return splits_json(split ? std::vector<LogSplit>{*split} : std::vector<LogSplit>{});
+}
 
 // One file's raw records: the file, or with --split-at-gaps and a time that breaks the pieces
 // between the breaks that are long enough to be records (split says what was done).
@@ -649,8 +638,10 @@ inline LogPieces read_pieces(const DataOptions& o, const std::string& file, std:
   return out;
 }
 
-// One file's records, each prepared on its own (with --split-at-gaps the pieces of read_pieces), as
-// load_data prepares a file; check_sample_time as in load_data, for every record.
+// One file's records, each prepared on its own (with --split-at-gaps the pieces of read_pieces).
+// check_sample_time, if given, sees each record's sample time before it is filtered (eval refuses a
+// log at another rate than the model's there, before the model's cut-off meets the log's Nyquist
+// limit).
 struct LoadedFile {
   std::vector<LoadedData> records;
   std::optional<LogSplit> split;
@@ -672,6 +663,13 @@ inline LoadedFile load_file(const DataOptions& o, const std::function<void(doubl
     out.records.push_back(std::move(d));
   }
   return out;
+}
+
+// The whole file as one record (--split-at-gaps ignored).
+inline LoadedData load_data(const DataOptions& o, const std::function<void(double)>& check_sample_time = {}) {
+  DataOptions whole = o;
+  whole.split_at_gaps = false;
+  return std::move(load_file(whole, check_sample_time).records.front());
 }
 
 // Records of one file back to back (motion.starts: the seams), named by the file; the description,

@@ -354,7 +354,7 @@ int discover_with(const ArgParser& p, const DiscoverOptions& o, const LoadedData
   json::Value fin = json::Value::object();
   for (int i = 0; i < rep.model.num_params(); ++i) fin[rep.model.parameter_name(i)] = rep.zeta(i);
   j["final_parameters"] = fin;
-  if (o.data.split_at_gaps) j["split_at_gaps"] = splits_json(f.split ? std::vector<LogSplit>{*f.split} : std::vector<LogSplit>{});
+  if (o.data.split_at_gaps) j["split_at_gaps"] = splits_json(f.split);
   if (!o.report.empty()) write_file_atomic(o.report, json::dump(j) + "\n");
 
   // Text summary.
@@ -525,11 +525,7 @@ inline int run_discover(int argc, char** argv) {
     return 0;
   });
   const LoadedFile lf = load_file(o.data);
-  if (lf.split) {
-    for (const std::string& n : lf.split->notes()) print_note(false, "pgnn discover: note: " + n);
-    for (const std::string& w : lf.split->warnings()) print_note(false, "pgnn discover: warning: " + w);
-  }
-  for (const LoadedData& r : lf.records) print_preprocessing_warnings(false, "discover", r);
+  print_file_warnings(false, "discover", lf);
   LoadedData d = join_file(lf, o.data.sample_time_tolerance);
   if (!cutoff.reason.empty()) d.prepared.cutoff_reason = cutoff.reason;
   for (const std::string& w : cutoff.warnings) d.prepared.warnings.push_back(w);

@@ -163,7 +163,7 @@ int eval_with(const EvalOptions& o, const LoadedData& d, const LoadedFile& f) {
       first += x.size();
     }
     r["records"] = recs;
-    r["split_at_gaps"] = splits_json(f.split ? std::vector<LogSplit>{*f.split} : std::vector<LogSplit>{});
+    r["split_at_gaps"] = splits_json(f.split);
   }
   write_file_atomic(o.out, csv);
   json::Value files = json::Value::array();
@@ -266,11 +266,7 @@ inline int run_eval(int argc, char** argv) {
                   o.model_file + ") is not below the Nyquist frequency " + json::detail::format_number(0.5 / Ts) +
                   " Hz of this log: give --cutoff HZ below it");
   });
-  if (lf.split) {
-    for (const std::string& n : lf.split->notes()) print_note(o.quiet, "pgnn eval: note: " + n);
-    for (const std::string& w : lf.split->warnings()) print_note(false, "pgnn eval: warning: " + w);
-  }
-  for (const LoadedData& r : lf.records) print_preprocessing_warnings(o.quiet, "eval", r);
+  print_file_warnings(o.quiet, "eval", lf);
   const LoadedData d = join_file(lf, o.data.sample_time_tolerance);
   return with_model(kind, [&](auto entry) { return eval_with<typename decltype(entry)::Base>(o, d, lf); });
 }

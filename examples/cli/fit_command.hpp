@@ -232,16 +232,11 @@ inline FitData load_records(const FitOptions& o) {
       DataOptions d = o.data;
       d.file = f;
       LoadedFile lf = load_file(d);
-      if (lf.split) {
-        for (const std::string& n : lf.split->notes()) print_note(o.quiet, "pgnn fit: note: " + n);
-        // Samples left out are news even with --quiet.
-        for (const std::string& w : lf.split->warnings()) print_note(false, "pgnn fit: warning: " + w);
-        fd.splits.push_back(*lf.split);
-      }
+      print_file_warnings(o.quiet, "fit", lf);
+      if (lf.split) fd.splits.push_back(*lf.split);
       for (LoadedData& data : lf.records) {
         FitRecord r;
         r.data = std::move(data);
-        print_preprocessing_warnings(o.quiet, "fit", r.data);
         r.role = role;
         fd.records.push_back(std::move(r));
       }
